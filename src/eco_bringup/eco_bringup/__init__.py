@@ -1,0 +1,1 @@
+"""Test cards, the eco-run process supervisor, campaigns and the launch file."""

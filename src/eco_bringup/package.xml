@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>eco_bringup</name>
+  <version>0.1.0</version>
+  <description>Test cards, the eco-run process supervisor, campaigns and the launch file.</description>
+  <maintainer email="bench@eco-driving.invalid">Eco-driving test bench team</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>eco_common</exec_depend>
+  <exec_depend>spat_sim</exec_depend>
+  <exec_depend>dbw_can_bridge</exec_depend>
+  <exec_depend>eco_planner_pkg</exec_depend>
+  <exec_depend>eco_control_pkg</exec_depend>
+  <exec_depend>eval_recorder</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

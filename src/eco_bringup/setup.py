@@ -1,0 +1,29 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'eco_bringup'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/launch', glob('launch/*.py')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='Eco-driving test bench team',
+    maintainer_email='bench@eco-driving.invalid',
+    description='Test cards, the eco-run process supervisor, campaigns and the launch file.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'eco-run = eco_bringup.run_cli:main',
+            'eco-campaign = eco_bringup.campaign:main',
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""The bench's shared ROS contract: topic names, QoS profiles, parameters, node entry point."""

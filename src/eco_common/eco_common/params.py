@@ -1,0 +1,98 @@
+"""Declare node parameters from one table, with descriptors, ranges and validation.
+
+Every node lists its parameters as ParamSpec rows. `declare_all` declares each with a
+ParameterDescriptor (description, range, read_only), checks the start-up values and
+installs a callback that rejects invalid runtime changes with a reason.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+
+
+class ParameterError(ValueError):
+    """A parameter value is invalid; the message names the parameter and the reason."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: Any
+    description: str
+    min: float | None = None
+    max: float | None = None
+    read_only: bool = False
+    choices: tuple[str, ...] | None = None
+    check: Callable[[Any], str | None] | None = None  # returns a reason when invalid
+
+    def descriptor(self) -> ParameterDescriptor:
+        desc = ParameterDescriptor(description=self.description, read_only=self.read_only)
+        if self.choices:
+            desc.additional_constraints = 'one of: ' + ', '.join(self.choices)
+        if self.min is not None and self.max is not None:
+            if isinstance(self.default, bool):
+                pass
+            elif isinstance(self.default, int):
+                desc.integer_range = [IntegerRange(
+                    from_value=int(self.min), to_value=int(self.max), step=0)]
+            elif isinstance(self.default, float):
+                desc.floating_point_range = [FloatingPointRange(
+                    from_value=float(self.min), to_value=float(self.max), step=0.0)]
+        return desc
+
+    def problem(self, value: Any) -> str | None:
+        """Why `value` is not acceptable, or None."""
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if value != value:
+                return 'is NaN'
+            if self.min is not None and value < self.min:
+                return f'{value} is below the minimum {self.min}'
+            if self.max is not None and value > self.max:
+                return f'{value} is above the maximum {self.max}'
+        if self.choices and value not in self.choices:
+            return f'{value!r} is not one of {", ".join(self.choices)}'
+        if self.check:
+            return self.check(value)
+        return None
+
+
+def declare_all(node, specs: Iterable[ParamSpec], prefix: str = '') -> dict[str, Any]:
+    """Declare every spec on `node` and return the validated values by name.
+
+    Raises ParameterError, naming every invalid parameter, when a start-up value is bad.
+    Later `ros2 param set` calls are checked by the same rules and refused with the reason.
+    """
+    specs = list(specs)
+    by_name = {prefix + s.name: s for s in specs}
+    values: dict[str, Any] = {}
+    problems: list[str] = []
+    for full, spec in by_name.items():
+        param = node.declare_parameter(full, spec.default, spec.descriptor())
+        value = param.value
+        reason = spec.problem(value)
+        if reason:
+            problems.append(f'{full}: {reason}')
+        values[spec.name] = value
+    if problems:
+        raise ParameterError('invalid parameters: ' + '; '.join(problems))
+
+    def on_set(params) -> SetParametersResult:
+        for p in params:
+            spec = by_name.get(p.name)
+            if spec is None:
+                continue
+            reason = spec.problem(p.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=f'{p.name}: {reason}')
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+    return values

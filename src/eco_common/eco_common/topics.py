@@ -1,0 +1,62 @@
+"""Topic names and their QoS, in one table that producers, consumers and the recorder share.
+
+The QoS choice per topic is deliberate:
+- high-rate vehicle feedback is sensor data: best effort, shallow, latest wins;
+- plans and status are reliable, so a cycle is never silently lost to the recorder;
+- SPaT is reliable and transient-local: a late-joining planner gets the current document.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+
+SPAT = '/spat'
+ODOM = '/vehicle/odom'
+ACCEL = '/vehicle/accel'
+TRAJECTORY = '/planning/trajectory'
+PLANNING_STATUS = '/planning/status'
+CONTROL_STATUS = '/control/status'
+DBW_STATUS = '/dbw/status'
+CLOCK = '/clock'
+DBW_ENABLE_SERVICE = '/dbw/enable'
+
+APPROACH_FRAME = 'approach'
+
+SENSOR = qos_profile_sensor_data
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    name: str
+    type_name: str  # 'pkg/msg/Type'
+    qos: QoSProfile
+
+
+TOPICS: dict[str, TopicSpec] = {
+    spec.name: spec for spec in (
+        TopicSpec(SPAT, 'std_msgs/msg/String', LATCHED),
+        TopicSpec(ODOM, 'nav_msgs/msg/Odometry', SENSOR),
+        TopicSpec(ACCEL, 'geometry_msgs/msg/AccelStamped', SENSOR),
+        TopicSpec(TRAJECTORY, 'trajectory_msgs/msg/JointTrajectory', RELIABLE),
+        TopicSpec(PLANNING_STATUS, 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE),
+        TopicSpec(CONTROL_STATUS, 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE),
+        TopicSpec(DBW_STATUS, 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE),
+    )
+}
+
+
+def qos_for(topic: str) -> QoSProfile:
+    """QoS of a bench topic; unknown topics get the reliable profile."""
+    spec = TOPICS.get(topic)
+    return spec.qos if spec else RELIABLE

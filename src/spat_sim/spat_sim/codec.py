@@ -1,0 +1,186 @@
+"""The `eco_spat/1` SPaT document: typed model, strict validation and JSON codec.
+
+Every consumer parses /spat through `decode`. It returns a SpatDocument or raises
+SpatError naming the field and the reason; it never guesses a missing value.
+Times are ROS time in seconds (no J2735 tenths, no minute-of-year).
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+
+SCHEMA = 'eco_spat/1'
+STATES = ('red', 'yellow', 'green', 'dark', 'flashing_red', 'flashing_yellow')
+GO_STATES = frozenset({'green'})  # protected and permissive green are both 'green'
+
+
+class SpatError(ValueError):
+    """A SPaT document failed validation."""
+
+    def __init__(self, field: str, reason: str):
+        super().__init__(f'{field}: {reason}')
+        self.field = field
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class SignalEvent:
+    """One phase interval. The phase ends between min_end and max_end, likely at likely_end."""
+    state: str
+    start: float
+    min_end: float
+    max_end: float
+    likely_end: float
+
+    def end(self, conservative: bool = False) -> float:
+        return self.max_end if conservative else self.likely_end
+
+
+@dataclass(frozen=True)
+class SignalGroup:
+    id: int
+    events: tuple[SignalEvent, ...]
+
+    def event_at(self, t: float, conservative: bool = False) -> SignalEvent | None:
+        """The event in force at time t by the (likely or conservative) timing."""
+        for ev in self.events:
+            if ev.start <= t < ev.end(conservative):
+                return ev
+        return None
+
+    def state_at(self, t: float, conservative: bool = False) -> str | None:
+        ev = self.event_at(t, conservative)
+        return ev.state if ev else None
+
+
+@dataclass(frozen=True)
+class SpatDocument:
+    intersection_id: int
+    revision: int
+    stamp: float
+    stop_line: float
+    groups: tuple[SignalGroup, ...]
+
+    def group(self, group_id: int | None = None) -> SignalGroup:
+        """The group by id; the first group when id is None."""
+        if group_id is None:
+            return self.groups[0]
+        for g in self.groups:
+            if g.id == group_id:
+                return g
+        raise KeyError(f'signal group {group_id} not in SPaT of intersection '
+                       f'{self.intersection_id}')
+
+
+def _number(obj: dict, key: str, where: str) -> float:
+    if key not in obj:
+        raise SpatError(f'{where}.{key}', 'missing')
+    value = obj[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SpatError(f'{where}.{key}', f'must be a number, got {type(value).__name__}')
+    if not math.isfinite(value):
+        raise SpatError(f'{where}.{key}', 'must be finite')
+    return float(value)
+
+
+def _integer(obj: dict, key: str, where: str) -> int:
+    value = obj.get(key)
+    if key not in obj:
+        raise SpatError(f'{where}.{key}', 'missing')
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise SpatError(f'{where}.{key}', f'must be an integer, got {type(value).__name__}')
+    return value
+
+
+def _event(obj, where: str) -> SignalEvent:
+    if not isinstance(obj, dict):
+        raise SpatError(where, 'must be an object')
+    state = obj.get('state')
+    if state not in STATES:
+        raise SpatError(f'{where}.state', f'{state!r} is not one of {", ".join(STATES)}')
+    start = _number(obj, 'start', where)
+    min_end = _number(obj, 'min_end', where)
+    max_end = _number(obj, 'max_end', where)
+    likely_end = _number(obj, 'likely_end', where)
+    if min_end < start:
+        raise SpatError(f'{where}.min_end', f'negative duration: min_end {min_end} < start {start}')
+    if not min_end <= likely_end <= max_end:
+        raise SpatError(f'{where}.likely_end',
+                        f'{likely_end} is outside [min_end {min_end}, max_end {max_end}]')
+    return SignalEvent(state, start, min_end, max_end, likely_end)
+
+
+def _group(obj, where: str) -> SignalGroup:
+    if not isinstance(obj, dict):
+        raise SpatError(where, 'must be an object')
+    gid = _integer(obj, 'id', where)
+    raw = obj.get('events')
+    if not isinstance(raw, list) or not raw:
+        raise SpatError(f'{where}.events', 'must be a non-empty list')
+    events = tuple(_event(e, f'{where}.events[{i}]') for i, e in enumerate(raw))
+    for i in range(1, len(events)):
+        prev, cur = events[i - 1], events[i]
+        if cur.start <= prev.start or cur.start < prev.min_end:
+            raise SpatError(f'{where}.events[{i}].start',
+                            f'non-monotonic: {cur.start} does not follow the previous event '
+                            f'(start {prev.start}, min_end {prev.min_end})')
+    return SignalGroup(gid, events)
+
+
+def from_dict(obj) -> SpatDocument:
+    if not isinstance(obj, dict):
+        raise SpatError('document', 'must be a JSON object')
+    if obj.get('schema') != SCHEMA:
+        raise SpatError('schema', f'unknown schema {obj.get("schema")!r}, expected {SCHEMA!r}')
+    revision = _integer(obj, 'revision', 'document')
+    if revision < 0:
+        raise SpatError('document.revision', 'must be non-negative')
+    groups_raw = obj.get('groups')
+    if not isinstance(groups_raw, list) or not groups_raw:
+        raise SpatError('document.groups', 'must be a non-empty list')
+    groups = tuple(_group(g, f'groups[{i}]') for i, g in enumerate(groups_raw))
+    ids = [g.id for g in groups]
+    if len(set(ids)) != len(ids):
+        raise SpatError('document.groups', f'duplicate group ids {ids}')
+    return SpatDocument(
+        intersection_id=_integer(obj, 'intersection_id', 'document'),
+        revision=revision,
+        stamp=_number(obj, 'stamp', 'document'),
+        stop_line=_number(obj, 'stop_line', 'document'),
+        groups=groups,
+    )
+
+
+def _reject_constant(name: str):
+    raise SpatError('document', f'{name} is not allowed in SPaT')
+
+
+def decode(text: str | bytes) -> SpatDocument:
+    """Parse and validate a JSON SPaT document."""
+    try:
+        obj = json.loads(text, parse_constant=_reject_constant)
+    except SpatError:
+        raise
+    except (ValueError, TypeError, RecursionError) as err:
+        raise SpatError('document', f'not valid JSON: {err}') from None
+    return from_dict(obj)
+
+
+def to_dict(doc: SpatDocument) -> dict:
+    return {
+        'schema': SCHEMA,
+        'intersection_id': doc.intersection_id,
+        'revision': doc.revision,
+        'stamp': doc.stamp,
+        'stop_line': doc.stop_line,
+        'groups': [{'id': g.id, 'events': [
+            {'state': e.state, 'start': e.start, 'min_end': e.min_end,
+             'max_end': e.max_end, 'likely_end': e.likely_end} for e in g.events]}
+            for g in doc.groups],
+    }
+
+
+def encode(doc: SpatDocument) -> str:
+    """Serialise a document; `decode(encode(doc)) == doc` exactly (repr-precise floats)."""
+    return json.dumps(to_dict(doc), separators=(',', ':'), allow_nan=False)

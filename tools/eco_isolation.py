@@ -1,0 +1,119 @@
+"""Run sets of processes inside a private, loopback-only network namespace.
+
+One holder process owns the namespace (created with `unshare --net`); every process the
+test starts joins it with `nsenter`, so they see each other and nothing else. Loopback is
+up with multicast on and 224.0.0.0/4 routed to it, which is what Fast DDS discovery and
+python-can's UDP multicast transport need. Where the kernel has the vcan module, a vcan0
+is created inside the namespace too, so SocketCAN tests run there.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+HOW_TO_RUN = ('network namespaces need root (or CAP_SYS_ADMIN): run the suite as root, '
+              "e.g. 'sudo make test', or in a container started with --cap-add SYS_ADMIN")
+
+_SETUP = """
+set -e
+ip link set lo up
+ip link set lo multicast on
+ip route add 224.0.0.0/4 dev lo
+if [ -d /sys/module/vcan ]; then
+  ip link add dev vcan0 type vcan 2>/dev/null && ip link set up vcan0 || true
+fi
+echo ready
+exec sleep infinity
+"""
+
+
+class IsolationUnavailable(RuntimeError):
+    pass
+
+
+def isolated_env(extra: dict | None = None) -> dict:
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['ECO_NETNS'] = '1'
+    env['PYTHONUNBUFFERED'] = '1'
+    env.pop('ROS_STATIC_PEERS', None)
+    if extra:
+        env.update(extra)
+    return env
+
+
+class IsolatedNetwork:
+    """A private network namespace; start processes in it with `popen` or `run`."""
+
+    def __init__(self):
+        for tool in ('unshare', 'nsenter', 'ip'):
+            if shutil.which(tool) is None:
+                raise IsolationUnavailable(f'{tool} is not installed (util-linux / iproute2)')
+        self._holder = subprocess.Popen(
+            ['unshare', '--net', '--', 'bash', '-c', _SETUP],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        line = self._holder.stdout.readline().strip()
+        if line != 'ready':
+            err = self._holder.stderr.read() if self._holder.poll() is not None else ''
+            self._holder.kill()
+            raise IsolationUnavailable(f'cannot create a network namespace ({err.strip()}); '
+                                       + HOW_TO_RUN)
+        self.netns = f'/proc/{self._holder.pid}/ns/net'
+        self._procs: list[subprocess.Popen] = []
+
+    def command(self, argv: list[str]) -> list[str]:
+        return ['nsenter', f'--net={self.netns}', '--', *argv]
+
+    def popen(self, argv: list[str], env: dict | None = None, **kwargs) -> subprocess.Popen:
+        """Start a process in the namespace (its own process group, for clean stops)."""
+        kwargs.setdefault('start_new_session', True)
+        proc = subprocess.Popen(self.command(argv), env=isolated_env(env), **kwargs)
+        self._procs.append(proc)
+        return proc
+
+    def run(self, argv: list[str], env: dict | None = None, timeout: float = 60.0,
+            **kwargs) -> subprocess.CompletedProcess:
+        kwargs.setdefault('capture_output', True)
+        kwargs.setdefault('text', True)
+        return subprocess.run(self.command(argv), env=isolated_env(env), timeout=timeout,
+                              **kwargs)
+
+    def python(self, *args: str) -> list[str]:
+        return [sys.executable, *args]
+
+    def interfaces(self) -> list[str]:
+        out = self.run(['ip', '-o', 'link', 'show']).stdout
+        return [line.split(':')[1].strip().split('@')[0] for line in out.splitlines() if line]
+
+    @staticmethod
+    def stop(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 10.0) -> int:
+        """Signal the process group, wait, escalate to SIGKILL; return the exit code."""
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, sig)
+            except ProcessLookupError:
+                pass
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(5)
+        return proc.returncode
+
+    def close(self):
+        for proc in reversed(self._procs):
+            self.stop(proc, signal.SIGTERM, timeout=5.0)
+        self._holder.kill()
+        self._holder.wait(5)
+
+
+def vcan_required() -> bool:
+    return os.environ.get('ECO_REQUIRE_VCAN', '') == '1'
+
+
+def workspace_root() -> Path:
+    return Path(__file__).resolve().parents[1]
