@@ -3,7 +3,10 @@
 # symlinked, so editing them needs no rebuild.
 SHELL := /bin/bash
 PYTHON ?= python3
-VENV := .venv
+# The container keeps its venv outside the mounted workspace (ECO_VENV=/opt/eco-venv).
+VENV ?= $(or $(ECO_VENV),.venv)
+# Where a system ROS 2 Jazzy exists (the ros:jazzy image), use it instead of the PyPI wheels.
+SYSTEM_ROS ?= $(if $(wildcard /opt/ros/jazzy/setup.bash),1,0)
 ENV := source tools/eco_env.sh
 PKG_INPUTS := $(shell find src -name package.xml -o -name setup.py -o -name setup.cfg \
 	-o -path '*/resource/*' -o -path '*/config/*' -o -path '*/launch/*' -o -path '*/dbc/*' \
@@ -19,18 +22,24 @@ venv: $(VENV)/.stamp
 
 $(VENV)/.stamp: requirements.txt
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "python3 >= 3.11 is needed"'
+ifeq ($(SYSTEM_ROS),1)
+	@test -x $(VENV)/bin/python || $(PYTHON) -m venv --system-site-packages $(VENV)
+	grep -v '^ros-jazzy-' requirements.txt > $(VENV)/requirements.system-ros.txt
+	$(VENV)/bin/pip install --quiet -r $(VENV)/requirements.system-ros.txt
+else
 	@test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --upgrade pip==24.3.1
 	$(VENV)/bin/pip install --quiet -r requirements.txt
+endif
 	@touch $@
 
 install/.stamp: $(VENV)/.stamp $(PKG_INPUTS)
-	source $(VENV)/bin/activate && colcon --log-base log build --symlink-install \
+	$(if $(filter 1,$(SYSTEM_ROS)),source /opt/ros/jazzy/setup.bash &&) source $(VENV)/bin/activate && colcon --log-base log build --symlink-install \
 		--event-handlers console_cohesion- summary- --base-paths src
 	@touch $@
 
 build: $(VENV)/.stamp
-	source $(VENV)/bin/activate && colcon --log-base log build --symlink-install --base-paths src \
+	$(if $(filter 1,$(SYSTEM_ROS)),source /opt/ros/jazzy/setup.bash &&) source $(VENV)/bin/activate && colcon --log-base log build --symlink-install --base-paths src \
 		$(if $(PKG),--packages-select $(PKG))
 	@touch install/.stamp
 

@@ -2,10 +2,16 @@
 # The wheels install share/ (messages, ament index) under the venv prefix but set no
 # AMENT_PREFIX_PATH, so the venv prefix is appended after the overlay.
 _eco_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-# shellcheck disable=SC1091
-source "$_eco_root/.venv/bin/activate"
-# colcon's generated scripts reference unset variables; relax nounset while sourcing.
+# colcon's and ROS's generated scripts reference unset variables; relax nounset while sourcing.
 case $- in *u*) _eco_nounset=1; set +u ;; *) _eco_nounset=0 ;; esac
+# A system ROS (the ros:jazzy image) comes first; the venv then sees it through
+# --system-site-packages.
+if [ -f /opt/ros/jazzy/setup.bash ] && [ -z "${ROS_DISTRO:-}" ]; then
+  # shellcheck disable=SC1091
+  source /opt/ros/jazzy/setup.bash
+fi
+# shellcheck disable=SC1091
+source "${ECO_VENV:-$_eco_root/.venv}/bin/activate"
 # shellcheck disable=SC1091
 source "$_eco_root/install/setup.bash"
 [ "$_eco_nounset" = 1 ] && set -u

@@ -1,0 +1,39 @@
+name: ci
+on:
+  push:
+  pull_request:
+
+jobs:
+  test:
+    name: make test (SocketCAN vcan0 required)
+    runs-on: ubuntu-24.04
+    timeout-minutes: 60
+    steps:
+      - uses: actions/checkout@v4
+      - uses: actions/setup-python@v5
+        with:
+          python-version: '3.11'
+      - name: Create vcan0
+        run: |
+          sudo apt-get update
+          sudo apt-get install -y linux-modules-extra-$(uname -r) iproute2
+          sudo modprobe vcan
+          sudo ip link add dev vcan0 type vcan
+          sudo ip link set up vcan0
+          ip -details link show vcan0
+      - name: make test
+        # Root is needed for the private network namespaces of the multi-process tests.
+        run: sudo -E env "PATH=$PATH" ECO_REQUIRE_VCAN=1 make test
+
+  docker:
+    name: docker image (ros:jazzy-ros-base)
+    runs-on: ubuntu-24.04
+    timeout-minutes: 45
+    steps:
+      - uses: actions/checkout@v4
+      - name: Build
+        run: docker build -f docker/Dockerfile -t eco-bench:jazzy .
+      - name: Smoke test inside the image
+        run: |
+          docker run --rm eco-bench:jazzy bash -c \
+            'python -c "import rclpy, casadi, can, cantools, mcap; print(\"ok\")" && ros2 pkg list | grep -E "^(spat_sim|eco_planner_pkg|eco_bringup)$"'
