@@ -9,6 +9,7 @@ is created inside the namespace too, so SocketCAN tests run there.
 from __future__ import annotations
 
 import os
+import random
 import shutil
 import signal
 import subprocess
@@ -35,8 +36,16 @@ class IsolationUnavailable(RuntimeError):
     pass
 
 
-def isolated_env(extra: dict | None = None) -> dict:
+def fresh_domain_id() -> int:
+    # Fast DDS keeps its shared-memory port files in /dev/shm, which network namespaces do
+    # not separate: concurrent isolated runs on one domain id collide on those files.
+    return random.randint(1, 100)
+
+
+def isolated_env(extra: dict | None = None, domain_id: int | None = None) -> dict:
     env = dict(os.environ)
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(domain_id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['ECO_NETNS'] = '1'
     env['PYTHONUNBUFFERED'] = '1'
@@ -63,6 +72,7 @@ class IsolatedNetwork:
             raise IsolationUnavailable(f'cannot create a network namespace ({err.strip()}); '
                                        + HOW_TO_RUN)
         self.netns = f'/proc/{self._holder.pid}/ns/net'
+        self.domain_id = fresh_domain_id()
         self._procs: list[subprocess.Popen] = []
 
     def command(self, argv: list[str]) -> list[str]:
@@ -71,7 +81,7 @@ class IsolatedNetwork:
     def popen(self, argv: list[str], env: dict | None = None, **kwargs) -> subprocess.Popen:
         """Start a process in the namespace (its own process group, for clean stops)."""
         kwargs.setdefault('start_new_session', True)
-        proc = subprocess.Popen(self.command(argv), env=isolated_env(env), **kwargs)
+        proc = subprocess.Popen(self.command(argv), env=self.env(env), **kwargs)
         self._procs.append(proc)
         return proc
 
@@ -79,8 +89,12 @@ class IsolatedNetwork:
             **kwargs) -> subprocess.CompletedProcess:
         kwargs.setdefault('capture_output', True)
         kwargs.setdefault('text', True)
-        return subprocess.run(self.command(argv), env=isolated_env(env), timeout=timeout,
+        return subprocess.run(self.command(argv), env=self.env(env), timeout=timeout,
                               **kwargs)
+
+    def env(self, extra: dict | None = None) -> dict:
+        """The environment every process of this namespace gets."""
+        return isolated_env(extra, self.domain_id)
 
     def python(self, *args: str) -> list[str]:
         return [sys.executable, *args]

@@ -16,6 +16,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
 
 class ParameterError(ValueError):
@@ -64,6 +65,20 @@ class ParamSpec:
         return None
 
 
+def _range_reason(spec: ParamSpec, err: Exception) -> str:
+    text = str(err)
+    marker = 'Invalid parameter value ('
+    if marker in text:
+        raw = text.split(marker, 1)[1].split(')', 1)[0]
+        try:
+            reason = spec.problem(type(spec.default)(raw))
+            if reason:
+                return reason
+        except (TypeError, ValueError):
+            pass
+    return f'outside [{spec.min}, {spec.max}] ({text})'
+
+
 def declare_all(node, specs: Iterable[ParamSpec], prefix: str = '') -> dict[str, Any]:
     """Declare every spec on `node` and return the validated values by name.
 
@@ -75,7 +90,15 @@ def declare_all(node, specs: Iterable[ParamSpec], prefix: str = '') -> dict[str,
     values: dict[str, Any] = {}
     problems: list[str] = []
     for full, spec in by_name.items():
-        param = node.declare_parameter(full, spec.default, spec.descriptor())
+        try:
+            param = node.declare_parameter(full, spec.default, spec.descriptor())
+        except InvalidParameterValueException as err:
+            # rclpy enforces the descriptor's range itself; its message carries the value.
+            problems.append(f'{full}: {_range_reason(spec, err)}')
+            continue
+        except InvalidParameterTypeException as err:
+            problems.append(f'{full}: wrong type ({err})')
+            continue
         value = param.value
         reason = spec.problem(value)
         if reason:

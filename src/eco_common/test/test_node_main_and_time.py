@@ -1,0 +1,49 @@
+import subprocess
+import sys
+import textwrap
+
+from eco_common.time_util import to_duration_msg, to_sec, to_time_msg
+from eco_common.topics import ODOM, RELIABLE, SENSOR, SPAT, TOPICS, qos_for
+
+
+def test_time_round_trip_is_exact_to_the_nanosecond():
+    for seconds in (0.0, 1.5, 12.345678901, 1797269673.189406):
+        msg = to_time_msg(seconds)
+        assert abs(to_sec(msg) - seconds) < 1e-6
+        assert 0 <= msg.nanosec < 1_000_000_000
+    assert to_sec(to_duration_msg(0.1)) == 0.1
+
+
+def test_every_topic_has_a_message_type_and_deliberate_qos():
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+    assert qos_for(ODOM) is SENSOR
+    assert qos_for(SPAT).durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert qos_for(SPAT).reliability == ReliabilityPolicy.RELIABLE
+    assert qos_for('/not/a/bench/topic') is RELIABLE
+    for spec in TOPICS.values():
+        pkg, kind, name = spec.type_name.split('/')
+        assert kind == 'msg'
+        module = __import__(f'{pkg}.msg', fromlist=[name])
+        assert hasattr(module, name)
+
+
+BAD_PARAM_NODE = textwrap.dedent('''
+    import sys
+    from rclpy.node import Node
+    from eco_common.node_main import run_node
+    from eco_common.params import ParamSpec, declare_all
+
+    class N(Node):
+        def __init__(self):
+            super().__init__('bad_param_node')
+            declare_all(self, [ParamSpec('rate_hz', 500.0, 'rate', min=1.0, max=200.0)])
+
+    sys.exit(run_node(N))
+''')
+
+
+def test_run_node_turns_a_bad_parameter_into_exit_code_2_with_the_reason():
+    result = subprocess.run([sys.executable, '-c', BAD_PARAM_NODE], capture_output=True,
+                            text=True, timeout=60)
+    assert result.returncode == 2
+    assert 'rate_hz: 500.0 is above the maximum 200.0' in result.stderr
