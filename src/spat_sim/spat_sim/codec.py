@@ -79,36 +79,59 @@ def _number(obj: dict, key: str, where: str) -> float:
     value = obj[key]
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise SpatError(f'{where}.{key}', f'must be a number, got {type(value).__name__}')
-    if not math.isfinite(value):
+    try:
+        number = float(value)
+    except OverflowError:  # a JSON integer literal beyond the float range
+        raise SpatError(f'{where}.{key}', 'must be finite (integer out of range)') from None
+    if not math.isfinite(number):
         raise SpatError(f'{where}.{key}', 'must be finite')
-    return float(value)
+    return number
+
+
+# Ids and revisions travel through JSON consumers that hold them in 64-bit integers.
+_INT_MIN, _INT_MAX = -(2 ** 63), 2 ** 63 - 1
 
 
 def _integer(obj: dict, key: str, where: str) -> int:
-    value = obj.get(key)
     if key not in obj:
         raise SpatError(f'{where}.{key}', 'missing')
+    value = obj[key]
     if isinstance(value, bool) or not isinstance(value, int):
         raise SpatError(f'{where}.{key}', f'must be an integer, got {type(value).__name__}')
+    if not _INT_MIN <= value <= _INT_MAX:
+        raise SpatError(f'{where}.{key}', 'outside the signed 64-bit range')
     return value
 
 
 def _event(obj, where: str) -> SignalEvent:
     if not isinstance(obj, dict):
         raise SpatError(where, 'must be an object')
-    state = obj.get('state')
-    if state not in STATES:
-        raise SpatError(f'{where}.state', f'{state!r} is not one of {", ".join(STATES)}')
+    if 'state' not in obj:
+        raise SpatError(f'{where}.state', 'missing')
+    state = obj['state']
+    if not isinstance(state, str) or state not in STATES:
+        raise SpatError(f'{where}.state', f'{_short(state)} is not one of {", ".join(STATES)}')
     start = _number(obj, 'start', where)
     min_end = _number(obj, 'min_end', where)
     max_end = _number(obj, 'max_end', where)
     likely_end = _number(obj, 'likely_end', where)
     if min_end < start:
         raise SpatError(f'{where}.min_end', f'negative duration: min_end {min_end} < start {start}')
+    if max_end < min_end:
+        raise SpatError(f'{where}.max_end', f'max_end {max_end} < min_end {min_end}')
     if not min_end <= likely_end <= max_end:
         raise SpatError(f'{where}.likely_end',
                         f'{likely_end} is outside [min_end {min_end}, max_end {max_end}]')
     return SignalEvent(state, start, min_end, max_end, likely_end)
+
+
+def _short(value, limit: int = 40) -> str:
+    """repr for error messages, cut so a hostile document cannot flood the log."""
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # e.g. a 5000-digit int, a deeply nested list
+        return f'<{type(value).__name__}>'
+    return text if len(text) <= limit else text[:limit] + '...'
 
 
 def _group(obj, where: str) -> SignalGroup:
@@ -131,8 +154,11 @@ def _group(obj, where: str) -> SignalGroup:
 def from_dict(obj) -> SpatDocument:
     if not isinstance(obj, dict):
         raise SpatError('document', 'must be a JSON object')
-    if obj.get('schema') != SCHEMA:
-        raise SpatError('schema', f'unknown schema {obj.get("schema")!r}, expected {SCHEMA!r}')
+    if 'schema' not in obj:
+        raise SpatError('schema', 'missing')
+    schema = obj['schema']
+    if not isinstance(schema, str) or schema != SCHEMA:
+        raise SpatError('schema', f'unknown schema {_short(schema)}, expected {SCHEMA!r}')
     revision = _integer(obj, 'revision', 'document')
     if revision < 0:
         raise SpatError('document.revision', 'must be non-negative')
@@ -158,6 +184,8 @@ def _reject_constant(name: str):
 
 def decode(text: str | bytes) -> SpatDocument:
     """Parse and validate a JSON SPaT document."""
+    if not isinstance(text, (str, bytes, bytearray)):
+        raise SpatError('document', f'must be JSON text, got {type(text).__name__}')
     try:
         obj = json.loads(text, parse_constant=_reject_constant)
     except SpatError:
@@ -182,5 +210,14 @@ def to_dict(doc: SpatDocument) -> dict:
 
 
 def encode(doc: SpatDocument) -> str:
-    """Serialise a document; `decode(encode(doc)) == doc` exactly (repr-precise floats)."""
-    return json.dumps(to_dict(doc), separators=(',', ':'), allow_nan=False)
+    """Serialise a document; `decode(encode(doc)) == doc` exactly (repr-precise floats).
+
+    The document is validated first, with the rules `decode` applies, so a producer can
+    never publish what its consumers would reject: an invalid one raises SpatError.
+    """
+    try:
+        obj = to_dict(doc)
+    except (AttributeError, TypeError) as err:
+        raise SpatError('document', f'not a SpatDocument: {err}') from None
+    from_dict(obj)
+    return json.dumps(obj, separators=(',', ':'), allow_nan=False)

@@ -1,0 +1,233 @@
+"""spat_sim_node: publishes eco_spat/1 on /spat (std_msgs/String), degraded as configured.
+
+Thin: parameters -> pure cores (SpatGenerator, V2xChannel); /vehicle/odom -> OdomSample;
+a timer at publish_period_s generates a document, the channel decides if and when it is
+published. All times are ROS time (use_sim_time works).
+"""
+from __future__ import annotations
+
+from eco_common.node_main import run_node
+from eco_common.params import ParameterError, ParamSpec, declare_all
+from eco_common.time_util import to_sec
+from eco_common.topics import ODOM, SPAT, qos_for
+from nav_msgs.msg import Odometry
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from spat_sim import codec
+from spat_sim.actuation import (
+    DEFAULT_TRIGGER_DISTANCE_M,
+    DEFAULT_TRIGGER_TIME_S,
+    TRIGGER_MODES,
+    ActuationError,
+    ExtensionConfig,
+)
+from spat_sim.anchor import OdomSample
+from spat_sim.degradation import ChannelConfig, ChannelError, V2xChannel
+from spat_sim.generator import ANCHOR_MODES, GeneratorConfig, SpatGenerator
+from spat_sim.plan_file import PlanFileError, load_plan
+from spat_sim.signal_plan import (
+    REFERENCE_GREEN_S,
+    REFERENCE_RED_S,
+    REFERENCE_STOP_LINE,
+    REFERENCE_YELLOW_S,
+    PlanError,
+    SignalPlan,
+)
+
+NODE_NAME = 'spat_sim_node'
+RUNTIME = ('stale', 'loss_probability', 'latency_s', 'latency_jitter_s', 'likely_end_noise_s')
+BIG_TIME = 1e12  # ROS seconds; far beyond any wall-clock epoch this bench will see
+
+PARAMS = (
+    # The plan (replaced by plan_file when that is set).
+    ParamSpec('red_s', REFERENCE_RED_S, 'red duration (s)', 0.1, 3600.0, read_only=True),
+    ParamSpec('yellow_s', REFERENCE_YELLOW_S, 'yellow duration (s)', 0.1, 3600.0,
+              read_only=True),
+    ParamSpec('green_s', REFERENCE_GREEN_S, 'green duration (s)', 0.1, 3600.0, read_only=True),
+    ParamSpec('red_offset', 0.0, 'red begins this long after the anchor (s)', -3600.0, 3600.0,
+              read_only=True),
+    ParamSpec('stop_line', REFERENCE_STOP_LINE, 'stop line position s (m)', 0.0, 100000.0,
+              read_only=True),
+    ParamSpec('intersection_id', 1, 'intersection id in the document', 0, 2 ** 31 - 1,
+              read_only=True),
+    ParamSpec('group_id', 1, 'signal group id of the approach', 0, 2 ** 31 - 1, read_only=True),
+    ParamSpec('plan_file', '', 'YAML signal plan (eco_signal_plan/1); empty: use the '
+              'plan parameters above', read_only=True),
+    # Anchoring.
+    ParamSpec('anchor', 'vehicle_entry', 'vehicle_entry: cycle anchored at t0 (s = 0 '
+              'crossing on /vehicle/odom); absolute: anchored at cycle_start',
+              read_only=True, choices=ANCHOR_MODES),
+    ParamSpec('cycle_start', 0.0, "ROS time (s) of the anchor when anchor is 'absolute'",
+              -BIG_TIME, BIG_TIME, read_only=True),
+    ParamSpec('anchor_tolerance_s', 0.001, 'a measured t0 within this of the provisional '
+              'anchor keeps the plan (and revision)', 0.0, 1.0, read_only=True),
+    ParamSpec('provisional_anchor_tolerance_s', 0.05, 'the predicted t0 must move by more '
+              'than this to change the provisional plan', 0.0, 10.0, read_only=True),
+    ParamSpec('horizon_cycles', 2, 'cycles covered after stamp', 2, 20, read_only=True),
+    # Actuated red extension.
+    ParamSpec('trigger_mode', 'distance', 'distance: vehicle reaches stop_line - '
+              'trigger_distance_m; time: at anchor + trigger_time_s; none',
+              read_only=True, choices=TRIGGER_MODES),
+    ParamSpec('trigger_distance_m', DEFAULT_TRIGGER_DISTANCE_M,
+              'distance before the stop line that triggers the extension (m)',
+              0.0, 100000.0, read_only=True),
+    ParamSpec('trigger_time_s', DEFAULT_TRIGGER_TIME_S,
+              'time after the anchor that triggers the extension (s)', 0.0, 1e6,
+              read_only=True),
+    ParamSpec('red_extension_s', 0.0, 'red extension when triggered (s); reference 0/2/4/6',
+              0.0, 30.0, read_only=True),
+    ParamSpec('max_extension_s', 6.0, 'actuated upper bound carried in red max_end (s)',
+              0.0, 30.0, read_only=True),
+    ParamSpec('extension_repeat', False, 'fire once per cycle (time) or per approach pass '
+              '(distance) instead of once per test', read_only=True),
+    # V2X degradation.
+    ParamSpec('publish_period_s', 0.1, 'period of SPaT generation (s); 0.1 = 10 Hz',
+              0.005, 10.0, read_only=True),
+    ParamSpec('latency_s', 0.0, 'added delivery latency (s); stamp keeps generation time',
+              0.0, 10.0),
+    ParamSpec('latency_jitter_s', 0.0, 'extra uniform [0, jitter] latency per message (s)',
+              0.0, 10.0),
+    ParamSpec('loss_probability', 0.0, 'probability that a publication is dropped', 0.0, 1.0),
+    ParamSpec('likely_end_noise_s', 0.0, 'std dev of noise on future likely_end (s), '
+              'clipped to [min_end, max_end]', 0.0, 60.0),
+    ParamSpec('stale_after_s', 0.0, 'stop publishing this long after start (s); 0 = never',
+              0.0, 1e6, read_only=True),
+    ParamSpec('stale', False, 'runtime switch: true stops publishing (stale SPaT)'),
+    ParamSpec('seed', 0, 'seed of the degradation random streams', 0, 2 ** 31 - 1,
+              read_only=True),
+)
+
+
+def _channel_config(values: dict) -> ChannelConfig:
+    return ChannelConfig(latency_s=values['latency_s'],
+                         latency_jitter_s=values['latency_jitter_s'],
+                         loss_probability=values['loss_probability'],
+                         likely_end_noise_s=values['likely_end_noise_s'],
+                         stale_after_s=values['stale_after_s'], seed=values['seed'])
+
+
+def _plan(values: dict) -> SignalPlan:
+    if values['plan_file']:
+        return load_plan(values['plan_file'])
+    return SignalPlan(red_s=values['red_s'], yellow_s=values['yellow_s'],
+                      green_s=values['green_s'], red_offset_s=values['red_offset'],
+                      intersection_id=values['intersection_id'], group_id=values['group_id'],
+                      stop_line=values['stop_line'])
+
+
+class SpatSimNode(Node):
+    def __init__(self, **node_kwargs):
+        super().__init__(NODE_NAME, **node_kwargs)
+        try:
+            self.values = declare_all(self, PARAMS)
+        except (InvalidParameterTypeException, InvalidParameterValueException,
+                ParameterException) as err:
+            # Should rclpy refuse an override in a way declare_all does not translate, it is
+            # still a configuration error: exit code 2 with the reason, not a traceback.
+            raise ParameterError(f'invalid parameters: {err}') from None
+        v = self.values
+        now = self._now()
+        try:
+            plan = _plan(v)
+            extension = ExtensionConfig(mode=v['trigger_mode'],
+                                        red_extension_s=v['red_extension_s'],
+                                        max_extension_s=v['max_extension_s'],
+                                        trigger_distance_m=v['trigger_distance_m'],
+                                        trigger_time_s=v['trigger_time_s'],
+                                        repeat=v['extension_repeat'])
+            gen_config = GeneratorConfig(
+                anchor_mode=v['anchor'], cycle_start=v['cycle_start'],
+                anchor_tolerance_s=v['anchor_tolerance_s'],
+                provisional_anchor_tolerance_s=v['provisional_anchor_tolerance_s'],
+                horizon_cycles=v['horizon_cycles'])
+            self.channel = V2xChannel(_channel_config(v), now)
+        except (PlanError, PlanFileError, ActuationError, ChannelError, ValueError) as err:
+            raise ParameterError(f'invalid parameters: {err}') from None
+        self.generator = SpatGenerator(plan, extension, gen_config, now)
+        self.channel.stale = v['stale']
+        self.published = 0
+        self._reported_changes = 0
+        self._delivery_timer = None
+        self._delivery_at = 0.0
+
+        self.publisher = self.create_publisher(String, SPAT, qos_for(SPAT))
+        self.create_subscription(Odometry, ODOM, self._on_odom, qos_for(ODOM))
+        self.add_post_set_parameters_callback(self._on_params_set)
+        self.timer = self.create_timer(v['publish_period_s'], self._tick)
+        self.get_logger().info(
+            f'plan red {plan.red_s} / green {plan.green_s} / yellow {plan.yellow_s} s '
+            f'(cycle {plan.cycle_s:.3f} s), stop line {plan.stop_line} m, anchor '
+            f'{v["anchor"]}, trigger {v["trigger_mode"]}, extension {v["red_extension_s"]} s '
+            f'(bound {v["max_extension_s"]} s), period {v["publish_period_s"]} s')
+        self._tick()  # the latched document is there from the first moment
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_odom(self, msg: Odometry) -> None:
+        t = to_sec(msg.header.stamp)
+        if t <= 0.0:
+            t = self._now()
+        sample = OdomSample(t, msg.pose.pose.position.x, msg.twist.twist.linear.x)
+        if not sample.valid:
+            self.get_logger().warning('odometry with NaN/inf ignored', throttle_duration_sec=5.0)
+            return
+        self.generator.on_odom(sample)
+        self._log_changes()
+
+    def _tick(self) -> None:
+        now = self._now()
+        doc = self.generator.document(now)
+        self._log_changes()
+        self.channel.send(doc, now)
+        self._deliver(now)
+
+    def _deliver(self, now: float) -> None:
+        for doc in self.channel.due(now):
+            self.publisher.publish(String(data=codec.encode(doc)))
+            self.published += 1
+        nxt = self.channel.next_delivery()
+        if nxt is None or (self._delivery_timer is not None and self._delivery_at <= nxt):
+            return
+        # One-shot timer for the earliest pending delivery: latency is not a multiple of the
+        # period in general, and with jitter a newer document may be due before an older one.
+        self._cancel_delivery_timer()
+        self._delivery_at = nxt
+        self._delivery_timer = self.create_timer(max(nxt - now, 1e-4), self._on_delivery)
+
+    def _cancel_delivery_timer(self) -> None:
+        if self._delivery_timer is not None:
+            self.destroy_timer(self._delivery_timer)
+            self._delivery_timer = None
+
+    def _on_delivery(self) -> None:
+        self._cancel_delivery_timer()
+        self._deliver(self._now())
+
+    def _log_changes(self) -> None:
+        for change in self.generator.changes[self._reported_changes:]:
+            self.get_logger().info(f'revision {change.revision}: {change.reason}')
+        self._reported_changes = len(self.generator.changes)
+
+    def _on_params_set(self, params) -> None:
+        changed = {p.name: p.value for p in params if p.name in RUNTIME}
+        if not changed:
+            return
+        self.values.update(changed)
+        self.channel.stale = self.values['stale']
+        self.channel.reconfigure(_channel_config(self.values))
+        self.get_logger().info(f'V2X degradation changed: {changed}')
+
+
+def main(args=None) -> int:
+    return run_node(lambda: SpatSimNode(), args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
