@@ -1,0 +1,253 @@
+"""dbw_bridge_node: DBW reports on CAN -> /vehicle/odom, /vehicle/accel, /dbw/status; /dbw/enable.
+
+A dedicated thread blocks on the bus and publishes odometry straight from there, so a
+VEHICLE_STATE frame reaches DDS without waiting for the executor; the executor only runs
+the 10 Hz status timer and the enable service.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import can
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from eco_common.node_main import run_node
+from eco_common.params import ParamSpec, declare_all
+from eco_common.time_util import to_time_msg
+from geometry_msgs.msg import AccelStamped
+from nav_msgs.msg import Odometry
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from std_srvs.srv import SetBool
+
+from dbw_can_bridge.bridge_core import LEVEL_ERROR, LEVEL_OK, LEVEL_WARN, BridgeCore, OdomSample
+from dbw_can_bridge.codec import DbwCodec, EncodeError, RollingCounter
+from dbw_can_bridge.protocol import SYSTEM_CMD_PERIOD_S, EcuState, Reason, Request
+from dbw_can_bridge.transport import (
+    SUPPORTED_INTERFACES,
+    TransportError,
+    open_bus,
+    resolve_transport,
+)
+from eco_common import topics
+
+PARAMS = (
+    ParamSpec('can_interface', '', 'CAN interface; empty: ECO_CAN_INTERFACE, else socketcan on '
+              'vcan0 where it exists, else udp_multicast', read_only=True,
+              choices=('', *SUPPORTED_INTERFACES)),
+    ParamSpec('can_channel', '', 'CAN channel; empty: ECO_CAN_CHANNEL, else the interface '
+              'default (vcan0, 239.74.163.2)', read_only=True),
+    ParamSpec('distance_offset_m', 0.0, 'added to the ECU distance for pose.position.x, m',
+              min=-1e6, max=1e6),
+    ParamSpec('frame_id', topics.APPROACH_FRAME, 'header.frame_id of /vehicle/odom and accel'),
+    ParamSpec('child_frame_id', 'base_link', 'child_frame_id of /vehicle/odom'),
+    ParamSpec('status_rate_hz', 10.0, '/dbw/status publication rate, Hz', min=0.5, max=100.0,
+              read_only=True),
+    ParamSpec('vehicle_state_timeout_s', 0.05, 'VEHICLE_STATE (10 ms) older than this is a '
+              'report timeout (ERROR)', min=0.011, max=10.0),
+    ParamSpec('system_report_timeout_s', 0.5, 'SYSTEM_RPT (100 ms) older than this is a '
+              'report timeout (ERROR)', min=0.11, max=10.0),
+    ParamSpec('enable_timeout_s', 1.0, '/dbw/enable waits at most this long for the ECU, s',
+              min=0.1, max=10.0),
+)
+
+_LEVELS = {LEVEL_OK: DiagnosticStatus.OK, LEVEL_WARN: DiagnosticStatus.WARN,
+           LEVEL_ERROR: DiagnosticStatus.ERROR}
+
+
+class DbwBridgeNode(Node):
+    def __init__(self):
+        super().__init__('dbw_bridge')
+        self.params = declare_all(self, PARAMS)
+        self.transport = resolve_transport(self.params['can_interface'],
+                                           self.params['can_channel'])
+        self.codec = DbwCodec()
+        self.core = BridgeCore(self.codec, self.params['distance_offset_m'],
+                               self.params['vehicle_state_timeout_s'],
+                               self.params['system_report_timeout_s'])
+        self._lock = threading.Lock()
+        self._changed = threading.Condition(self._lock)
+        self._system_counter = RollingCounter()
+        self.bus = open_bus(self.transport)
+        self.odom_pub = self.create_publisher(Odometry, topics.ODOM, topics.qos_for(topics.ODOM))
+        self.accel_pub = self.create_publisher(AccelStamped, topics.ACCEL,
+                                               topics.qos_for(topics.ACCEL))
+        self.status_pub = self.create_publisher(DiagnosticArray, topics.DBW_STATUS,
+                                                topics.qos_for(topics.DBW_STATUS))
+        # runs only after declare_all's validation accepted the change
+        self.add_post_set_parameters_callback(self._on_params_set)
+        # The service waits for the ECU; its own group keeps the status timer running.
+        self.create_service(SetBool, topics.DBW_ENABLE_SERVICE, self._on_enable,
+                            callback_group=MutuallyExclusiveCallbackGroup())
+        self.create_timer(1.0 / self.params['status_rate_hz'], self._publish_status)
+        self._running = True
+        self._rx_thread = threading.Thread(target=self._receive_loop, name='dbw_can_rx',
+                                           daemon=True)
+        self._rx_thread.start()
+        self.get_logger().info(f'bridging DBW reports from {self.transport.describe()}')
+
+    def _on_params_set(self, params) -> None:
+        for param in params:
+            with self._lock:
+                if param.name == 'distance_offset_m':
+                    self.core.distance_offset_m = float(param.value)
+                elif param.name == 'vehicle_state_timeout_s':
+                    self.core.vehicle_state_timeout_s = float(param.value)
+                elif param.name == 'system_report_timeout_s':
+                    self.core.system_report_timeout_s = float(param.value)
+            if param.name in self.params:
+                self.params[param.name] = param.value
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # ----------------------------------------------------------- CAN thread
+    def _receive_loop(self) -> None:
+        while self._running:
+            try:
+                msg = self.bus.recv(timeout=0.1)
+            except (can.CanError, OSError) as err:
+                if self._running:
+                    self.get_logger().error(f'CAN receive failed: {err}',
+                                            throttle_duration_sec=5.0)
+                    time.sleep(0.1)
+                continue
+            if msg is None:
+                continue
+            now = self._now()
+            with self._changed:
+                sample = self.core.on_frame(msg, now)
+                self._changed.notify_all()
+            if sample is not None:
+                self._publish_odom(sample)
+
+    def _publish_odom(self, sample: OdomSample) -> None:
+        stamp = to_time_msg(sample.stamp)
+        odom = Odometry()
+        odom.header.stamp = stamp
+        odom.header.frame_id = self.params['frame_id']
+        odom.child_frame_id = self.params['child_frame_id']
+        odom.pose.pose.position.x = sample.s
+        odom.pose.pose.orientation.w = 1.0
+        odom.twist.twist.linear.x = sample.v
+        self.odom_pub.publish(odom)
+        accel = AccelStamped()
+        accel.header.stamp = stamp
+        accel.header.frame_id = self.params['frame_id']
+        accel.accel.linear.x = sample.a
+        self.accel_pub.publish(accel)
+
+    # -------------------------------------------------------------- status
+    def _publish_status(self) -> None:
+        now = self._now()
+        with self._lock:
+            status = self.core.status(now)
+        msg = DiagnosticArray()
+        msg.header.stamp = to_time_msg(now)
+        entry = DiagnosticStatus(name='dbw', hardware_id=f'dbw_ecu@{self.transport.describe()}',
+                                 level=_LEVELS[status.level], message=status.message)
+        entry.values = [KeyValue(key=k, value=v) for k, v in status.values.items()]
+        msg.status = [entry]
+        self.status_pub.publish(msg)
+
+    # ------------------------------------------------------------- enable
+    def _send_system(self, request: Request) -> None:
+        with self._lock:
+            seen = self.core.last_system_cmd_counter
+        if seen is not None:
+            # another sender (the tracker) uses SYSTEM_CMD too: continue its sequence
+            self._system_counter.continue_after(seen)
+        try:
+            msg = self.codec.encode('SYSTEM_CMD', {'REQUEST': int(request)},
+                                    self._system_counter.next())
+            self.bus.send(msg)
+        except (can.CanError, EncodeError) as err:
+            raise RuntimeError(f'cannot send SYSTEM_CMD: {err}') from err
+        with self._lock:
+            self.core.last_system_cmd_counter = msg.data[6] & 0x0F
+
+    def _on_enable(self, request, response):
+        want = bool(request.data)
+        try:
+            response.success, response.message = self._handshake(want)
+        except RuntimeError as err:
+            response.success, response.message = False, str(err)
+        # rclpy binds a severity to each call site: one call per level
+        if response.success:
+            self.get_logger().info(f'/dbw/enable {want}: {response.message}')
+        else:
+            self.get_logger().warning(f'/dbw/enable {want}: {response.message}')
+        return response
+
+    def _handshake(self, enable: bool) -> tuple[bool, str]:
+        """Send the request (repeated each SYSTEM_CMD period) until the ECU confirms."""
+        deadline = time.monotonic() + self.params['enable_timeout_s']
+        with self._lock:
+            pedal = self.core.latest['THROTTLE_RPT'].signals.get('PEDAL_CMD', 0.0)
+        if enable and pedal:
+            return False, (f'refused: the pedal command is {pedal} %; the ECU enables only '
+                           'with zero pedal')
+        request = Request.ENABLE if enable else Request.DISABLE
+        while True:
+            sent_at = self._now()
+            self._send_system(request)
+            resend_at = min(deadline, time.monotonic() + SYSTEM_CMD_PERIOD_S * 1.5)
+            with self._changed:
+                while time.monotonic() < resend_at:
+                    rpt = self.core.system_report()
+                    if rpt.t >= sent_at and rpt.signals:
+                        state = EcuState(rpt.signals['STATE'])
+                        reason = rpt.signals['REASON']
+                        if enable and state is EcuState.ACTIVE:
+                            return True, 'ECU ACTIVE'
+                        if not enable and state is not EcuState.ACTIVE:
+                            return True, f'ECU {state.name}'
+                        if enable and reason == Reason.ENABLE_REJECTED:
+                            return False, (
+                                f'ECU refused the enable in state {state.name}: it needs READY '
+                                '(THROTTLE_CMD/BRAKE_CMD with ENABLE=0 flowing), zero pedal, no '
+                                'fault and no override')
+                    self._changed.wait(timeout=max(0.0, resend_at - time.monotonic()))
+            if time.monotonic() >= deadline:
+                state = self.core.ecu_state()
+                return False, (f'no confirmation within {self.params["enable_timeout_s"]} s '
+                               f'(last ECU state {state.name if state is not None else "unknown"})')
+
+    def close(self) -> None:
+        self._running = False
+        if self._rx_thread.is_alive():
+            self._rx_thread.join(timeout=1.0)
+        self.bus.shutdown()
+
+
+class _ExecutorAfterInit:
+    """Builds the MultiThreadedExecutor only once rclpy is initialised (run_node inits)."""
+
+    def __init__(self):
+        self._executor = None
+
+    def add_node(self, node) -> None:
+        self._executor = MultiThreadedExecutor(num_threads=2)
+        self._executor.add_node(node)
+
+    def spin(self) -> None:
+        self._executor.spin()
+
+
+def _make_node():
+    try:
+        return DbwBridgeNode()
+    except TransportError as err:
+        from eco_common.params import ParameterError
+        raise ParameterError(str(err)) from err
+
+
+def main(args=None) -> int:
+    return run_node(_make_node, args, executor=_ExecutorAfterInit())
+
+
+if __name__ == '__main__':
+    import sys
+    sys.exit(main())
+
