@@ -1,0 +1,179 @@
+"""One run's evaluation: window, J, J^B, stitched plan, RMSE and R/G, as a RunReport."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from eco_planner_pkg.fuel import FuelModel, UtilityWeights
+from eco_planner_pkg.trajectory import EgoState, Trajectory
+
+from eval_recorder import metrics as M
+from eval_recorder.bag_reader import RunData, spat_revisions
+
+KINDS = ('auto', 'robustness', 'resilience', 'both')
+DEFAULT_STOP_LINE = 160.0
+DEFAULT_EXIT_DISTANCE = 30.0
+
+
+@dataclass(frozen=True)
+class EvalOptions:
+    w1: float | None = None                 # None: card evaluation.w1, else 1
+    w2: float | None = None
+    fuel: FuelModel | None = None            # None: METHOD.md coefficients
+    end_s: float | None = None               # None: card stop_line + exit_distance, else 190
+    kind: str = 'auto'
+    baseline: RunData | None = None          # J^B from this run's executed trajectory
+
+
+@dataclass
+class RunReport:
+    run: str
+    kind: str
+    kind_reason: str
+    config: M.EvalConfig
+    executed: M.TrajectoryMetrics
+    benchmark: M.TrajectoryMetrics
+    benchmark_source: str
+    stitched: M.StitchedMetrics
+    tracking: M.Tracking
+    indicators: list[M.Indicator]
+    spat_revisions: list[int]
+    n_plans: int
+    notes: list[str] = field(default_factory=list)
+    planner_status: dict = field(default_factory=dict)
+    # kept for the plots, not serialised
+    executed_traj: Trajectory | None = None
+    benchmark_traj: Trajectory | None = None
+    plans: list[Trajectory] = field(default_factory=list)
+    spat: list = field(default_factory=list)
+
+
+def _card_value(card: dict | None, *path, default=None):
+    node = card or {}
+    for key in path:
+        if not isinstance(node, dict) or key not in node:
+            return default
+        node = node[key]
+    return node
+
+
+def resolve_config(run: RunData, options: EvalOptions) -> tuple[M.EvalConfig, list[str]]:
+    notes = []
+    card = run.card
+    w1 = options.w1 if options.w1 is not None else _card_value(card, 'evaluation', 'w1')
+    w2 = options.w2 if options.w2 is not None else _card_value(card, 'evaluation', 'w2')
+    if w1 is None or w2 is None:
+        notes.append('weights: METHOD.md defaults (no card value)')
+    weights = UtilityWeights(float(1.0 if w1 is None else w1), float(1.0 if w2 is None else w2))
+    end_s = options.end_s
+    if end_s is None:
+        stop_line = _card_value(card, 'scenario', 'stop_line', default=DEFAULT_STOP_LINE)
+        exit_d = _card_value(card, 'scenario', 'exit_distance', default=DEFAULT_EXIT_DISTANCE)
+        end_s = float(stop_line) + float(exit_d)
+    return M.EvalConfig(weights=weights, fuel=options.fuel or FuelModel(), s_end=float(end_s)), notes
+
+
+def choose_kind(run: RunData, requested: str, t0: float, t_end: float) -> tuple[list[str], str]:
+    """Which indicators to compute, and why."""
+    if requested == 'robustness':
+        return ['R'], 'requested (--kind robustness)'
+    if requested == 'resilience':
+        return ['G'], 'requested (--kind resilience)'
+    if requested == 'both':
+        return ['R', 'G'], 'requested (--kind both)'
+    card_kind = run.run_kind_from_card
+    if card_kind in ('robustness', 'resilience', 'both'):
+        return {'robustness': ['R'], 'resilience': ['G'], 'both': ['R', 'G']}[card_kind], \
+            f'card run.kind = {card_kind}'
+    revisions = spat_revisions(run.spat, t0, t_end)
+    if len(revisions) > 1:
+        return ['G'], f'SPaT revision changed during the window ({revisions})'
+    return ['R'], 'SPaT revision constant during the window'
+
+
+def summarize_planner_status(status: list[tuple[float, dict[str, str]]]) -> dict:
+    """Solve times and fallbacks from /planning/status 'planner' entries."""
+    if not status:
+        return {}
+    solve = []
+    fallbacks = 0
+    for _t, values in status:
+        try:
+            solve.append(float(values.get('solve_ms', 'nan')))
+        except ValueError:
+            pass
+        if str(values.get('fallback', '')).lower() in ('true', '1', 'yes'):
+            fallbacks += 1
+    solve = [x for x in solve if math.isfinite(x)]
+    plugins = sorted({v.get('plugin', '') for _t, v in status} - {''})
+    summary = {'messages': len(status), 'fallbacks': fallbacks, 'plugins': plugins}
+    if solve:
+        solve.sort()
+        summary.update(solve_ms_median=solve[len(solve) // 2], solve_ms_max=solve[-1])
+    return summary
+
+
+def regenerate_benchmark(run: RunData, cfg: M.EvalConfig, t0: float, v0: float) -> Trajectory:
+    from eco_planner_pkg.plugin_api import PlannerLimits
+    from eco_planner_pkg.plugins.stop_and_go import simulate_benchmark
+
+    if not run.spat:
+        raise M.EvaluationError(f'{run.source}: no valid SPaT recorded, so J^B cannot be '
+                                'regenerated; pass --baseline RUN')
+    card = run.card
+    stop_line = float(_card_value(card, 'scenario', 'stop_line', default=DEFAULT_STOP_LINE))
+    planner_params = _card_value(card, 'planner', 'params', default={}) or {}
+    kwargs = {'stop_line': stop_line, 'exit_s': max(cfg.s_end, stop_line + 1e-3)}
+    for key in ('v_exp', 'v_max', 'a_min', 'a_max', 'j_min', 'j_max'):
+        if key in planner_params:
+            kwargs[key] = float(planner_params[key])
+    limits = PlannerLimits(**kwargs)
+    start = EgoState(s=cfg.s_start, v=max(v0, 0.0), a=0.0, stamp=t0)
+    return simulate_benchmark(run.spat, start, cfg.s_end, limits)
+
+
+def evaluate_run(run: RunData, options: EvalOptions | None = None) -> RunReport:
+    options = options or EvalOptions()
+    if run.executed is None or len(run.executed) < 2:
+        raise M.EvaluationError(f'{run.source}: no executed trajectory (/vehicle/odom has '
+                                f'{run.topic_counts.get("/vehicle/odom", 0)} messages)')
+    cfg, notes = resolve_config(run, options)
+    notes = list(run.notes) + notes
+    if run.truncated:
+        notes.append('bag truncated (recorder killed): evaluated the readable chunks')
+    executed = run.executed.as_trajectory()
+    exec_metrics = M.trajectory_metrics(executed, cfg)
+    if not exec_metrics.complete:
+        notes.append(f'executed trajectory ends at s = {executed.s[-1]:.2f} m, before the end '
+                     f'point {cfg.s_end} m: T_pass and E cover the recorded part only')
+    t0, t_end = exec_metrics.t_start, exec_metrics.t_end
+    v0 = float(executed.sample(t0).v)
+    if options.baseline is not None:
+        if options.baseline.executed is None:
+            raise M.EvaluationError(f'baseline {options.baseline.source} has no /vehicle/odom')
+        bench_traj = options.baseline.executed.as_trajectory()
+        source = f'baseline run {options.baseline.source}'
+    else:
+        bench_traj = regenerate_benchmark(run, cfg, t0, v0)
+        source = 'stop_and_go.simulate_benchmark over the recorded SPaT'
+    bench_metrics = M.trajectory_metrics(bench_traj, cfg)
+    if not bench_metrics.complete:
+        notes.append('J^B does not reach the end point')
+    stitched = M.stitched_plan(run.plans, cfg)
+    if not run.plans:
+        notes.append('no plans recorded on /planning/trajectory')
+    elif not stitched.complete:
+        notes.append('the stitched plan does not reach the end point')
+    tracking = M.tracking_errors(executed, run.plans, t0, t_end)
+    names, reason = choose_kind(run, options.kind, t0, t_end)
+    indicators = [M.indicator(n, exec_metrics.utility, bench_metrics.utility, stitched.utility)
+                  for n in names]
+    if math.isnan(stitched.delta_median):
+        notes.append('δ unknown (fewer than two plans)')
+    return RunReport(run.source, '/'.join(names), reason, cfg, exec_metrics, bench_metrics,
+                     source, stitched, tracking, indicators,
+                     spat_revisions(run.spat, t0, t_end), len(run.plans), notes,
+                     planner_status=summarize_planner_status(run.planning_status),
+                     executed_traj=executed, benchmark_traj=bench_traj, plans=run.plans,
+                     spat=run.spat)
+

@@ -1,0 +1,220 @@
+"""The evaluation of METHOD.md as pure functions over Trajectory objects.
+
+- Window: every trajectory is cut by distance, from s_start (zone entry, 0) to s_end
+  (stop line + 30 m by default). t0 is when the executed s crosses s_start.
+- U(J) = w1·(−T_pass) + w2·(−E(J)), E by FuelModel.energy (trapezoid over the samples).
+- Stitched plan: the first-δ segment (t, t_next] of every plan J*_t, each cut to the same
+  distance window; the last plan runs to the end distance. Σ U over the segments.
+- R or G = (U(J) − U(J^B)) / (Σ U(J*_t(t, t+δ]) − U(J^B)).
+- RMSE: at every executed sample in the window, against the plan in force then (the
+  latest plan with stamp ≤ τ).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from eco_planner_pkg.fuel import FuelModel, UtilityWeights
+from eco_planner_pkg.trajectory import Trajectory
+
+
+class EvaluationError(ValueError):
+    """The inputs do not allow an evaluation (e.g. the vehicle never entered the zone)."""
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    weights: UtilityWeights = field(default_factory=UtilityWeights)
+    fuel: FuelModel = field(default_factory=FuelModel)
+    s_start: float = 0.0
+    s_end: float = 190.0
+    stop_speed: float = 0.1   # below this the vehicle counts as stopped (m/s)
+    go_speed: float = 0.5     # above this it is moving again (hysteresis against noise)
+
+    def as_dict(self) -> dict:
+        return {'weights': self.weights.as_dict(), 'fuel_coefficients': self.fuel.as_dict(),
+                'window_s': [self.s_start, self.s_end], 'stop_speed': self.stop_speed,
+                'go_speed': self.go_speed}
+
+
+@dataclass(frozen=True)
+class TrajectoryMetrics:
+    t_start: float
+    t_end: float
+    t_pass: float
+    energy: float
+    utility: float
+    stops: int
+    complete: bool          # reached the end distance
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class PlanSegment:
+    stamp: float
+    t_from: float
+    t_to: float
+    duration: float
+    energy: float
+    utility: float
+
+
+@dataclass(frozen=True)
+class StitchedMetrics:
+    segments: tuple[PlanSegment, ...]
+    duration: float
+    energy: float
+    utility: float
+    complete: bool
+    delta_median: float
+
+    def as_dict(self) -> dict:
+        return {'n_segments': len(self.segments), 'duration': self.duration,
+                'energy': self.energy, 'utility': self.utility, 'complete': self.complete,
+                'delta_median': self.delta_median}
+
+
+@dataclass(frozen=True)
+class Tracking:
+    t: np.ndarray
+    e_s: np.ndarray
+    e_v: np.ndarray
+    rmse_s: float
+    rmse_v: float
+    max_abs_e_s: float
+
+
+@dataclass(frozen=True)
+class Indicator:
+    name: str                 # 'R' or 'G'
+    value: float | None
+    reason: str = ''
+
+
+def crossing_time(t: np.ndarray, s: np.ndarray, target: float) -> float | None:
+    """First time s reaches `target`, linearly interpolated; None when it never does."""
+    if len(t) == 0:
+        return None
+    if s[0] >= target:
+        return float(t[0])
+    above = np.nonzero(s >= target)[0]
+    if len(above) == 0:
+        return None
+    i = int(above[0])
+    s0, s1 = s[i - 1], s[i]
+    frac = (target - s0) / (s1 - s0) if s1 != s0 else 1.0
+    return float(t[i - 1] + frac * (t[i] - t[i - 1]))
+
+
+def cut_by_distance(traj: Trajectory, s_from: float, s_to: float) -> tuple[Trajectory, bool] | None:
+    """The part of `traj` between s_from and s_to; (part, reached_s_to) or None if empty."""
+    t_a = crossing_time(traj.t, traj.s, s_from)
+    if t_a is None:
+        return None
+    t_b = crossing_time(traj.t, traj.s, s_to)
+    complete = t_b is not None
+    if t_b is None:
+        t_b = traj.end_time
+    if t_b <= t_a:
+        return None
+    return traj.window(t_a, t_b), complete
+
+
+def count_stops(v: np.ndarray, stop_speed: float, go_speed: float) -> int:
+    stops = 0
+    moving = bool(len(v)) and v[0] > stop_speed
+    for speed in v:
+        if moving and speed < stop_speed:
+            stops += 1
+            moving = False
+        elif not moving and speed > go_speed:
+            moving = True
+    return stops
+
+
+def trajectory_metrics(traj: Trajectory, cfg: EvalConfig) -> TrajectoryMetrics:
+    """Metrics of one trajectory over the distance window [s_start, s_end]."""
+    cut = cut_by_distance(traj, cfg.s_start, cfg.s_end)
+    if cut is None:
+        raise EvaluationError(f'trajectory {traj.planner or ""} never enters the window '
+                              f'[{cfg.s_start}, {cfg.s_end}] m (s from {traj.s[0]:.2f} to '
+                              f'{traj.s[-1]:.2f} m)')
+    part, complete = cut
+    t_pass = part.end_time - float(part.t[0])
+    energy = cfg.fuel.energy(part.t, part.v, part.a)
+    return TrajectoryMetrics(float(part.t[0]), part.end_time, t_pass, energy,
+                             cfg.weights.utility(t_pass, energy),
+                             count_stops(part.v, cfg.stop_speed, cfg.go_speed), complete)
+
+
+def stitched_plan(plans: list[Trajectory], cfg: EvalConfig) -> StitchedMetrics:
+    """Σ over plans of U(J*_t over (t, t_next]), each segment cut to the distance window."""
+    plans = sorted(plans, key=lambda p: p.stamp)
+    segments: list[PlanSegment] = []
+    complete = False
+    deltas = np.diff([p.stamp for p in plans]) if len(plans) > 1 else np.array([])
+    for i, plan in enumerate(plans):
+        t_from = max(plan.stamp, float(plan.t[0]))
+        t_to = plans[i + 1].stamp if i + 1 < len(plans) else plan.end_time
+        t_to = min(t_to, plan.end_time)
+        if t_to <= t_from:
+            continue
+        first = plan.window(t_from, t_to)
+        if len(first) < 2:
+            continue
+        cut = cut_by_distance(first, cfg.s_start, cfg.s_end)
+        if cut is None:
+            continue
+        part, reached_end = cut
+        duration = part.end_time - float(part.t[0])
+        if duration <= 0:
+            continue
+        energy = cfg.fuel.energy(part.t, part.v, part.a)
+        segments.append(PlanSegment(plan.stamp, float(part.t[0]), part.end_time, duration,
+                                    energy, cfg.weights.utility(duration, energy)))
+        if reached_end:
+            complete = True
+            break  # later plans start past the end point
+    duration = sum(seg.duration for seg in segments)
+    energy = sum(seg.energy for seg in segments)
+    return StitchedMetrics(tuple(segments), duration, energy,
+                           sum(seg.utility for seg in segments), complete,
+                           float(np.median(deltas)) if len(deltas) else math.nan)
+
+
+def tracking_errors(executed: Trajectory, plans: list[Trajectory], t_from: float,
+                    t_to: float) -> Tracking:
+    """e = executed − plan in force, at every executed sample in [t_from, t_to]."""
+    plans = sorted(plans, key=lambda p: p.stamp)
+    stamps = np.array([p.stamp for p in plans])
+    ts, es, ev = [], [], []
+    inside = (executed.t >= t_from) & (executed.t <= t_to)
+    for tau, s, v in zip(executed.t[inside], executed.s[inside], executed.v[inside],
+                         strict=True):
+        k = int(np.searchsorted(stamps, tau, side='right')) - 1
+        if k < 0:
+            continue
+        plan = plans[k]
+        if tau > plan.end_time:
+            continue
+        ref = plan.sample(tau)
+        ts.append(tau)
+        es.append(s - ref.s)
+        ev.append(v - ref.v)
+    e_s = np.asarray(es)
+    e_v = np.asarray(ev)
+    if len(e_s) == 0:
+        return Tracking(np.asarray(ts), e_s, e_v, math.nan, math.nan, math.nan)
+    return Tracking(np.asarray(ts), e_s, e_v, float(np.sqrt(np.mean(e_s ** 2))),
+                    float(np.sqrt(np.mean(e_v ** 2))), float(np.max(np.abs(e_s))))
+
+
+def indicator(name: str, u_executed: float, u_benchmark: float, u_stitched: float) -> Indicator:
+    denominator = u_stitched - u_benchmark
+    if not math.isfinite(denominator) or abs(denominator) < 1e-9:
+        return Indicator(name, None, 'the plans promise no gain over the benchmark '
+                                     f'(Σ U(J*) − U(J^B) = {denominator:.3g})')
+    return Indicator(name, (u_executed - u_benchmark) / denominator)

@@ -1,0 +1,150 @@
+"""report.json, report.md (paper-style row) and CSV, for one run or a combined table."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+
+from eval_recorder.evaluate import RunReport
+
+COLUMNS = ('run', 'kind', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'R', 'G', 'RMSE_v', 'E', 'E^B',
+           'T_pass', 'T_pass^B', 'stops', 'stops^B', 'w1', 'w2', 'window_m', 'delta_s')
+
+
+def _num(value):
+    if value is None:
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def report_dict(r: RunReport) -> dict:
+    return {
+        'run': r.run,
+        'kind': r.kind,
+        'kind_reason': r.kind_reason,
+        'indicators': {i.name: {'value': _num(i.value), 'reason': i.reason}
+                       for i in r.indicators},
+        'utility': {'executed': r.executed.utility, 'benchmark': r.benchmark.utility,
+                    'stitched_plan': r.stitched.utility},
+        'executed': r.executed.as_dict(),
+        'benchmark': {**r.benchmark.as_dict(), 'source': r.benchmark_source},
+        'stitched_plan': r.stitched.as_dict(),
+        'tracking': {'rmse_s': _num(r.tracking.rmse_s), 'rmse_v': _num(r.tracking.rmse_v),
+                     'max_abs_e_s': _num(r.tracking.max_abs_e_s),
+                     'samples': int(len(r.tracking.t))},
+        'config': {**r.config.as_dict(), 'delta_median_s': _num(r.stitched.delta_median),
+                   'evaluation_window': {
+                       't0': r.executed.t_start, 't_end': r.executed.t_end,
+                       's_start': r.config.s_start, 's_end': r.config.s_end,
+                       'definition': 't0 when the executed s crosses s_start; every '
+                                     'trajectory is cut by distance at s_start and s_end'}},
+        'spat_revisions': r.spat_revisions,
+        'n_plans': r.n_plans,
+        'planner_status': r.planner_status,
+        'notes': r.notes,
+    }
+
+
+def table_row(r: RunReport) -> dict:
+    ind = {i.name: _num(i.value) for i in r.indicators}
+    return {
+        'run': r.run, 'kind': r.kind, 'U(J)': r.executed.utility, 'U(J^B)': r.benchmark.utility,
+        'U(J*)': r.stitched.utility, 'RMSE_s': _num(r.tracking.rmse_s), 'R': ind.get('R'),
+        'G': ind.get('G'), 'RMSE_v': _num(r.tracking.rmse_v), 'E': r.executed.energy,
+        'E^B': r.benchmark.energy, 'T_pass': r.executed.t_pass,
+        'T_pass^B': r.benchmark.t_pass, 'stops': r.executed.stops,
+        'stops^B': r.benchmark.stops, 'w1': r.config.weights.w_time,
+        'w2': r.config.weights.w_fuel, 'window_m': f'{r.config.s_start:g}-{r.config.s_end:g}',
+        'delta_s': _num(r.stitched.delta_median),
+    }
+
+
+def _fmt(value) -> str:
+    if value is None:
+        return '–'
+    if isinstance(value, float):
+        return f'{value:.4f}' if abs(value) < 1000 else f'{value:.1f}'
+    return str(value)
+
+
+def markdown_table(reports: list[RunReport]) -> str:
+    head = ('| run | kind | U(J) | U(J^B) | U(J*) | RMSE (m) | R/G | RMSE v (m/s) | E | T_pass (s) '
+            '| stops |')
+    rule = '|' + '|'.join(['---'] * 11) + '|'
+    lines = [head, rule]
+    for r in reports:
+        row = table_row(r)
+        rg = ' / '.join(f'{i.name} = {_fmt(_num(i.value))}' for i in r.indicators)
+        lines.append('| ' + ' | '.join([
+            Path(r.run).name or r.run, r.kind, _fmt(row['U(J)']), _fmt(row['U(J^B)']),
+            _fmt(row['U(J*)']), _fmt(row['RMSE_s']), rg, _fmt(row['RMSE_v']), _fmt(row['E']),
+            _fmt(row['T_pass']), str(row['stops'])]) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
+def markdown_report(r: RunReport) -> str:
+    d = report_dict(r)
+    cfg = d['config']
+    lines = [f'# Evaluation of {r.run}', '', markdown_table([r]), '## What was used', '',
+             f'- indicator: {r.kind} ({r.kind_reason})',
+             f'- weights: w1 = {cfg["weights"]["w1"]}, w2 = {cfg["weights"]["w2"]}',
+             '- fuel coefficients: ' + ', '.join(f'{k} = {v}' for k, v in
+                                                 cfg['fuel_coefficients'].items()),
+             f'- evaluation window: s from {r.config.s_start:g} m to {r.config.s_end:g} m '
+             f'(t0 = {r.executed.t_start:.3f} s, end = {r.executed.t_end:.3f} s); every '
+             'trajectory cut by distance',
+             f'- δ (median planning period): {_fmt(_num(r.stitched.delta_median))} s; '
+             f'{len(r.stitched.segments)} plan segments of {r.n_plans} plans',
+             f'- J^B: {r.benchmark_source}',
+             f'- SPaT revisions in the window: {r.spat_revisions}',
+             '- planner status: ' + (', '.join(f'{k} = {v}' for k, v in r.planner_status.items())
+                                     or 'none recorded'),
+             '', '## Figures', '',
+             '| | executed J | benchmark J^B | stitched plan |', '|---|---|---|---|',
+             f'| T_pass (s) | {_fmt(r.executed.t_pass)} | {_fmt(r.benchmark.t_pass)} | '
+             f'{_fmt(r.stitched.duration)} |',
+             f'| E | {_fmt(r.executed.energy)} | {_fmt(r.benchmark.energy)} | '
+             f'{_fmt(r.stitched.energy)} |',
+             f'| U | {_fmt(r.executed.utility)} | {_fmt(r.benchmark.utility)} | '
+             f'{_fmt(r.stitched.utility)} |',
+             f'| stops | {r.executed.stops} | {r.benchmark.stops} | |',
+             '', f'Tracking: position RMSE {_fmt(_num(r.tracking.rmse_s))} m, speed RMSE '
+             f'{_fmt(_num(r.tracking.rmse_v))} m/s, max |e_s| '
+             f'{_fmt(_num(r.tracking.max_abs_e_s))} m over {len(r.tracking.t)} samples.', '']
+    for i in r.indicators:
+        if i.value is None:
+            lines.append(f'{i.name} undefined: {i.reason}')
+    if r.notes:
+        lines += ['## Notes', ''] + [f'- {n}' for n in r.notes]
+    return '\n'.join(lines) + '\n'
+
+
+def csv_text(reports: list[RunReport]) -> str:
+    out = io.StringIO()
+    writer = csv.DictWriter(out, fieldnames=list(COLUMNS))
+    writer.writeheader()
+    for r in reports:
+        row = table_row(r)
+        writer.writerow({k: ('' if row[k] is None else row[k]) for k in COLUMNS})
+    return out.getvalue()
+
+
+def write_run_report(r: RunReport, out_dir: Path) -> list[Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [out_dir / 'report.json', out_dir / 'report.md', out_dir / 'report.csv']
+    paths[0].write_text(json.dumps(report_dict(r), indent=2) + '\n')
+    paths[1].write_text(markdown_report(r))
+    paths[2].write_text(csv_text([r]))
+    return paths
+
+
+def write_combined(reports: list[RunReport], out_dir: Path) -> list[Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [out_dir / 'combined.json', out_dir / 'combined.md', out_dir / 'combined.csv']
+    paths[0].write_text(json.dumps([report_dict(r) for r in reports], indent=2) + '\n')
+    paths[1].write_text('# Combined evaluation\n\n' + markdown_table(reports))
+    paths[2].write_text(csv_text(reports))
+    return paths

@@ -1,0 +1,159 @@
+"""eco-eval end to end on synthetic bags (real messages, real files), and reader errors."""
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from eco_common.time_util import to_time_msg
+from eco_planner_pkg.fuel import FuelModel
+from eco_planner_pkg.msg_conversion import msg_to_trajectory, trajectory_to_msg
+from eco_planner_pkg.trajectory import Trajectory
+from eval_recorder.bag_reader import RunLoadError, load_run
+from eval_recorder.mcap_bag import BagOptions, BagWriter, TopicInfo
+from eval_recorder.synthetic import SignalTiming, cruise, stop_and_go, write_synthetic_run
+from geometry_msgs.msg import AccelStamped
+from nav_msgs.msg import Odometry
+from rclpy.serialization import serialize_message
+
+from eval_recorder import evaluate_cli, fast_cdr
+
+CARD_R = {'name': 'synthetic', 'run': {'kind': 'robustness'}, 'evaluation': {'w1': 1.0, 'w2': 1.0}}
+
+
+@pytest.fixture(scope='module')
+def cruise_run(tmp_path_factory):
+    return write_synthetic_run(tmp_path_factory.mktemp('runs') / 'cruise', duration=28.0,
+                               reference=cruise(8.0), card=CARD_R)
+
+
+def test_fast_cdr_matches_rclpy_and_msg_conversion():
+    for n in (1, 2, 7, 200):
+        t = 50.0 + np.arange(n) * 0.1
+        plan = Trajectory.from_arrays(t, np.linspace(0, 9, n), np.linspace(3, 4, n),
+                                      np.linspace(-1, 1, n), 50.0)
+        msg = trajectory_to_msg(plan)
+        stamp, names, t_rel, s, v, a = fast_cdr.joint_trajectory(serialize_message(msg))
+        ref = msg_to_trajectory(msg)
+        assert names == ['s'] and stamp == ref.stamp
+        assert np.array_equal(stamp + t_rel, ref.t) and np.array_equal(s, ref.s)
+        assert np.array_equal(v, ref.v) and np.array_equal(a, ref.a)
+    msg = trajectory_to_msg(plan)
+    msg.points[3].velocities = []             # general path: a point without velocity
+    msg.points[4].effort = [1.0, 2.0]
+    _stamp, _names, _t, s, v, a = fast_cdr.joint_trajectory(serialize_message(msg))
+    assert np.isnan(v[3]) and np.array_equal(s, plan.s) and np.array_equal(a, plan.a)
+    assert np.array_equal(np.delete(v, 3), np.delete(plan.v, 3))
+    with pytest.raises(ValueError, match='NaN'):
+        msg_to_trajectory(msg)  # the shared conversion rejects such a plan; so does the reader
+    odom = Odometry()
+    odom.header.stamp = to_time_msg(12.25)
+    odom.header.frame_id = 'approach'
+    odom.child_frame_id = 'base_link'
+    odom.pose.pose.position.x = 3.5
+    odom.twist.twist.linear.x = 7.25
+    assert fast_cdr.odometry(serialize_message(odom)) == (12.25, 3.5, 7.25)
+    acc = AccelStamped()
+    acc.header.stamp = to_time_msg(1.5)
+    acc.accel.linear.x = -0.75
+    assert fast_cdr.accel_stamped(serialize_message(acc)) == (1.5, -0.75)
+    with pytest.raises(fast_cdr.CdrError):
+        fast_cdr.odometry(b'\x00\x01\x00\x00\x01')
+
+
+def test_eco_eval_cruise_run_gives_r_one_and_exact_fuel(cruise_run, capsys):
+    assert evaluate_cli.main([str(cruise_run), '--no-plots']) == 0
+    report = json.loads((cruise_run / 'report.json').read_text())
+    assert report['kind'] == 'R' and 'card' in report['kind_reason']
+    assert report['indicators']['R']['value'] == pytest.approx(1.0, abs=1e-9)
+    f = FuelModel()
+    rate = f.alpha + f.beta * 8 + f.gamma * 64
+    # s = -10 + 8 t: the window 0..190 m is 23.75 s of cruise
+    assert report['executed']['t_pass'] == pytest.approx(23.75, abs=1e-9)
+    assert report['executed']['energy'] == pytest.approx(rate * 23.75, rel=1e-9)
+    assert report['tracking']['rmse_s'] == pytest.approx(0.0, abs=1e-9)
+    assert report['benchmark']['stops'] == 1          # J^B stops at the red line
+    assert report['config']['weights'] == {'w1': 1.0, 'w2': 1.0}
+    assert report['config']['window_s'] == [0.0, 190.0]
+    assert report['planner_status'] == {'messages': 280, 'fallbacks': 0,
+                                        'plugins': ['synthetic'], 'solve_ms_median': 2.5,
+                                        'solve_ms_max': 2.5}
+    md = (cruise_run / 'report.md').read_text()
+    assert '| U(J) | U(J^B) | U(J*) | RMSE (m) | R/G |' in md and 'R = 1.0000' in md
+    row = next(csv.DictReader((cruise_run / 'report.csv').open()))
+    assert float(row['R']) == pytest.approx(1.0, abs=1e-9)
+    assert 'R = 1.0000' in capsys.readouterr().out
+
+
+def test_options_are_used_and_reported(cruise_run):
+    assert evaluate_cli.main([str(cruise_run), '--no-plots', '--w1', '0.5', '--w2', '2',
+                              '--end-s', '150', '--kind', 'resilience',
+                              '--fuel-coeffs', '0.1,0,0,0,0']) == 0
+    report = json.loads((cruise_run / 'report.json').read_text())
+    assert report['kind'] == 'G'
+    assert report['config']['weights'] == {'w1': 0.5, 'w2': 2.0}
+    assert report['config']['fuel_coefficients']['alpha'] == 0.1
+    assert report['executed']['t_pass'] == pytest.approx(150 / 8, abs=1e-9)
+    assert report['executed']['energy'] == pytest.approx(0.1 * 150 / 8, rel=1e-9)
+    assert report['utility']['executed'] == pytest.approx(-0.5 * 150 / 8 - 2 * 0.1 * 150 / 8)
+
+
+def test_offset_execution_red_extension_and_combined_table(tmp_path, cruise_run):
+    ext = write_synthetic_run(tmp_path / 'extended', duration=62.0, reference=stop_and_go(),
+                              executed=stop_and_go(wait=21.0), offset_s=0.0,
+                              timing=SignalTiming(extension_s=2.0, extension_at=20.0))
+    shifted = write_synthetic_run(tmp_path / 'shifted', duration=28.0, reference=cruise(8.0),
+                                  offset_s=0.5)
+    out = tmp_path / 'table'
+    assert evaluate_cli.main([str(ext), str(shifted), str(cruise_run), '--out', str(out)]) == 0
+    combined = json.loads((out / 'combined.json').read_text())
+    assert [r['kind'] for r in combined] == ['G', 'R', 'R']
+    assert 'revision changed' in combined[0]['kind_reason']
+    assert combined[1]['tracking']['rmse_s'] == pytest.approx(0.5, abs=1e-9)
+    assert combined[0]['executed']['stops'] == 1
+    for name in ('plan_vs_actual.png', 'time_space.png', 'tracking_error.png', 'report.md'):
+        assert (out / 'extended' / name).stat().st_size > 1000
+    assert len((out / 'combined.md').read_text().splitlines()) == 2 + 2 + 3
+
+
+def test_baseline_run_replaces_the_regenerated_benchmark(tmp_path, cruise_run):
+    slow = write_synthetic_run(tmp_path / 'slow', duration=45.0, reference=cruise(5.0))
+    assert evaluate_cli.main([str(cruise_run), '--baseline', str(slow), '--no-plots']) == 0
+    report = json.loads((cruise_run / 'report.json').read_text())
+    assert report['benchmark']['source'].startswith('baseline run')
+    assert report['benchmark']['t_pass'] == pytest.approx(190 / 5, abs=1e-9)
+
+
+def test_truncated_and_foreign_files_give_clear_errors(tmp_path, cruise_run, capsys):
+    data = (cruise_run / 'run.mcap').read_bytes()
+    torn = tmp_path / 'torn.mcap'
+    torn.write_bytes(data[:len(data) // 2])
+    with pytest.raises(RunLoadError, match='truncated MCAP.*--allow-truncated'):
+        load_run(torn)
+    partial = load_run(torn, allow_truncated=True)
+    assert partial.truncated and 0 < len(partial.executed) < 28 * 50
+    foreign = tmp_path / 'foreign.mcap'
+    foreign.write_text('{"not": "an mcap"}')
+    with pytest.raises(RunLoadError, match='not an MCAP file'):
+        load_run(foreign)
+    other = tmp_path / 'other'
+    bag = BagWriter(other, BagOptions())
+    bag.add_topic(TopicInfo('/x', 'std_msgs/msg/String'))
+    bag.close()
+    with pytest.raises(RunLoadError, match='no such file'):
+        load_run(tmp_path / 'missing')
+    assert evaluate_cli.main([str(other), '--no-plots']) == 1
+    assert 'no executed trajectory' in capsys.readouterr().err
+    assert evaluate_cli.main([str(foreign)]) == 1
+
+
+def test_non_ros2_profile_is_refused(tmp_path):
+    from mcap.writer import Writer
+    path = tmp_path / 'plain.mcap'
+    with open(path, 'wb') as handle:
+        writer = Writer(handle)
+        writer.start(profile='ros1', library='test')
+        writer.finish()
+    with pytest.raises(RunLoadError, match="profile 'ros1'"):
+        load_run(path)

@@ -1,0 +1,66 @@
+"""eco-replay: schedule, and a live replay recorded again by eval_recorder_node."""
+from __future__ import annotations
+
+import signal
+import time
+
+import pytest
+from eval_recorder.bag_reader import RawMessage
+from eval_recorder.replay import load_replay, main, schedule
+from eval_recorder.synthetic import cruise, write_synthetic_run
+from mcap.reader import make_reader
+
+
+def test_schedule_keeps_recorded_spacing_scaled_by_rate():
+    msgs = [RawMessage('/a', 'std_msgs/msg/String', t, t, b'') for t in (10**9, 2 * 10**9,
+                                                                         4 * 10**9)]
+    assert schedule(msgs, 1.0) == [0.0, 1.0, 3.0]
+    assert schedule(msgs, 2.0) == [0.0, 0.5, 1.5]
+
+
+def test_bad_arguments(tmp_path, capsys):
+    assert main([str(tmp_path / 'missing')]) == 1
+    assert 'no such file' in capsys.readouterr().err
+    assert main([str(tmp_path), '--rate', '0']) == 2
+
+
+@pytest.mark.multiprocess
+@pytest.mark.slow
+def test_replay_is_recorded_back_byte_identical(isolated_net, tmp_path):
+    run = write_synthetic_run(tmp_path / 'src', duration=3.0, reference=cruise(8.0),
+                              odom_rate=50.0, plan_period=0.5, horizon=2.0)
+    plan = load_replay(str(run), None, False)
+    out = tmp_path / 'again'
+    recorder = isolated_net.popen(isolated_net.python(
+        '-m', 'eval_recorder.recorder_node', '--ros-args', '-p', f'output_dir:={out}',
+        '-p', 'topics:=[/vehicle/odom,/vehicle/accel,/planning/trajectory,/spat,/clock]'),
+        stdout=open(tmp_path / 'rec.log', 'w'), stderr=open(tmp_path / 'rec.err', 'w'))
+    while not (out / 'metadata.yaml').exists():
+        time.sleep(0.05)
+    started = time.monotonic()
+    result = isolated_net.run(isolated_net.python(
+        '-m', 'eval_recorder.replay', str(run), '--rate', '2', '--clock', '--start-delay', '3'),
+        timeout=60)
+    elapsed = time.monotonic() - started
+    assert result.returncode == 0, result.stderr
+    time.sleep(0.5)
+    assert isolated_net.stop(recorder, signal.SIGINT, timeout=20) == 0
+    with open(out / 'run.mcap', 'rb') as handle:
+        got: dict[str, list[bytes]] = {}
+        clock_times = []
+        for _s, channel, message in make_reader(handle).iter_messages(log_time_order=True):
+            if channel.topic == '/clock':
+                clock_times.append(message.log_time)
+            else:
+                got.setdefault(channel.topic, []).append(bytes(message.data))
+    expected: dict[str, list[bytes]] = {}
+    for m in plan.messages:
+        # DDS pads a serialized payload to a multiple of 4 bytes on the wire (with zeros)
+        expected.setdefault(m.topic, []).append(m.data + bytes(-len(m.data) % 4))
+    for topic in ('/planning/trajectory', '/spat'):   # reliable: every message, in order
+        assert got[topic] == expected[topic]
+    for topic in ('/vehicle/odom', '/vehicle/accel'):  # best effort: in order, none invented
+        assert len(got[topic]) >= 0.9 * len(expected[topic])
+        assert all(b in expected[topic] for b in got[topic])
+    assert clock_times, '/clock was not published'
+    assert elapsed >= 3.0 + 3.0 / 2 * 0.9  # start delay + 3 s of data at rate 2
