@@ -25,5 +25,10 @@ setup(
             'eco_planner_node = eco_planner_pkg.node:main',
             'eco-bench = eco_planner_pkg.bench:main',
         ],
+        'eco_planner.planners': [
+            'stop_and_go = eco_planner_pkg.plugins.stop_and_go:StopAndGoPlanner',
+            'analytical = eco_planner_pkg.plugins.analytical:AnalyticalPlanner',
+            'optimization = eco_planner_pkg.plugins.optimization:OptimizationPlanner',
+        ],
     },
 )

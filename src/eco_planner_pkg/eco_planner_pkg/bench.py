@@ -1,0 +1,208 @@
+"""eco-bench: planner benchmarks.
+
+    eco-bench planner [--seed-every 10] [--seed-path ../shared/anchors/seed_style_planner.py]
+    eco-bench all
+
+`planner` drives the reference experiment (s = 0 at 5 m/s, red 34.8 s from t0) with
+perfect tracking, replanning every 0.1 s until the vehicle passes exit_s, for every plugin,
+and times each replan. In the same process and over the same replanning states it times
+the built-once IPOPT variant of the same problem and the seed-style baseline
+(../shared/anchors/seed_style_planner.py, which rebuilds its IPOPT problem on every call;
+it is timed on every k-th state because one call takes ~0.1 to 1 s). It then compares the
+fuel of the optimization plans with a tightly converged IPOPT solve (tol 1e-8) of the same
+inputs, and prints a markdown table.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import pathlib
+import platform
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from eco_planner_pkg import arrival as arr
+from eco_planner_pkg.ocp import IpoptBackend
+from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
+from eco_planner_pkg.plugins.optimization import targets_for
+from eco_planner_pkg.registry import load_planner
+from eco_planner_pkg.scenarios import reference_spat
+from eco_planner_pkg.trajectory import EgoState
+
+DEFAULT_SEED = pathlib.Path('..') / 'shared' / 'anchors' / 'seed_style_planner.py'
+
+
+@dataclass
+class Timing:
+    """Wall-clock and CPU (thread) time per call, in ms."""
+    label: str
+    ms: list[float] = field(default_factory=list)
+    cpu_ms: list[float] = field(default_factory=list)
+    fallbacks: int = 0
+    note: str = ''
+
+    def add(self, wall_s: float, cpu_s: float):
+        self.ms.append(wall_s * 1e3)
+        self.cpu_ms.append(cpu_s * 1e3)
+
+    @property
+    def cpu_median(self) -> float:
+        return float(np.median(self.cpu_ms)) if self.cpu_ms else float('nan')
+
+    @property
+    def cpu_p99(self) -> float:
+        return float(np.percentile(self.cpu_ms, 99)) if self.cpu_ms else float('nan')
+
+    @property
+    def median(self) -> float:
+        return float(np.median(self.ms)) if self.ms else float('nan')
+
+    @property
+    def p99(self) -> float:
+        return float(np.percentile(self.ms, 99)) if self.ms else float('nan')
+
+
+def load_seed(path: pathlib.Path):
+    spec = importlib.util.spec_from_file_location('seed_style_planner', path)
+    if spec is None or spec.loader is None:
+        raise FileNotFoundError(path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def closed_loop(plugin_name: str, params: dict, view: SignalView, limits: PlannerLimits,
+                max_cycles: int = 2000):
+    """Replan every dt from the reference entry state with perfect tracking.
+
+    Returns the timing and the list of (now, ego) replanning states.
+    """
+    planner = load_planner(plugin_name, params)
+    ego = EgoState(0.0, 5.0, 0.0, 0.0)
+    timing = Timing(plugin_name if not params.get('qp_solver') else
+                    f'{plugin_name} ({params["qp_solver"]})')
+    states = []
+    for c in range(max_cycles):
+        now = round(c * limits.dt, 9)
+        states.append((now, ego))
+        t0, c0 = time.perf_counter(), time.thread_time()
+        traj = planner.plan(ego, view, now)
+        timing.add(time.perf_counter() - t0, time.thread_time() - c0)
+        timing.fallbacks += bool(traj.meta.get('fallback'))
+        ego = traj.sample(now + limits.dt)
+        if ego.s >= limits.exit_s:
+            break
+    return timing, states, planner
+
+
+def time_seed(seed, states, view, limits, every: int) -> Timing:
+    timing = Timing('seed-style baseline (rebuild per call)', note=f'every {every}th state')
+    for now, ego in states[::every]:
+        plan = arr.plan_arrival(ego, view, limits, now)
+        if plan.t_p is None or plan.t_p - now < 1.0 or ego.s >= limits.stop_line:
+            continue
+        t0, c0 = time.perf_counter(), time.thread_time()
+        seed.plan(x0=ego.s, v0=ego.v, xf=limits.stop_line, vf=plan.v_p, tf=plan.t_p - now,
+                  vmax=limits.v_max, dt=limits.dt, a_lim=limits.a_max, j_lim=limits.j_max)
+        timing.add(time.perf_counter() - t0, time.thread_time() - c0)
+    return timing
+
+
+def fuel_check(opt_planner, states, view, limits, every: int):
+    """Max relative fuel difference of the QP plan to an IPOPT tol 1e-8 solve, same targets."""
+    problem = opt_planner.problem
+    ref = IpoptBackend(problem, tol=1e-8)
+    qp = opt_planner.backend
+    worst = 0.0
+    n = 0
+    for now, ego in states[::every]:
+        plan = arr.plan_arrival(ego, view, limits, now, with_critical_time=False)
+        tg = targets_for(plan, ego, now, problem,
+                         float(opt_planner.params['arrival_speed_tolerance']),
+                         float(opt_planner.params['free_arrival_margin']))
+        guess = opt_planner._analytical(ego, view, now, problem.N * limits.dt)
+        warm = problem.guess_from(guess.s, guess.v, guess.a)
+        a = qp.solve(tg, warm)
+        b = ref.solve(tg, warm)
+        if not (a.success and b.success):
+            continue
+        fa, fb = problem.fuel_of(a.raw), problem.fuel_of(b.raw)
+        worst = max(worst, abs(fa - fb) / fb)
+        n += 1
+    return worst, n
+
+
+def run_planner_bench(args) -> int:
+    limits = PlannerLimits()
+    view = SignalView(reference_spat())
+    rows: list[Timing] = []
+    opt_states = None
+    opt_planner = None
+    for name, params in (('stop_and_go', {}), ('analytical', {}),
+                         ('optimization', {'qp_solver': 'hpipm'}),
+                         ('optimization', {'qp_solver': 'ipopt', 'tol': 1e-6,
+                                           'iter_max': 3000, 'deadline_ms': 1e4})):
+        timing, states, planner = closed_loop(name, params, view, limits)
+        if name == 'optimization' and params['qp_solver'] == 'ipopt':
+            timing.label = 'optimization, built-once IPOPT (tol 1e-6)'
+        if name == 'optimization' and params['qp_solver'] == 'hpipm':
+            timing.label = 'optimization, QP (HPIPM), built once'
+            opt_states, opt_planner = states, planner
+        rows.append(timing)
+        print(f'  {timing.label}: {len(timing.ms)} replans', file=sys.stderr)
+    seed_path = pathlib.Path(args.seed_path)
+    try:
+        seed = load_seed(seed_path)
+        rows.append(time_seed(seed, opt_states, view, limits, args.seed_every))
+    except FileNotFoundError:
+        print(f'seed-style baseline not found at {seed_path}', file=sys.stderr)
+    worst, n_fuel = fuel_check(opt_planner, opt_states, view, limits, args.fuel_every)
+    opt = rows[2]
+    print(f'\nPlanner replan time, reference experiment, horizon N = {opt_planner.problem.N} '
+          f'steps of {limits.dt} s, perfect tracking, {len(opt.ms)} replans per plugin')
+    print(f'host: {platform.node()} {platform.machine()}, {os.cpu_count()} CPUs, '
+          f'python {platform.python_version()}, load average '
+          f'{" ".join(f"{x:.2f}" for x in os.getloadavg())}\n')
+    print('| planner | calls | wall median ms | wall p99 ms | CPU median ms | CPU p99 ms | '
+          'fallbacks | wall median / QP | CPU median / QP |')
+    print('|---|---|---|---|---|---|---|---|---|')
+    for r in rows:
+        print(f'| {r.label}{" (" + r.note + ")" if r.note else ""} | {len(r.ms)} | '
+              f'{r.median:.2f} | {r.p99:.2f} | {r.cpu_median:.2f} | {r.cpu_p99:.2f} | '
+              f'{r.fallbacks} | {r.median / opt.median:.1f}x | '
+              f'{r.cpu_median / opt.cpu_median:.1f}x |')
+    print(f'\nQP fuel vs IPOPT tol 1e-8 on the same inputs ({n_fuel} states): '
+          f'max relative difference {worst * 100:.4f} %')
+    seed_row = rows[-1] if rows[-1].label.startswith('seed') else None
+    ratio = seed_row.median / opt.median if seed_row else float('nan')
+    cpu_ratio = seed_row.cpu_median / opt.cpu_median if seed_row else float('nan')
+    print(f'acceptance: QP p99 <= 5 ms: wall {"yes" if opt.p99 <= 5.0 else "NO"} '
+          f'({opt.p99:.2f} ms), CPU {"yes" if opt.cpu_p99 <= 5.0 else "NO"} '
+          f'({opt.cpu_p99:.2f} ms); >= 50x faster than seed-style (median): wall '
+          f'{ratio:.0f}x, CPU {cpu_ratio:.0f}x; fuel within 0.5 %: '
+          f'{"yes" if worst <= 0.005 else "NO"} ({worst * 100:.4f} %)')
+    return 0
+
+
+def main(args=None) -> int:
+    parser = argparse.ArgumentParser(prog='eco-bench', description=__doc__.split('\n\n')[0])
+    sub = parser.add_subparsers(dest='command', required=True)
+    for name in ('planner', 'all'):
+        p = sub.add_parser(name, help='planner replan-time benchmark' if name == 'planner'
+                           else 'every benchmark (for now: planner)')
+        p.add_argument('--seed-path', default=os.environ.get('ECO_SEED_PLANNER', str(DEFAULT_SEED)),
+                       help='seed_style_planner.py (default ../shared/anchors/...)')
+        p.add_argument('--seed-every', type=int, default=10,
+                       help='time the seed-style baseline on every k-th replanning state')
+        p.add_argument('--fuel-every', type=int, default=25,
+                       help='compare fuel with the IPOPT reference on every k-th state')
+    ns = parser.parse_args(args)
+    return run_planner_bench(ns)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,95 @@
+"""Stitch motion pieces (profiles, cubics, waits) into a sampled Trajectory.
+
+Times are absolute ROS times: t_k = now + k dt. The plan ends one sample after the vehicle
+passes exit_s, or at the horizon.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from eco_planner_pkg.arrival import physical_start
+from eco_planner_pkg.openloop import bound_problems
+from eco_planner_pkg.plugin_api import PlannerLimits
+from eco_planner_pkg.profiles import Kinematic, Profile, speed_change
+from eco_planner_pkg.trajectory import Trajectory
+
+
+class Piece(Protocol):
+    t0: float
+
+    def evaluate(self, times) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+@dataclass(frozen=True)
+class Wait:
+    """Standing at position x from t0 on."""
+    t0: float
+    x: float
+
+    def evaluate(self, times):
+        n = len(np.asarray(times))
+        return np.full(n, self.x), np.zeros(n), np.zeros(n)
+
+
+def cruise_from(t0: float, state: Kinematic, limits: PlannerLimits) -> Profile:
+    """Jerk-limited change to v_exp from `state`, then cruise."""
+    jerk = min(limits.j_max, -limits.j_min)
+    v0, a0 = physical_start(state.v, state.a, limits)
+    segs = speed_change(v0, a0, limits.v_exp, limits.a_max, -limits.a_min, jerk)
+    return Profile(t0, Kinematic(state.s, v0, a0), segs)
+
+
+def sample_times(now: float, limits: PlannerLimits, horizon: float) -> np.ndarray:
+    n = int(round(horizon / limits.dt)) + 1
+    return now + limits.dt * np.arange(n)
+
+
+def compose(now: float, pieces: list[Piece], limits: PlannerLimits, horizon: float,
+            planner: str, **meta) -> Trajectory:
+    """Each piece is used from its t0 until the next piece's t0; the last one extrapolates."""
+    times = sample_times(now, limits, horizon)
+    s = np.empty_like(times)
+    v = np.empty_like(times)
+    a = np.empty_like(times)
+    starts = [p.t0 for p in pieces] + [np.inf]
+    for i, piece in enumerate(pieces):
+        mask = (times >= starts[i] - 1e-9) & (times < starts[i + 1] - 1e-9)
+        if i == 0:
+            mask |= times < starts[0]
+        if mask.any():
+            s[mask], v[mask], a[mask] = piece.evaluate(times[mask])
+    np.maximum(v, 0.0, out=v)
+    return cut_at_exit(Trajectory.from_arrays(times, s, v, a, now, planner, **meta), limits)
+
+
+def cut_at_exit(traj: Trajectory, limits: PlannerLimits) -> Trajectory:
+    """Drop the samples after the first one beyond exit_s (keep at least two samples)."""
+    beyond = np.nonzero(traj.s >= limits.exit_s)[0]
+    if len(beyond) == 0:
+        return traj
+    n = max(int(beyond[0]) + 1, 2)
+    if n >= len(traj):
+        return traj
+    return Trajectory(traj.t[:n], traj.s[:n], traj.v[:n], traj.a[:n], traj.stamp,
+                      traj.planner, traj.meta)
+
+
+def flag_if_out_of_bounds(traj: Trajectory, limits: PlannerLimits,
+                          check_jerk: bool) -> Trajectory:
+    """Flag a plan whose samples leave the bounds as a fallback.
+
+    A closed-form plan leaves them only when the start state itself is outside what the
+    limits can handle (e.g. v = 10 m/s with a = 2 m/s²: with |j| <= 0.5 the speed rises
+    another 4 m/s whatever the plan does).
+    """
+    if traj.meta.get('fallback'):
+        return traj
+    problems = bound_problems(traj.t, traj.s, traj.v, traj.a, limits, check_jerk)
+    if not problems:
+        return traj
+    meta = dict(traj.meta)
+    meta.update(fallback=True, status='fallback:bounds_unreachable(' + '; '.join(problems) + ')')
+    return Trajectory(traj.t, traj.s, traj.v, traj.a, traj.stamp, traj.planner, meta)

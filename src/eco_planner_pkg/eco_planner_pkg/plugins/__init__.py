@@ -1,0 +1,1 @@
+"""The bundled planner plugins (registered in setup.py under 'eco_planner.planners')."""

@@ -1,0 +1,236 @@
+"""Stop-and-go: the benchmark drive J^B, as a plugin and as an offline regenerator.
+
+The driver only looks at the light as it is *now* (no prediction), like a conventional
+driver: it cruises towards v_exp with a jerk-limited speed change; when the light forbids
+crossing and the remaining distance is just what a stop at `comfort_decel` needs, it brakes
+to stop exactly at the stop line (deceleration solved in closed form, at most |a_min|);
+it waits, and leaves at v_exp when the light allows it. Yellow it cannot stop for within
+|a_min| is crossed (dilemma zone; flagged `fallback:red_light_entry` if that yellow ends
+before the line is reached); red it cannot stop for is a flagged emergency stop.
+flashing_red and dark: stop, wait `stop_dwell`, proceed.
+
+The plugin runs this driver forward over the predicted SPaT; `simulate_benchmark` runs it
+over a recorded SPaT timeline, using at each time the latest document received at or
+before that time, so the evaluator regenerates J^B deterministically from a bag.
+"""
+from __future__ import annotations
+
+import bisect
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from spat_sim.codec import SpatDocument
+
+from eco_planner_pkg.arrival import PASS_MARGIN, physical_start
+from eco_planner_pkg.composite import cruise_from, cut_at_exit, flag_if_out_of_bounds
+from eco_planner_pkg.plugin_api import (
+    GO,
+    META_CASE,
+    META_FALLBACK,
+    META_STATUS,
+    META_T_ARRIVAL,
+    META_V_ARRIVAL,
+    STATE_RULES,
+    STOP,
+    STOP_THEN_PROCEED,
+    PlannerLimits,
+    PlannerPlugin,
+    PluginParam,
+    SignalView,
+)
+from eco_planner_pkg.profiles import (
+    Kinematic,
+    Profile,
+    decel_for_distance,
+    stop_distance,
+    stop_segments,
+)
+from eco_planner_pkg.trajectory import EgoState, Trajectory
+
+NAME = 'stop_and_go'
+CRUISING, BRAKING, STOPPED, EMERGENCY = 'cruising', 'braking', 'stopped', 'emergency'
+STOP_TOLERANCE = 0.3    # m before the line that counts as "at the line"
+MIN_DECEL = 0.05        # m/s², gentlest deceleration searched for an exact stop
+
+
+@dataclass(frozen=True)
+class DriverSettings:
+    comfort_decel: float = 1.5   # m/s², deceleration that starts the braking
+    stop_dwell: float = 2.0      # s at the line for flashing red / dark
+
+
+@dataclass
+class DriveResult:
+    t: np.ndarray
+    s: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    t_arrival: float | None
+    v_arrival: float | None
+    stopped: bool
+    emergency: bool
+    red_entry: bool = False
+
+    @property
+    def flagged(self) -> bool:
+        return self.emergency or self.red_entry
+
+    @property
+    def status(self) -> str:
+        if self.emergency:
+            return 'fallback:emergency_stop'
+        return 'fallback:red_light_entry' if self.red_entry else 'ok'
+
+
+def drive(start: EgoState, t0: float, phase_at: Callable[[float], str], limits: PlannerLimits,
+          settings: DriverSettings, t_end: float, end_s: float) -> DriveResult:
+    """Run the stop-and-go driver on the grid t0 + k dt until s >= end_s or t_end.
+
+    phase_at(t) is the SPaT state the driver sees at time t ('unknown' is treated as red).
+    """
+    dt = limits.dt
+    jerk = min(limits.j_max, -limits.j_min)
+    b_max = -limits.a_min
+    v0, a0 = physical_start(start.v, start.a, limits)
+    state = Kinematic(start.s, v0, a0)
+    mode = CRUISING
+    profile = cruise_from(t0, state, limits)
+    stopped_since = None
+    dwell_done = False
+    ts, ss, vs, as_ = [], [], [], []
+    t_arrival = v_arrival = None
+    ever_stopped = emergency = red_entry = False
+    n_max = int(round((t_end - t0) / dt))
+    for k in range(n_max + 1):
+        t = t0 + k * dt
+        ts.append(t)
+        ss.append(state.s)
+        vs.append(state.v)
+        as_.append(state.a)
+        if (state.s >= end_s and k > 0) or k == n_max:
+            break
+        d = limits.stop_line - state.s
+        before_line = d > -PASS_MARGIN
+        rule = STATE_RULES.get(phase_at(t), STOP) if before_line else GO
+        if rule == STOP_THEN_PROCEED and dwell_done:
+            rule = GO
+        if rule == GO:
+            if mode != CRUISING:
+                mode = CRUISING
+                profile = cruise_from(t, state, limits)
+        elif mode == STOPPED:
+            if rule == STOP_THEN_PROCEED and t - stopped_since >= settings.stop_dwell - 1e-9:
+                dwell_done = True
+                mode = CRUISING
+                profile = cruise_from(t, state, limits)
+        elif mode == CRUISING:
+            # a cheap lower bound first: the exact stop distance is only needed near the line
+            if d <= state.v ** 2 / (2 * settings.comfort_decel) + state.v * (
+                    2 * settings.comfort_decel / jerk + dt) + 1.0:
+                needed = stop_distance(state.v, state.a, settings.comfort_decel, jerk)
+                if d <= needed + state.v * dt + 1e-6:
+                    decel = decel_for_distance(state.v, state.a, d, MIN_DECEL, b_max, jerk)
+                    if decel is not None:
+                        mode = BRAKING
+                        profile = Profile(t, state, stop_segments(state.v, state.a, decel, jerk))
+                    elif phase_at(t) != 'yellow':
+                        mode = EMERGENCY
+                        emergency = True
+                        profile = Profile(t, state, stop_segments(state.v, state.a, b_max, jerk))
+        nxt = profile.state_at(t + dt)
+        if mode in (BRAKING, EMERGENCY) and t + dt >= profile.end_time - 1e-9:
+            end = profile.end_state
+            # an exact stop lands on the line to ~1e-9 m; keep it on the near side of it
+            s_end = min(end.s, limits.stop_line) if mode == BRAKING else end.s
+            nxt = Kinematic(s_end, 0.0, 0.0)
+        nxt = Kinematic(nxt.s, max(nxt.v, 0.0), nxt.a)
+        if mode in (BRAKING, EMERGENCY) and nxt.v <= 1e-9:
+            mode = STOPPED
+            stopped_since = t + dt
+            ever_stopped = True
+            profile = Profile(t + dt, nxt, [])
+        if mode == STOPPED and limits.stop_line - nxt.s > STOP_TOLERANCE and rule != GO:
+            # stopped short of the line: roll up to it
+            mode = CRUISING
+            profile = cruise_from(t + dt, nxt, limits)
+        if t_arrival is None and state.s <= limits.stop_line < nxt.s:
+            frac = (limits.stop_line - state.s) / max(nxt.s - state.s, 1e-12)
+            t_arrival = float(t + frac * dt)
+            v_arrival = float(state.v + frac * (nxt.v - state.v))
+            crossed_in = phase_at(t_arrival)
+            if STATE_RULES.get(crossed_in, STOP) == STOP and crossed_in != 'yellow':
+                # entered on a yellow it could not stop for, which ended before the line
+                red_entry = True
+        state = nxt
+    return DriveResult(np.array(ts), np.array(ss), np.array(vs), np.array(as_), t_arrival,
+                       v_arrival, ever_stopped, emergency, red_entry)
+
+
+def _to_trajectory(res: DriveResult, stamp: float, limits: PlannerLimits,
+                   planner: str = NAME) -> Trajectory:
+    meta = {META_CASE: 'stop' if res.stopped else 'cruise', META_T_ARRIVAL: res.t_arrival,
+            META_V_ARRIVAL: res.v_arrival, META_FALLBACK: res.flagged, META_STATUS: res.status}
+    traj = Trajectory.from_arrays(res.t, res.s, res.v, res.a, stamp, planner, **meta)
+    return flag_if_out_of_bounds(cut_at_exit(traj, limits), limits, check_jerk=True)
+
+
+class _Timeline:
+    """The latest SPaT document received at or before a time, as a SignalView."""
+
+    def __init__(self, timeline: list[tuple[float, SpatDocument]], group_id: int | None,
+                 conservative: bool):
+        ordered = sorted(timeline, key=lambda item: item[0])
+        self.times = [t for t, _ in ordered]
+        self.views = [SignalView(doc, group_id, conservative) for _, doc in ordered]
+
+    def phase_at(self, t: float) -> str:
+        i = bisect.bisect_right(self.times, t + 1e-9) - 1
+        return self.views[i].phase_at(t) if i >= 0 else 'unknown'
+
+
+def simulate_benchmark(spat_timeline: list[tuple[float, SpatDocument]], start: EgoState,
+                       end_s: float, limits: PlannerLimits, dt: float = 0.1, *,
+                       group_id: int | None = None, conservative: bool = False,
+                       comfort_decel: float = DriverSettings.comfort_decel,
+                       stop_dwell: float = DriverSettings.stop_dwell,
+                       time_limit: float = 600.0) -> Trajectory:
+    """Regenerate J^B offline: stop-and-go with perfect tracking from `start` to end_s.
+
+    spat_timeline: (receive time, document) pairs; start.stamp is the start time.
+    """
+    if abs(limits.dt - dt) > 1e-12:
+        limits = PlannerLimits(**{**limits.as_dict(), 'dt': dt})
+    timeline = _Timeline(spat_timeline, group_id, conservative)
+    settings = DriverSettings(comfort_decel, stop_dwell)
+    res = drive(start, start.stamp, timeline.phase_at, limits, settings,
+                start.stamp + time_limit, end_s)
+    traj = Trajectory.from_arrays(res.t, res.s, res.v, res.a, start.stamp, NAME,
+                                  case='stop' if res.stopped else 'cruise',
+                                  t_arrival=res.t_arrival, v_arrival=res.v_arrival,
+                                  fallback=res.flagged, status=res.status)
+    return traj
+
+
+class StopAndGoPlanner(PlannerPlugin):
+    name = NAME
+    parameters = (
+        PluginParam('horizon', 60.0, 'plan length (s); the plan also ends past exit_s', 5.0, 600.0),
+        PluginParam('comfort_decel', 1.5,
+                    'deceleration (m/s², positive) at which the driver starts braking for a '
+                    'red; the stop itself may use up to |a_min|', 0.1, 10.0),
+        PluginParam('stop_dwell', 2.0, 'wait at the line for flashing red / dark (s)', 0.0, 30.0),
+    )
+
+    def configure(self, params):
+        self._apply_params(params)
+        self.settings = DriverSettings(float(self.params['comfort_decel']),
+                                       float(self.params['stop_dwell']))
+
+    def reset(self):
+        pass
+
+    def plan(self, ego, signal, now):
+        res = drive(ego, now, signal.phase_at, self.limits, self.settings,
+                    now + float(self.params['horizon']), self.limits.exit_s)
+        return _to_trajectory(res, now, self.limits)

@@ -1,0 +1,63 @@
+"""The /planning/status DiagnosticArray: one status named 'planner' per cycle."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from eco_common.time_util import to_time_msg
+
+STATUS_NAME = 'planner'
+KEYS = ('plugin', 'solve_ms', 'status', 'fallback', 't_arrival', 'v_arrival', 'case',
+        'spat_revision', 'spat_age_ms')
+
+
+@dataclass(frozen=True)
+class PlannerReport:
+    plugin: str
+    solve_ms: float
+    status: str
+    fallback: bool
+    t_arrival: float | None
+    v_arrival: float | None
+    case: str
+    spat_revision: int
+    spat_age_ms: float | None
+    level: int = 0        # DiagnosticStatus.OK / WARN / ERROR
+    message: str = ''
+
+
+def _num(x, fmt: str) -> str:
+    """Fixed-point text ('' for none); absolute ROS times need ms resolution at ~1.8e9 s."""
+    if x is None:
+        return ''
+    x = float(x)
+    return format(x, fmt) if math.isfinite(x) else ''
+
+
+def report_to_msg(report: PlannerReport, stamp: float) -> DiagnosticArray:
+    values = {
+        'plugin': report.plugin,
+        'solve_ms': _num(report.solve_ms, '.3f'),
+        'status': report.status,
+        'fallback': 'true' if report.fallback else 'false',
+        't_arrival': _num(report.t_arrival, '.3f'),
+        'v_arrival': _num(report.v_arrival, '.3f'),
+        'case': report.case,
+        'spat_revision': str(report.spat_revision),
+        'spat_age_ms': _num(report.spat_age_ms, '.1f'),
+    }
+    msg = DiagnosticArray()
+    msg.header.stamp = to_time_msg(stamp)
+    msg.status = [DiagnosticStatus(
+        level=bytes([report.level]), name=STATUS_NAME, message=report.message or report.status,
+        hardware_id='eco_planner', values=[KeyValue(key=k, value=values[k]) for k in KEYS])]
+    return msg
+
+
+def msg_to_values(msg: DiagnosticArray) -> dict[str, str]:
+    """The planner status KeyValues as a dict (for consumers and tests)."""
+    for st in msg.status:
+        if st.name == STATUS_NAME:
+            return {kv.key: kv.value for kv in st.values}
+    raise KeyError(f'no {STATUS_NAME!r} status in DiagnosticArray')

@@ -1,0 +1,129 @@
+import numpy as np
+import pytest
+from eco_planner_pkg.ocp import IpoptBackend, _input_function, _target_vector
+from eco_planner_pkg.openloop import bound_problems, crossing_time
+from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
+from eco_planner_pkg.plugins.optimization import OptimizationPlanner, targets_for
+from eco_planner_pkg.registry import load_planner
+from eco_planner_pkg.scenarios import reference_spat, restamped
+from eco_planner_pkg.trajectory import EgoState
+
+from eco_planner_pkg import arrival as arr
+
+LIM = PlannerLimits()
+
+
+@pytest.fixture(scope='module')
+def planner() -> OptimizationPlanner:
+    return load_planner('optimization', {'deadline_ms': 2000.0})
+
+
+@pytest.fixture(scope='module')
+def reference(planner) -> IpoptBackend:
+    return IpoptBackend(planner.problem, tol=1e-8)
+
+
+def targets_of(planner, plan, ego, now):
+    return targets_for(plan, ego, now, planner.problem,
+                       float(planner.params['arrival_speed_tolerance']),
+                       float(planner.params['free_arrival_margin']))
+
+
+STATES = [  # (now, ego, document)
+    (0.0, EgoState(0.0, 5.0, 0.0), reference_spat()),
+    (12.0, EgoState(55.0, 4.0, 0.2), reference_spat()),
+    (25.0, EgoState(110.0, 6.5, 0.5), reference_spat(red_extension=6.0)),
+    (3.0, EgoState(20.0, 10.0, 0.0), reference_spat(t0=3.0, red_extension=6.0)),
+    (0.0, EgoState(0.0, 10.0, 0.0), reference_spat(t0=-40.0)),          # green: free arrival
+]
+
+
+@pytest.mark.parametrize('now,ego,doc', STATES)
+def test_fuel_within_half_percent_of_tight_ipopt(planner, reference, now, ego, doc):
+    view = SignalView(doc)
+    plan = arr.plan_arrival(ego, view, LIM, now, with_critical_time=False)
+    tg = targets_of(planner, plan, ego, now)
+    guess = planner._analytical(ego, view, now, planner.problem.N * LIM.dt)
+    warm = planner.problem.guess_from(guess.s, guess.v, guess.a)
+    qp = planner.backend.solve(tg, warm)
+    ref = reference.solve(tg, warm)
+    assert qp.success, qp.status
+    assert ref.success, ref.status
+    f_qp, f_ref = planner.problem.fuel_of(qp.raw), planner.problem.fuel_of(ref.raw)
+    assert abs(f_qp - f_ref) / f_ref <= 0.005
+    # and the plans are the same motion, not just the same fuel
+    assert np.max(np.abs(qp.s - ref.s)) < 0.5
+
+
+def test_casadi_inputs_equal_the_numpy_bounds(planner):
+    """The per-call CasADi graph builds exactly ArrivalProblem.bounds / h_g."""
+    p = planner.problem
+    fn = _input_function(p)
+    for tg in (targets_of(planner, arr.plan_arrival(e, SignalView(d), LIM, n,
+                                                    with_critical_time=False), e, n)
+               for n, e, d in STATES):
+        H, g, lb, ub, _ = fn(_target_vector(tg, LIM), np.zeros(p.nv))
+        lb_np, ub_np = p.bounds(tg)
+        h_np, g_np = p.h_g(tg)
+        np.testing.assert_allclose(lb.full().ravel(), lb_np)
+        np.testing.assert_allclose(ub.full().ravel(), ub_np)
+        np.testing.assert_allclose(np.diag(H.full()), h_np * p.settings.cost_scale)
+        np.testing.assert_allclose(g.full().ravel(), g_np * p.settings.cost_scale)
+
+
+def test_convex_form_equals_the_original_fuel_along_the_dynamics(planner):
+    """dt Σ e(v, a) == dt Σ(α + βv + γv² + (η − θdt/2)a²) + θ/2 (v_N² − v_0²)."""
+    p = planner.problem
+    rng = np.random.default_rng(1)
+    j = rng.uniform(-0.5, 0.5, p.N)
+    a = np.concatenate([[0.3], 0.3 + np.cumsum(j) * LIM.dt])
+    v = 5.0 + np.concatenate([[0.0], np.cumsum(a[:-1]) * LIM.dt])
+    x = np.zeros(p.nv)
+    x[p.i_v], x[p.i_a], x[p.i_j] = v, a, j
+    convex = 0.5 * np.sum(p.h_fuel[p.i_v] * v ** 2) + 0.5 * np.sum(p.h_fuel[p.i_a] * a ** 2) \
+        + np.sum(p.g_fuel * x) + LIM.dt * p.N * p.fuel.alpha - p.fuel.theta / 2 * v[0] ** 2
+    assert convex == pytest.approx(p.fuel_of(x), rel=1e-12)
+
+
+def test_replan_right_after_a_red_extension(planner):
+    planner.reset()
+    base, ext = reference_spat(), reference_spat(red_extension=6.0, revision=1)
+    ego, now = EgoState(0.0, 5.0, 0.0), 0.0
+    while ego.s < 100.0:
+        plan = planner.plan(ego, SignalView(restamped(base, now)), now)
+        now = round(now + LIM.dt, 9)
+        ego = plan.sample(now)
+    plan = planner.plan(ego, SignalView(restamped(ext, now)), now)
+    assert not plan.meta['fallback'], plan.meta['status']
+    assert plan.meta['t_arrival'] >= 40.8 - 1e-9
+    assert crossing_time(plan.t, plan.s, LIM.stop_line) >= 40.8 - 1e-9
+    assert bound_problems(plan.t, plan.s, plan.v, plan.a, LIM) == []
+
+
+def test_overrun_falls_back_to_the_analytical_plan_and_flags_it():
+    tight = load_planner('optimization', {'deadline_ms': 0.1})
+    plan = tight.plan(EgoState(0.0, 5.0, 0.0), SignalView(reference_spat()), 0.0)
+    assert plan.meta['fallback'] is True
+    assert plan.meta['status'].startswith('fallback:deadline')
+    assert plan.meta['fallback_case'] == 'cubic'
+
+
+def test_infeasible_problem_falls_back_and_flags(planner):
+    planner.reset()
+    # 5 m before the line at 11 m/s with red for 30 s more: no plan can stop in time
+    plan = planner.plan(EgoState(155.0, 11.0, 0.0), SignalView(reference_spat()), 5.0)
+    assert plan.meta['fallback'] is True and plan.meta['status'].startswith('fallback')
+    assert np.all(np.isfinite(plan.s))
+
+
+def test_solver_is_built_once(planner):
+    solver = planner.backend.solver
+    planner.reset()
+    for k in range(5):
+        planner.plan(EgoState(0.5 * k, 5.0, 0.0), SignalView(reference_spat()), 0.1 * k)
+    assert planner.backend.solver is solver
+
+
+def test_unknown_fuel_coefficients_that_break_convexity_fail_configuration():
+    with pytest.raises(ValueError, match='non-convex'):
+        load_planner('optimization', {'eta': 0.0})
