@@ -1,0 +1,85 @@
+"""Reference plans for closed-loop checks, in times relative to t0 (the crossing of s = 0).
+
+Synthetic profiles are built from cosine speed transitions (continuous acceleration,
+bounded jerk), so they are exactly what a smooth planner produces and their distances
+are known in closed form: a transition from v1 to v2 over T covers (v1 + v2)/2 · T.
+"""
+from __future__ import annotations
+
+import numpy as np
+from eco_planner_pkg.trajectory import Trajectory
+
+DT = 0.1
+STOP_LINE = 160.0
+RED_S = 34.8  # scenario-1 red from t0
+ENTRY_SPEED = 5.0
+
+
+def speed_profile(segments: list[tuple[float, float]], v0: float, horizon: float,
+                  dt: float = DT) -> Trajectory:
+    """segments: (duration, speed at its end); a cosine transition each, then cruise."""
+    t = np.arange(0.0, horizon + 1e-9, dt)
+    v = np.full_like(t, np.nan)
+    a = np.zeros_like(t)
+    start, v_from = 0.0, v0
+    for duration, v_to in segments:
+        inside = (t >= start) & (t < start + duration)
+        phase = (t[inside] - start) / duration
+        v[inside] = v_from + (v_to - v_from) * 0.5 * (1.0 - np.cos(np.pi * phase))
+        a[inside] = (v_to - v_from) * np.pi / (2.0 * duration) * np.sin(np.pi * phase)
+        start, v_from = start + duration, v_to
+    v[t >= start] = v_from
+    s = np.concatenate(([0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)))
+    return Trajectory.from_arrays(t, s, v, a, 0.0, 'synthetic')
+
+
+def synthetic_eco_plan(horizon: float = 60.0) -> Trajectory:
+    """Slow down to arrive at the stop line as the scenario-1 red ends, then speed up.
+
+    5 → v1 over 6 s, cruise 18.8 s, v1 → 8 m/s over 10 s: 55 + 26.8·v1 = 160 m at 34.8 s.
+    """
+    v1 = (STOP_LINE - 55.0) / 26.8
+    return speed_profile([(6.0, v1), (18.8, v1), (10.0, 8.0), (4.0, 10.0)], 5.0, horizon)
+
+
+def red_stop_plan(horizon: float = 60.0) -> Trajectory:
+    """Stop-and-go on red: 5 → 10 m/s (60 m), cruise 5 s (50 m), stop in 50 m exactly at
+    the stop line at 23 s, wait for green at 34.8 s, go."""
+    return speed_profile([(8.0, 10.0), (5.0, 10.0), (10.0, 0.0), (RED_S - 23.0, 0.0),
+                          (10.0, 10.0)], 5.0, horizon)
+
+
+def extend_at_constant_speed(plan: Trajectory, until: float, dt: float = DT) -> Trajectory:
+    """The plan continued at its final speed up to `until` (Trajectory.sample clamps s at
+    the end of a plan, which would read as a stop there)."""
+    if plan.end_time >= until:
+        return plan
+    extra = np.arange(plan.end_time + dt, until + 1e-9, dt)
+    v_end = float(plan.v[-1])
+    return Trajectory.from_arrays(
+        np.concatenate((plan.t, extra)),
+        np.concatenate((plan.s, plan.s[-1] + v_end * (extra - plan.end_time))),
+        np.concatenate((plan.v, np.full_like(extra, v_end))),
+        np.concatenate((plan.a, np.zeros_like(extra))), plan.stamp, plan.planner,
+        **plan.meta)
+
+
+def scenario1_planner_plan(planner: str = 'optimization', horizon: float = 60.0) -> Trajectory:
+    """The named planner's nominal scenario-1 plan from t0 = 0: the vehicle at s = 0 with
+    5 m/s as the 34.8 s red begins (METHOD.md reference experiment), no extension."""
+    from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
+    from eco_planner_pkg.registry import load_planner
+    from eco_planner_pkg.trajectory import EgoState
+    from spat_sim.offline import OfflineSpat
+    from spat_sim.signal_plan import SignalPlan
+
+    doc = OfflineSpat(SignalPlan(), anchor=0.0).document_at(0.0)
+    # The optimization planner swaps in its analytical fallback when a solve overruns its
+    # real-time deadline (a cold first solve, a loaded machine): offline, the reference
+    # must be the optimizer's own plan every time.
+    params = {**PlannerLimits().as_dict(), 'deadline_ms': 10000.0}
+    plan = load_planner(planner, params).plan(EgoState(0.0, ENTRY_SPEED, 0.0, 0.0),
+                                              SignalView(doc), 0.0)
+    if plan.meta.get('fallback'):
+        raise RuntimeError(f'{planner} planner fell back: {plan.meta.get("status")}')
+    return extend_at_constant_speed(plan, horizon)
