@@ -99,10 +99,12 @@ def load_settings(ns: argparse.Namespace) -> SimSettings:
 
 
 class EcuSimProcess:
-    def __init__(self, settings: SimSettings, bus: can.BusABC, clock=time.monotonic):
+    def __init__(self, settings: SimSettings, bus: can.BusABC, clock=time.monotonic,
+                 wall_clock=time.time):
         self.settings = settings
         self.bus = bus
         self.clock = clock
+        self.wall_clock = wall_clock  # the clock of python-can's receive timestamps
         self.core = EcuCore(load_vehicle_params(settings.vehicle), settings.ecu,
                             settings.disturbances, t0=clock())
         self.running = True
@@ -119,23 +121,47 @@ class EcuSimProcess:
                 f'timeouts={c.timeouts} send_errors={self.send_errors} '
                 f'receive_errors={self.receive_errors} reports_dropped={c.reports_dropped}')
 
+    def _receive(self, timeout: float) -> can.Message | None:
+        try:
+            return self.bus.recv(timeout=timeout)
+        except (can.CanError, OSError):
+            self.receive_errors += 1  # a bus hiccup must not stop the vehicle model
+            time.sleep(min(0.001, max(0.0, timeout)))
+            return None
+
+    def _receipt_time(self, msg: can.Message, now: float, floor: float) -> float:
+        """The frame's kernel receive time, on this process's clock.
+
+        Frames that queued while this process was not scheduled arrived in time; judging
+        them by when they were read would time out a sender that did nothing wrong.
+        """
+        age = self.wall_clock() - (msg.timestamp or 0.0)
+        if 0.0 <= age < 1.0:
+            return max(floor, now - age)
+        return now
+
     def run(self, duration: float | None = None) -> None:
         start = self.clock()
         period = self.settings.status_period_s
         next_status = start + period if period > 0 else float('inf')
+        last_step = start
         while self.running:
             deadline = self.core.next_event_time()
             now = self.clock()
             while now < deadline and self.running:
-                try:
-                    msg = self.bus.recv(timeout=deadline - now)
-                except (can.CanError, OSError):
-                    self.receive_errors += 1  # a bus hiccup must not stop the vehicle model
-                    msg = None
-                    time.sleep(min(0.001, max(0.0, deadline - self.clock())))
+                msg = self._receive(deadline - now)
                 now = self.clock()
                 if msg is not None:
-                    self.core.on_frame(msg, now)
+                    self.core.on_frame(msg, self._receipt_time(msg, now, last_step))
+            # After a stall the deadline has passed before anything was read: take in every
+            # frame already queued before the watchdog runs.
+            while self.running:
+                msg = self._receive(0.0)
+                if msg is None:
+                    break
+                self.core.on_frame(msg, self._receipt_time(msg, self.clock(), last_step))
+            now = self.clock()
+            last_step = now
             for out in self.core.step(now):
                 try:
                     self.bus.send(out)

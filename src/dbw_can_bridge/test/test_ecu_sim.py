@@ -127,3 +127,53 @@ def test_frames_arriving_between_ticks_are_handled_on_arrival(running_sim):
     while sim.core.counts.rx_invalid == 0 and time.monotonic() < deadline:
         time.sleep(0.001)
     assert sim.core.counts.rx_invalid == 1
+
+
+class _StallingClock:
+    """time.monotonic that blocks once, as a descheduled process does, when armed."""
+
+    def __init__(self):
+        self.stall_s = 0.0
+
+    def __call__(self) -> float:
+        if self.stall_s:
+            stall, self.stall_s = self.stall_s, 0.0
+            time.sleep(stall)
+        return time.monotonic()
+
+
+def test_commands_queued_while_the_simulator_stalled_do_not_time_it_out():
+    channel = f'eco_sim_stall_{time.monotonic_ns()}'
+    transport = CanTransport('virtual', channel)
+    sim_bus, tracker = open_bus(transport), open_bus(transport)
+    clock = _StallingClock()
+    sim = EcuSimProcess(load_settings(parse_args([])), sim_bus, clock=clock)
+    thread = threading.Thread(target=sim.run, daemon=True)
+    thread.start()
+    codec = DbwCodec()
+    counters = {name: RollingCounter() for name in ('THROTTLE_CMD', 'BRAKE_CMD', 'SYSTEM_CMD')}
+    demand = {'pedal': 0.0, 'enable': False}
+
+    def send_commands():
+        tracker.send(codec.encode('THROTTLE_CMD', {'PEDAL_CMD': demand['pedal'],
+                                                   'ENABLE': demand['enable']},
+                                  counters['THROTTLE_CMD'].next()))
+        tracker.send(codec.encode('BRAKE_CMD', {'ENABLE': demand['enable']},
+                                  counters['BRAKE_CMD'].next()))
+    try:
+        _collect(tracker, 0.5, codec, send_commands)
+        tracker.send(codec.encode('SYSTEM_CMD', {'REQUEST': 1}, counters['SYSTEM_CMD'].next()))
+        demand.update(enable=True)
+        _collect(tracker, 0.5, codec, send_commands)
+        demand.update(pedal=10.0)
+        assert sim.core.state is EcuState.ACTIVE
+        timeouts_before = sim.core.counts.timeouts
+        clock.stall_s = 0.3       # three command timeouts long; commands keep coming
+        _collect(tracker, 0.8, codec, send_commands)
+        assert sim.core.counts.timeouts == timeouts_before
+        assert sim.core.state is EcuState.ACTIVE, sim.core.reason
+    finally:
+        sim.running = False
+        thread.join(2.0)
+        tracker.shutdown()
+        sim_bus.shutdown()
