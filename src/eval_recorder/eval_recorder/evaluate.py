@@ -166,8 +166,17 @@ def evaluate_run(run: RunData, options: EvalOptions | None = None) -> RunReport:
         notes.append('the stitched plan does not reach the end point')
     tracking = M.tracking_errors(executed, run.plans, t0, t_end)
     names, reason = choose_kind(run, options.kind, t0, t_end)
-    indicators = [M.indicator(n, exec_metrics.utility, bench_metrics.utility, stitched.utility)
-                  for n in names]
+    short = [label for label, metrics in (('the executed trajectory', exec_metrics),
+                                          ('J^B', bench_metrics), ('the stitched plan', stitched))
+             if not metrics.complete]
+    if short:
+        # METHOD.md compares trajectories over one distance window; a run that stopped short
+        # would be compared over a shorter distance and give a meaningless ratio.
+        why = f'{" and ".join(short)} does not reach the end point {cfg.s_end} m'
+        indicators = [M.Indicator(n, None, why) for n in names]
+    else:
+        indicators = [M.indicator(n, exec_metrics.utility, bench_metrics.utility,
+                                  stitched.utility) for n in names]
     if math.isnan(stitched.delta_median):
         notes.append('δ unknown (fewer than two plans)')
     return RunReport(run.source, '/'.join(names), reason, cfg, exec_metrics, bench_metrics,

@@ -157,3 +157,15 @@ def test_non_ros2_profile_is_refused(tmp_path):
         writer.finish()
     with pytest.raises(RunLoadError, match="profile 'ros1'"):
         load_run(path)
+
+
+def test_a_run_that_stops_short_of_the_end_point_gets_no_indicator(tmp_path):
+    # 12 s of cruise at 8 m/s from -10 m ends at 86 m, well before the 190 m end point
+    run = write_synthetic_run(tmp_path / 'short', duration=12.0, reference=cruise(8.0),
+                              card=CARD_R)
+    assert evaluate_cli.main([str(run), '--no-plots']) == 0
+    report = json.loads((run / 'report.json').read_text())
+    assert report['executed']['complete'] is False
+    assert report['indicators']['R']['value'] is None
+    assert 'executed trajectory does not reach the end point 190.0 m' in \
+        report['indicators']['R']['reason']
