@@ -10,6 +10,7 @@ eco_planner_node:
     signal_group: -1             # -1: first group of the document
     conservative: false          # true: red until max_end, green until min_end
     stop_dwell: 2.0              # s at the line on flashing red / dark
+    green_start_margin: 0.3      # s: cross no earlier than this after green begins
     v_exp: 10.0
     v_max: -1.0                  # <= 0: v_exp + 1
     a_min: -2.0
@@ -19,7 +20,7 @@ eco_planner_node:
     stop_line: 160.0
     exit_s: 190.0
     optimization:
-      horizon_steps: 350
+      horizon_steps: 360          # 36 s: the reference arrival (34.8 s + green_start_margin) from t0 fits
       qp_solver: hpipm
       tol: 3.0e-4
       iter_max: 50

@@ -32,6 +32,7 @@ from trajectory_msgs.msg import JointTrajectory
 from eco_common import topics
 from eco_planner_pkg.msg_conversion import trajectory_to_msg
 from eco_planner_pkg.plugin_api import (
+    DEFAULT_GREEN_START_MARGIN,
     META_CASE,
     META_FALLBACK,
     META_STATUS,
@@ -58,6 +59,8 @@ NODE_PARAMS = (
               -1, 1_000_000),
     ParamSpec('conservative', False, 'plan with max_end of red and min_end of green'),
     ParamSpec('stop_dwell', 2.0, 'wait at the line on flashing red / dark (s)', 0.0, 60.0),
+    ParamSpec('green_start_margin', DEFAULT_GREEN_START_MARGIN, 'plan to cross no earlier than this after green '
+              'begins (s): keeps a tracking lead from crossing on red', 0.0, 5.0),
     ParamSpec('v_exp', 10.0, 'expected (cruise) speed (m/s)', 0.5, 60.0, read_only=True),
     ParamSpec('v_max', -1.0, 'speed limit (m/s); <= 0 means v_exp + 1', -1.0, 70.0,
               read_only=True),
@@ -154,7 +157,7 @@ class EcoPlannerNode(Node):
         group_id = None if group < 0 else group
         stale = self._spat_invalid or age > float(self.cfg['spat_timeout'])
         view = SignalView(doc, group_id, bool(self.cfg['conservative']), stale,
-                          float(self.cfg['stop_dwell']))
+                          float(self.cfg['stop_dwell']), float(self.cfg['green_start_margin']))
         why = 'spat_invalid' if self._spat_invalid else 'spat_stale' if stale else ''
         if not stale and not view.valid:
             why = 'spat_group_missing'

@@ -42,7 +42,7 @@ N_TARGETS = 9
 
 @dataclass(frozen=True)
 class OcpSettings:
-    horizon_steps: int = 350
+    horizon_steps: int = 360
     w_speed: float = 0.05       # per (m/s)² s, speed tracking after the departure step
     w_jerk: float = 1e-6        # per (m/s³)², keeps the jerk block of H positive definite
     cost_scale: float = 1e4     # fuel rates are ~1e-3: scale the objective for the solver

@@ -114,6 +114,11 @@ class CrossingWindow:
         return self.start <= t < self.end
 
 
+# Default of the planner node's green_start_margin (see SignalView), shared with the
+# lockstep simulator so both plan the same way.
+DEFAULT_GREEN_START_MARGIN = 0.3
+
+
 @dataclass(frozen=True)
 class _Interval:
     start: float
@@ -130,12 +135,18 @@ class SignalView:
     the planned window is the one that is guaranteed, not the likely one. Either way a phase
     begins no earlier than the end of the one before it (no overlaps).
     A stale or missing document gives no windows at all: planners then stop at the line.
+
+    green_start_margin: a go phase that follows a stop phase is taken to begin this much
+    later. A plan that reaches the line at the first instant of green is crossed on red by
+    any tracking lead (a few cm at 10 m/s is a few ms); the margin keeps every plugin's
+    arrival, and its fallbacks, clear of that instant.
     """
     document: SpatDocument | None
     group_id: int | None = None
     conservative: bool = False
     stale: bool = False
     stop_dwell: float = 2.0
+    green_start_margin: float = 0.0
     _intervals: tuple[_Interval, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -171,6 +182,8 @@ class SignalView:
             # a phase cannot begin before the phase before it has ended (by the same
             # timing): this removes overlaps, and in conservative mode delays every phase
             start = max(ev.start, prev_end)
+            if go and out and STATE_RULES.get(out[-1].state) != GO:
+                start += self.green_start_margin
             if end > start:
                 out.append(_Interval(start, end, ev.state))
             prev_end = max(prev_end, end)

@@ -93,3 +93,31 @@ def test_eco_planners_use_less_fuel_than_stop_and_go(planners):
         fuel[name] = FuelModel().energy(t, v, a)
     assert fuel['optimization'] < fuel['stop_and_go']
     assert fuel['analytical'] < fuel['stop_and_go']
+
+
+def test_green_start_margin_moves_the_first_window_and_nothing_else():
+    doc = reference_spat()
+    plain, margined = SignalView(doc), SignalView(doc, green_start_margin=0.3)
+    first_plain, first_margined = next(plain.windows()), next(margined.windows())
+    assert first_margined.start == pytest.approx(first_plain.start + 0.3)
+    assert first_margined.end == first_plain.end
+    assert margined.phase_at(RED + 0.1) != 'green' and plain.phase_at(RED + 0.1) == 'green'
+    assert margined.phase_at(RED + 0.31) == 'green'
+
+
+@pytest.mark.parametrize('extension', [0.0, 4.0], ids=lambda e: f'ext{e:g}s')
+@pytest.mark.parametrize('name', ('analytical', 'optimization'))
+def test_eco_plans_cross_no_earlier_than_the_margin_after_green(planners, name, extension):
+    # Without the margin the eco plans aim at the first instant of green, which a tracking
+    # lead of a few cm turns into a crossing on red (found by eco-sweep in lockstep runs).
+    margin = 0.3
+    planner = planners[name]
+    planner.reset()
+    base, extended = reference_spat(), reference_spat(red_extension=extension, revision=1)
+
+    def view_at(now, ego):
+        doc = extended if extension and ego.s >= DETECTOR_S else base
+        return SignalView(restamped(doc, now), green_start_margin=margin)
+    run = run_open_loop(planner, view_at, EgoState(0.0, 5.0, 0.0, 0.0), LIM)
+    t_cross = run.crossing_time(LIM.stop_line)
+    assert t_cross is not None and t_cross >= RED + extension + margin - LIM.dt

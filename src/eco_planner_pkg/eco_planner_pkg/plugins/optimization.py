@@ -78,7 +78,7 @@ def targets_for(plan: arr.ArrivalPlan, ego: EgoState, now: float, problem: Arriv
 class OptimizationPlanner(PlannerPlugin):
     name = NAME
     parameters = (
-        PluginParam('horizon_steps', 350, 'fixed horizon N (steps of dt); the solver is built '
+        PluginParam('horizon_steps', 360, 'fixed horizon N (steps of dt); the solver is built '
                     'once for it', 20, 2000),
         PluginParam('qp_solver', 'hpipm', 'solver: hpipm (structure-exploiting IPM, default), '
                     'osqp, or ipopt (built-once NLP, for comparison)', choices=SOLVERS),

@@ -1,0 +1,158 @@
+"""Lockstep simulator and eco-sweep, with the real cores: SPaT generator and V2X channel,
+planner plugins (the HPIPM QP), tracker core, DBW codec, ECU core and vehicle model."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+from eco_control_pkg.controller import Mode
+from eval_recorder.lockstep import (
+    START_TIME_S,
+    LockstepConfig,
+    crossed_on_green,
+    mode_share,
+    run_lockstep,
+    tracking_bound_m,
+)
+from eval_recorder.lockstep_card import CardSectionError
+from eval_recorder.sweep_cli import main as sweep_main
+
+RED_S = 34.8
+
+
+def _card(planner='optimization', extension=0.0, **extra):
+    card = {'planner': {'plugin': planner},
+            'scenario': {'red_extension': {'seconds': extension}}}
+    card.update(extra)
+    return card
+
+
+@pytest.fixture(scope='module')
+def nominal():
+    return run_lockstep(LockstepConfig.from_card(_card()))
+
+
+@pytest.fixture(scope='module')
+def extended():
+    return run_lockstep(LockstepConfig.from_card(_card(extension=4.0)))
+
+
+def test_nominal_optimization_run_crosses_on_green_with_g_near_one(nominal):
+    r = nominal
+    cfg = r.config
+    assert r.end_reason == 'exit point reached'
+    assert r.executed.s[-1] >= cfg.exit_s
+    # lifecycle: held at s0 until the tracker engaged the ECU, entry speed until s = 0
+    assert r.truth.s[0] == pytest.approx(-10.0)
+    assert r.t0 is not None and 2.0 < r.t0 - START_TIME_S < 3.0
+    assert r.report.executed.t_start == pytest.approx(r.t0, abs=0.011)
+    assert mode_share(r, Mode.HOLD_ENTRY_SPEED) > 0 and mode_share(r, Mode.TRACKING) > 0.9
+    assert r.tracker_errors == []
+    # the signal as it ran: green when the vehicle crossed the line, red until t0 + 34.8 s
+    assert crossed_on_green(r), r.crossing
+    assert r.crossing.t >= r.t0 + RED_S
+    assert 0.0 < r.crossing.margin_s < 1.0
+    # the evaluation is eco-eval's, and G is near 1 (the run executes what it planned)
+    rep = r.report
+    assert rep.kind == 'G'
+    g = r.indicator()
+    assert g is not None and math.isfinite(g) and abs(g - 1.0) < 0.01, g
+    assert rep.executed.utility > rep.benchmark.utility  # the eco plan beats stop-and-go
+    bound = tracking_bound_m(cfg)
+    assert rep.tracking.rmse_s < 0.05 * bound and rep.tracking.max_abs_e_s < bound
+    # every plan, stamped at its planning time, every δ
+    stamps = np.array([p.stamp for p in r.plans])
+    assert np.allclose(np.diff(stamps), 0.1, atol=1e-6)
+    assert all(p.t[0] == pytest.approx(p.stamp) for p in r.plans)
+    assert rep.stitched.delta_median == pytest.approx(0.1, abs=1e-6)
+
+
+def test_same_seed_same_run_and_the_seed_matters():
+    # noise on the ECU's speed/accel and a lossy V2X channel: every random stream in play
+    card = _card('analytical', vehicle={'disturbance': {'speed_noise': 0.05,
+                                                        'accel_noise': 0.1}},
+                 scenario={'v2x': {'loss': 0.2, 'latency_s': 0.05,
+                                   'latency_jitter_s': 0.05}})
+    first = run_lockstep(LockstepConfig.from_card(card, {'run.seed': 7}))
+    again = run_lockstep(LockstepConfig.from_card(card, {'run.seed': 7}))
+    other = run_lockstep(LockstepConfig.from_card(card, {'run.seed': 8}))
+    for name in ('t', 's', 'v', 'a'):
+        assert np.array_equal(getattr(first.executed, name), getattr(again.executed, name))
+    assert len(first.plans) == len(again.plans)
+    assert all(np.array_equal(p.s, q.s) for p, q in zip(first.plans, again.plans, strict=True))
+    assert [t for t, _d in first.spat] == [t for t, _d in again.spat]
+    assert first.indicator() == again.indicator()
+    assert first.report.executed.utility == again.report.executed.utility
+    assert len(first.spat) < 0.9 * first.spat_generated  # the loss did act
+    assert not np.array_equal(first.executed.v[:200], other.executed.v[:200])
+    assert [t for t, _d in first.spat] != [t for t, _d in other.spat]
+
+
+def test_red_extension_of_4_s_changes_the_revision_and_still_crosses_on_green(nominal,
+                                                                              extended):
+    r = extended
+    assert r.end_reason == 'exit point reached'
+    # the extension fired inside the window: a new revision reached the planner
+    assert len(r.report.spat_revisions) >= 2
+    assert max(r.revisions) > max(doc.revision for t, doc in r.spat if t <= r.t0)
+    # and it carries a red 4 s longer: the green starts 4 s later than in scenario 1
+    last, last_nominal = r.spat[-1][1], nominal.spat[-1][1]
+    green = next(e for e in last.groups[0].events if e.state == 'green')
+    green_nominal = next(e for e in last_nominal.groups[0].events if e.state == 'green')
+    assert (green.start - r.t0) - (green_nominal.start - nominal.t0) == pytest.approx(4.0,
+                                                                                       abs=1e-3)
+    assert crossed_on_green(r), r.crossing
+    assert r.crossing.t >= r.t0 + RED_S + 4.0
+    assert r.report.kind == 'G'
+    g = r.indicator()
+    assert g is not None and abs(g - 1.0) < 0.05, g
+    assert r.report.benchmark.utility < nominal.report.benchmark.utility  # J^B waits longer
+
+
+def test_analytical_planner_completes():
+    r = run_lockstep(LockstepConfig.from_card(_card('analytical')))
+    assert r.end_reason == 'exit point reached'
+    assert r.report is not None and r.evaluation_error == ''
+    g = r.indicator()
+    assert g is not None and abs(g - 1.0) < 0.01, g
+    assert r.report.tracking.rmse_s < 0.05 * tracking_bound_m(r.config)
+    # the cubic aims green_start_margin (0.3 s) into green, so a tracking lead cannot turn
+    # the arrival into a crossing on red; the plan grid may add up to one dt
+    assert r.crossing.margin_s > 0.2, r.crossing
+    assert r.crossing.t - r.t0 == pytest.approx(RED_S + 0.3, abs=0.15)
+
+
+def test_card_sections_are_checked():
+    with pytest.raises(CardSectionError, match='scenario.red_extention'):
+        LockstepConfig.from_card({'scenario': {'red_extention': {'seconds': 2.0}}})
+    with pytest.raises(CardSectionError, match='planner.params.replan_perod'):
+        LockstepConfig.from_card({'planner': {'params': {'replan_perod': 0.2}}})
+    cfg = LockstepConfig.from_card({'vehicle': {'disturbance': {'actuator_lag_s': 0.3}}},
+                                   {'run.seed': 5, 'planner.plugin_params.horizon_steps': 300})
+    assert cfg.seed == 5 and cfg.planner_params['horizon_steps'] == 300
+    assert cfg.disturbances.throttle_tau_s == pytest.approx(0.25 + 0.3)  # added, as eco-run
+
+
+def test_tiny_sweep_writes_its_files_with_the_aggregate_rows(tmp_path, capsys):
+    out = tmp_path / 'sweep'
+    rc = sweep_main(['--planners', 'optimization', 'analytical', '--seeds', '2',
+                     '--out', str(out)])
+    assert rc == 0, capsys.readouterr().err
+    data = json.loads((out / 'sweep.json').read_text())
+    assert len(data['runs']) == 4 and data['meta']['workers'] == 2
+    assert [r['seed'] for r in data['runs']] == [1, 2, 1, 2]  # job order, not finish order
+    cells = {c['planner']: c for c in data['cells']}
+    assert set(cells) == {'optimization', 'analytical'}
+    for cell in cells.values():
+        assert cell['indicator'] == 'G' and cell['n'] == 2 and cell['n_defined'] == 2
+        assert abs(cell['mean'] - 1.0) < 0.05 and cell['std'] >= 0.0
+        assert cell['p5'] <= cell['p50'] <= cell['p95']
+    with open(out / 'sweep.csv', newline='') as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 4 and all(r['G'] and r['U(J^B)'] and r['RMSE_s'] for r in rows)
+    text = (out / 'sweep.md').read_text()
+    assert 'E[G]' in text and '| optimization |' in text and '| analytical |' in text
+    assert (out / 'sweep_indicators.png').stat().st_size > 5000
