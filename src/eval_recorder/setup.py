@@ -25,6 +25,7 @@ setup(
             'eval_recorder_node = eval_recorder.recorder_node:main',
             'eco-eval = eval_recorder.evaluate_cli:main',
             'eco-replay = eval_recorder.replay:main',
+            'eco-sweep = eval_recorder.sweep_cli:main',
         ],
     },
 )
