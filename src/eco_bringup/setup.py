@@ -12,6 +12,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', glob('config/*.yaml')),
+        ('share/' + PACKAGE + '/config/cards', glob('config/cards/*.yaml')),
+        ('share/' + PACKAGE + '/config/campaigns', glob('config/campaigns/*.yaml')),
         ('share/' + PACKAGE + '/launch', glob('launch/*.py')),
     ],
     install_requires=['setuptools'],
@@ -24,6 +26,7 @@ setup(
         'console_scripts': [
             'eco-run = eco_bringup.run_cli:main',
             'eco-campaign = eco_bringup.campaign:main',
+            'eco-soak = eco_bringup.soak:main',
         ],
     },
 )

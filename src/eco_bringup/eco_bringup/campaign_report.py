@@ -1,0 +1,153 @@
+"""The combined table and comparison plots of a campaign (METHOD.md layout).
+
+Rows are (test, planner); columns U(J), U(J^B), U(J*), RMSE and R or G, read from each
+run's report.json. eco-eval is also run over all run directories so its own combined
+table sits beside ours (logs/eco-eval-combined.log records how it went).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+# Where eval_recorder's report.json keeps each column (eval_recorder owns the format).
+COLUMNS = {
+    'U(J)': ('utility', 'executed'),
+    'U(J^B)': ('utility', 'benchmark'),
+    'U(J*)': ('utility', 'stitched_plan'),
+    'RMSE': ('tracking', 'rmse_s'),
+    'R': ('indicators', 'R', 'value'),
+    'G': ('indicators', 'G', 'value'),
+}
+
+
+def _get(report: dict, path: tuple[str, ...]):
+    cur = report
+    for key in path:
+        if not isinstance(cur, dict) or key not in cur:
+            return None
+        cur = cur[key]
+    if isinstance(cur, bool) or not isinstance(cur, (int, float)):
+        return None
+    return float(cur)
+
+
+def metrics(report: dict) -> dict[str, float | None]:
+    return {col: _get(report, path) for col, path in COLUMNS.items()}
+
+
+def _fmt(value) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return '—'
+    return f'{value:.3f}'
+
+
+def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
+    """Write summary.md/.csv/.json and plots; return the runs that did not complete."""
+    indicator = {'resilience': 'G', 'robustness': 'R', 'both': 'both'}[defn.kind]
+    ind_cols = ['R', 'G'] if indicator == 'both' else [indicator]
+    cols = ['U(J)', 'U(J^B)', 'U(J*)', 'RMSE', *ind_cols]
+    rows = []
+    failures = []
+    for run in runs:
+        entry = state.data['runs'].get(run.id, {})
+        run_dir = Path(entry.get('run_dir', camp_dir / 'runs' / run.id))
+        report_path = run_dir / 'report.json'
+        try:
+            report = json.loads(report_path.read_text())
+        except (OSError, ValueError):
+            report = {}
+        values = metrics(report)
+        status = entry.get('status', 'pending')
+        if status != 'done':
+            failures.append(f'{run.id} ({status}'
+                            + (f', exit {entry["exit_code"]}' if 'exit_code' in entry else '')
+                            + ')')
+        elif any(values[c] is None for c in ind_cols):
+            failures.append(f'{run.id} (report has no {"/".join(ind_cols)})')
+        rows.append({'run': run.id, 'test': run.test.label, 'planner': run.planner,
+                     'status': status, **values, 'run_dir': str(run_dir)})
+    lines = [f'# Campaign {defn.name}', '', defn.description, '',
+             f'Indicator: {indicator}; base card {defn.base_card.name}; seed {defn.seed}. '
+             'Rows not "done" come from a run that failed (see state.json for the cause); '
+             'their figures cover the recorded part only and are left out of the plots.', '',
+             '| test | planner | ' + ' | '.join(cols) + ' | status |',
+             '|---|---|' + '---:|' * len(cols) + '---|']
+    for row in rows:
+        lines.append(f'| {row["test"]} | {row["planner"]} | '
+                     + ' | '.join(_fmt(row[c]) for c in cols) + f' | {row["status"]} |')
+    plots = comparison_plots(rows, ind_cols, camp_dir)
+    if plots:
+        lines += ['', 'Plots: ' + ', '.join(p.name for p in plots)]
+    combined = run_eco_eval_combined(defn, rows, camp_dir)
+    if combined:
+        lines += ['', combined]
+    (camp_dir / 'summary.md').write_text('\n'.join(lines) + '\n')
+    with open(camp_dir / 'summary.csv', 'w', newline='') as fh:
+        writer = csv.DictWriter(fh, fieldnames=['run', 'test', 'planner', 'status', *COLUMNS,
+                                                'run_dir'])
+        writer.writeheader()
+        writer.writerows(rows)
+    (camp_dir / 'summary.json').write_text(json.dumps(
+        {'campaign': defn.name, 'kind': defn.kind, 'rows': rows, 'incomplete': failures},
+        indent=2))
+    print('\n'.join(lines[6:]))
+    return failures
+
+
+def comparison_plots(rows, ind_cols, camp_dir: Path) -> list[Path]:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    tests = list(dict.fromkeys(r['test'] for r in rows))
+    planners = list(dict.fromkeys(r['planner'] for r in rows))
+    out = []
+    width = 0.8 / max(len(planners), 1)
+    for metric_group, name in ((ind_cols, 'indicator'), (['U(J)', 'U(J^B)', 'U(J*)'],
+                                                         'utility'), (['RMSE'], 'rmse')):
+        fig, axes = plt.subplots(1, len(metric_group), figsize=(5 * len(metric_group), 3.6),
+                                 squeeze=False)
+        for ax, col in zip(axes[0], metric_group, strict=True):
+            for i, planner in enumerate(planners):
+                # Only completed runs: a failed run's report covers a cut-short drive.
+                vals = [next((r[col] for r in rows if r['test'] == t and r['planner'] ==
+                              planner and r[col] is not None and r['status'] == 'done'),
+                             math.nan) for t in tests]
+                ax.bar([x + i * width for x in range(len(tests))], vals, width, label=planner)
+            if col in ('R', 'G'):
+                ax.axhline(1.0, color='k', lw=0.8, ls='--')
+            ax.set_xticks([x + width * (len(planners) - 1) / 2 for x in range(len(tests))])
+            ax.set_xticklabels(tests, rotation=15, fontsize=8)
+            ax.set_title(col)
+            ax.grid(axis='y', alpha=0.3)
+        axes[0][0].legend(fontsize=8)
+        fig.tight_layout()
+        path = camp_dir / f'compare_{name}.png'
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        out.append(path)
+    return out
+
+
+def run_eco_eval_combined(defn, rows, camp_dir: Path) -> str:
+    """eco-eval over all completed runs (its combined table), logged; '' if unavailable."""
+    exe = shutil.which('eco-eval')
+    dirs = [r['run_dir'] for r in rows if r['status'] == 'done']
+    if exe is None or not dirs:
+        return ''
+    out_dir = camp_dir / 'eco-eval'
+    out_dir.mkdir(exist_ok=True)
+    argv = [exe, *dirs, '--kind', defn.kind, '--out', str(out_dir)]
+    try:
+        proc = subprocess.run(argv, capture_output=True, text=True, timeout=900)
+    except subprocess.TimeoutExpired:
+        return ''
+    (camp_dir / 'eco-eval-combined.log').write_text(
+        f'$ {" ".join(argv)}\n{proc.stdout}\n{proc.stderr}')
+    if proc.returncode != 0:
+        return f'(eco-eval combined table failed, exit {proc.returncode}; see eco-eval-combined.log)'
+    return f'eco-eval combined output: {out_dir}'

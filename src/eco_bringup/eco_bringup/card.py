@@ -1,0 +1,350 @@
+"""Test cards: the typed description of one bench run.
+
+A card is YAML. `load_card` validates it against the dataclasses below (every problem is
+reported with its key path and the reason), `resolve` fixes everything the machine
+decides (CAN transport, output directory, run name) so the result, written as card.yaml
+into the run directory, reproduces the run. `node_set` (in nodeset.py, re-exported here)
+turns a resolved card into the processes that both eco-run and the launch file start.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import os
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from eco_bringup.schema import CardError, build, deep_merge, set_path, spec, to_dict
+
+PLANNERS = ('optimization', 'analytical', 'stop_and_go')
+RUN_KINDS = ('resilience', 'robustness', 'both')
+TRIGGERS = ('none', 'arrival', 'time')
+ANCHORS = ('t0', 'absolute')
+CAN_INTERFACES = ('', 'socketcan', 'udp_multicast', 'virtual')
+NAME_RE = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_.-]*$')
+
+
+@dataclass(frozen=True)
+class SignalPlan:
+    red_s: float = spec(34.8, doc='red duration of the approach', unit='s', min=0.1, max=600)
+    green_s: float = spec(55.1, doc='green duration', unit='s', min=0.1, max=600)
+    yellow_s: float = spec(3.2, doc='yellow duration', unit='s', min=0.0, max=60)
+    anchor: str = spec('t0', doc='t0: red begins when the vehicle crosses s = 0; '
+                       'absolute: the cycle starts at cycle_start', choices=ANCHORS)
+    cycle_start: float = spec(0.0, doc='ROS time at which red begins (anchor: absolute)',
+                              unit='s', min=0.0)
+
+
+@dataclass(frozen=True)
+class RedExtension:
+    seconds: float = spec(0.0, doc='actuated extension of the red in force at the trigger '
+                          '(or the next red)', unit='s', min=0.0, max=30.0)
+    trigger: str = spec('arrival', doc='when the extension is applied and revealed: none, '
+                        'arrival (vehicle within distance of the stop line), time '
+                        '(at t0 + time)', choices=TRIGGERS)
+    distance: float = spec(50.0, doc='arrival trigger: distance before the stop line',
+                           unit='m', min=0.0, max=1000.0)
+    time: float = spec(25.0, doc='time trigger: seconds after t0 (the anchor)', unit='s',
+                       min=0.0)
+
+
+@dataclass(frozen=True)
+class V2XDegradation:
+    period_s: float = spec(0.1, doc='SPaT publication period', unit='s', min=0.01, max=10.0)
+    latency_s: float = spec(0.0, doc='delivery delay of each SPaT message', unit='s',
+                            min=0.0, max=10.0)
+    loss: float = spec(0.0, doc='probability that a SPaT message is dropped', min=0.0,
+                       max=1.0)
+    noise_s: float = spec(0.0, doc='std-dev of the noise on announced phase end times',
+                          unit='s', min=0.0, max=10.0)
+    latency_jitter_s: float = spec(0.0, doc='extra uniform [0, jitter] delay per message',
+                                   unit='s', min=0.0, max=10.0)
+    stale_after_s: float = spec(0.0, doc='SPaT stops being published this long after the '
+                                'start (stale SPaT); 0 = never', unit='s', min=0.0, max=1e6)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    stop_line: float = spec(160.0, doc='stop-line position along the approach', unit='m',
+                            min=1.0, max=20000.0)
+    exit_distance: float = spec(30.0, doc='test ends when s >= stop_line + exit_distance',
+                                unit='m', min=0.0, max=1000.0)
+    signal: SignalPlan = spec(default_factory=SignalPlan, doc='signal plan')
+    red_extension: RedExtension = spec(default_factory=RedExtension, doc='red extension')
+    v2x: V2XDegradation = spec(default_factory=V2XDegradation, doc='V2X degradation')
+    spat_params: dict[str, object] = spec(default_factory=dict,
+                                          doc='extra spat_sim_node parameters (name: value)')
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """Internal disturbances applied by the simulated ECU's vehicle model."""
+    actuator_delay_s: float = spec(0.0, doc='dead time added to both actuators (throttle and '
+                                   'brake)', unit='s', min=0.0, max=2.0)
+    actuator_lag_s: float = spec(0.0, doc="added to both actuators' first-order time "
+                                 'constants (vehicle: 0.25 s powertrain, 0.15 s brake)',
+                                 unit='s', min=0.0, max=5.0)
+    gain_error: float = spec(0.0, doc='relative actuator gain error: the vehicle delivers '
+                             '(1 + gain_error) x the request (-0.05 = 5 % weak)', min=-0.5,
+                             max=0.5)
+    speed_noise: float = spec(0.0, doc='std-dev of the noise on the reported speed',
+                              unit='m/s', min=0.0, max=2.0)
+    speed_bias: float = spec(0.0, doc='bias of the reported speed', unit='m/s', min=-2.0,
+                             max=2.0)
+    accel_noise: float = spec(0.0, doc='std-dev of the noise on the reported acceleration',
+                              unit='m/s²', min=0.0, max=5.0)
+    accel_bias: float = spec(0.0, doc='bias of the reported acceleration', unit='m/s²',
+                             min=-2.0, max=2.0)
+    report_jitter_s: float = spec(0.0, doc='each ECU report is delayed by U(0, jitter)',
+                                  unit='s', min=0.0, max=0.1)
+    grade_pct: float = spec(0.0, doc='road grade, positive uphill (rise/run x 100)',
+                            unit='%', min=-20.0, max=20.0)
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    entry_speed: float = spec(5.0, doc='speed held until the eco controller engages',
+                              unit='m/s', min=0.5, max=30.0)
+    start_s: float = spec(-10.0, doc='position where the simulated vehicle starts', unit='m',
+                          min=-500.0, max=0.0)
+    disturbance: Disturbance = spec(default_factory=Disturbance, doc='internal disturbances')
+    ecu_params: dict[str, object] = spec(default_factory=dict,
+                                         doc='extra ECU-sim config keys (name: value)')
+    bridge_params: dict[str, object] = spec(default_factory=dict,
+                                            doc='extra dbw_bridge_node parameters')
+
+
+@dataclass(frozen=True)
+class Planner:
+    plugin: str = spec('optimization', doc='planner plugin', choices=PLANNERS)
+    params: dict[str, object] = spec(default_factory=dict,
+                                     doc='eco_planner_node parameters (name: value)')
+    plugin_params: dict[str, object] = spec(default_factory=dict,
+                                            doc='parameters of the chosen plugin, passed '
+                                                'as <plugin>.<name>')
+
+
+@dataclass(frozen=True)
+class Tracker:
+    params: dict[str, object] = spec(default_factory=dict,
+                                     doc='eco_tracker_node parameters (name: value)')
+
+
+@dataclass(frozen=True)
+class Can:
+    interface: str = spec('', doc='CAN interface; empty = auto (vcan0 if present, else '
+                          'UDP multicast)', choices=CAN_INTERFACES)
+    channel: str = spec('', doc='CAN channel; empty = the interface default')
+
+
+@dataclass(frozen=True)
+class Limits:
+    time_s: float = spec(120.0, doc='test time limit, from readiness to the end', unit='s',
+                         min=1.0, max=86400.0)
+    ready_s: float = spec(60.0, doc='time allowed for all nodes to come up and the ECU to '
+                          'become ACTIVE', unit='s', min=1.0, max=600.0)
+    stop_s: float = spec(10.0, doc='grace per process between SIGINT and SIGTERM', unit='s',
+                         min=0.5, max=120.0)
+    end_on_exit: bool = spec(True, doc='end when the exit point is passed (false: run until '
+                             'time_s, e.g. for soak tests)')
+
+
+@dataclass(frozen=True)
+class Run:
+    kind: str = spec('resilience', doc='indicator to compute: resilience (G), robustness '
+                     '(R) or both', choices=RUN_KINDS)
+    seed: int = spec(1, doc='seed for every random draw (ECU noise, V2X loss/noise)', min=0,
+                     max=2**31 - 1)
+    limits: Limits = spec(default_factory=Limits, doc='limits')
+    control_rt_priority: int = spec(10, doc='SCHED_RR priority of the control path (ECU '
+                                    'sim, bridge, tracker), so the 10-20 ms CAN loop keeps its '
+                                    'period beside the planner and the recorder on a small '
+                                    'machine; 0 = off. Falls back to control_nice without the '
+                                    'privilege', min=0, max=49)
+    control_nice: int = spec(-5, doc='niceness of the control path when real-time priority is '
+                             'off or not permitted; 0 = as started; < 0 needs root', min=-20,
+                             max=19)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    w1: float = spec(1.0, doc='utility weight of the pass time', unit='1/s', min=0.0)
+    w2: float = spec(1.0, doc='utility weight of the fuel', min=0.0)
+    enabled: bool = spec(True, doc='run eco-eval after the test')
+
+
+@dataclass(frozen=True)
+class Recorder:
+    compression: str = spec('zstd', doc='MCAP chunk compression', choices=('none', 'lz4',
+                                                                          'zstd'))
+    can_log: bool = spec(True, doc='write can.log (candump format)')
+    params: dict[str, object] = spec(default_factory=dict,
+                                     doc='extra eval_recorder_node parameters')
+
+
+@dataclass(frozen=True)
+class Output:
+    dir: str = spec('', doc='parent of the run directory; empty = $ECO_RUNS_DIR or ./runs')
+    run_dir: str = spec('', doc='exact run directory (set by resolve or a campaign)')
+
+
+@dataclass(frozen=True)
+class Card:
+    name: str = spec(doc='card name, used in the run directory name')
+    description: str = spec('', doc='free text')
+    scenario: Scenario = spec(default_factory=Scenario, doc='scenario')
+    vehicle: Vehicle = spec(default_factory=Vehicle, doc='vehicle')
+    planner: Planner = spec(default_factory=Planner, doc='planner')
+    tracker: Tracker = spec(default_factory=Tracker, doc='tracker')
+    can: Can = spec(default_factory=Can, doc='CAN transport')
+    run: Run = spec(default_factory=Run, doc='run')
+    evaluation: Evaluation = spec(default_factory=Evaluation, doc='evaluation')
+    recorder: Recorder = spec(default_factory=Recorder, doc='recorder')
+    output: Output = spec(default_factory=Output, doc='output')
+
+    def to_dict(self) -> dict:
+        return to_dict(self)
+
+    @property
+    def exit_point(self) -> float:
+        return self.scenario.stop_line + self.scenario.exit_distance
+
+
+def _semantic_problems(card: Card) -> list[str]:
+    """Checks that span several fields."""
+    problems = []
+    if not NAME_RE.match(card.name):
+        problems.append(f'name: {card.name!r} must be letters, digits, "_", "-" or "." '
+                        '(it names the run directory)')
+    sc = card.scenario
+    ext = sc.red_extension
+    if ext.trigger == 'arrival' and ext.seconds > 0 and ext.distance >= sc.stop_line:
+        problems.append(f'scenario.red_extension.distance: {ext.distance} m puts the trigger '
+                        f'before the zone entry (stop line at {sc.stop_line} m)')
+    if ext.trigger == 'none' and ext.seconds > 0:
+        problems.append('scenario.red_extension.seconds: a red extension needs a trigger '
+                        '(arrival or time), trigger is none')
+    external = ext.seconds > 0 or sc.v2x.latency_s > 0 or sc.v2x.loss > 0 \
+        or sc.v2x.noise_s > 0 or sc.v2x.stale_after_s > 0 or sc.v2x.latency_jitter_s > 0
+    if card.run.kind == 'robustness' and external:
+        problems.append('run.kind: robustness (R) measures internal disturbance only, but the '
+                        'scenario has an external change (red extension or V2X degradation); '
+                        'use kind resilience or both')
+    if sc.signal.anchor == 'absolute' and sc.signal.cycle_start <= 0:
+        problems.append('scenario.signal.cycle_start: anchor absolute needs the ROS time at '
+                        'which the red begins (> 0)')
+    if card.can.channel and not card.can.interface:
+        problems.append('can.channel: a channel needs can.interface as well')
+    for table in ('params', 'plugin_params'):
+        if 'planner' in getattr(card.planner, table):
+            problems.append(f'planner.{table}.planner: choose the plugin with planner.plugin')
+    return problems
+
+
+def parse_card(data, source: str = '') -> Card:
+    problems: list[str] = []
+    card = build(Card, data, '', problems)
+    if card is not None:
+        problems.extend(_semantic_problems(card))
+    if problems:
+        raise CardError(problems, source)
+    return card
+
+
+def parse_value(text: str):
+    """A `--set key=value` value as YAML (numbers, booleans, lists); else the string."""
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+
+
+def apply_overrides(data: dict, overrides: dict | list[str] | None) -> dict:
+    """Overrides are a nested/dotted mapping or `key.path=value` strings."""
+    if not overrides:
+        return data
+    out = copy.deepcopy(data)
+    items = []
+    if isinstance(overrides, dict):
+        items = list(overrides.items())
+    else:
+        for text in overrides:
+            if '=' not in text:
+                raise CardError([f'{text}: an override is key.path=value'])
+            key, value = text.split('=', 1)
+            items.append((key.strip(), parse_value(value)))
+    for key, value in items:
+        if isinstance(value, dict) and '.' not in key and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            set_path(out, key, value)
+    return out
+
+
+def read_yaml(path: Path) -> dict:
+    try:
+        text = Path(path).read_text()
+    except OSError as err:
+        raise CardError([f'cannot read the card: {err.strerror}'], str(path)) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise CardError([f'not valid YAML: {err}'], str(path)) from None
+    if data is None:
+        raise CardError(['the file is empty'], str(path))
+    if not isinstance(data, dict):
+        raise CardError([f'the top level must be a mapping, got {type(data).__name__}'],
+                        str(path))
+    return data
+
+
+def load_card(path: str | Path, overrides: dict | list[str] | None = None) -> Card:
+    """Read, override and validate a card; raises CardError listing every problem."""
+    data = read_yaml(Path(path))
+    data.setdefault('name', Path(path).stem)
+    return parse_card(apply_overrides(data, overrides), str(path))
+
+
+def default_runs_dir(env=None) -> Path:
+    env = os.environ if env is None else env
+    return Path(env.get('ECO_RUNS_DIR') or 'runs')
+
+
+def utc_stamp(now=None) -> str:
+    import datetime as _dt
+    now = now or _dt.datetime.now(_dt.UTC)
+    return now.strftime('%Y%m%dT%H%M%SZ')
+
+
+def resolve(card: Card, env=None, now=None) -> Card:
+    """Fix what the machine decides: CAN transport, output and run directories."""
+    from dbw_can_bridge.transport import resolve_transport
+
+    env = os.environ if env is None else env
+    transport = resolve_transport(card.can.interface, card.can.channel, env=env)
+    out_dir = Path(card.output.dir) if card.output.dir else default_runs_dir(env)
+    run_dir = Path(card.output.run_dir) if card.output.run_dir else \
+        out_dir / f'{utc_stamp(now)}-{card.name}'
+    return dataclasses.replace(
+        card,
+        can=Can(interface=transport.interface, channel=transport.channel),
+        output=Output(dir=str(out_dir.resolve()), run_dir=str(run_dir.resolve())))
+
+
+def dump_card(card: Card, path: Path) -> None:
+    header = ('# Test card as run: every value resolved (eco-run).\n'
+              '# Re-run exactly with: eco-run card.yaml --set output.run_dir=\'\'\n')
+    Path(path).write_text(header + yaml.safe_dump(card.to_dict(), sort_keys=False))
+
+
+def node_set(card: Card, run_dir: str | Path):
+    """The processes of a run (see nodeset.py); shared by eco-run and the launch file."""
+    from eco_bringup.nodeset import node_set as _node_set
+    return _node_set(card, Path(run_dir))
+
+
+__all__ = ['Card', 'CardError', 'load_card', 'parse_card', 'resolve', 'dump_card',
+           'node_set', 'apply_overrides', 'PLANNERS', 'RUN_KINDS']

@@ -1,0 +1,126 @@
+"""The test lifecycle as a pure state machine fed with vehicle samples.
+
+It finds t0 (first s >= 0), applies the end condition (s >= exit point, or the time
+limit), and checks every odometry sample (control rate) for a red-light violation: a
+crossing of s = stop_line while the signal, at the interpolated crossing time, is not
+green. The signal used for that check is the ground truth (the SPaT the vehicle receives
+may be late, lossy or noisy on purpose).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from eco_bringup.card import Card
+
+
+class SignalTruth:
+    """The signal as it actually runs: spat_sim's own generator, fed the same odometry.
+
+    Using spat_sim's pure core (not a re-implementation) means the violation check and
+    the signal the planner sees can never disagree about when the red ends or whether
+    the extension fired; the V2X channel's degradation is deliberately not applied.
+    """
+
+    def __init__(self, spat_params: dict, start_time: float):
+        from spat_sim.actuation import ExtensionConfig
+        from spat_sim.generator import GeneratorConfig, SpatGenerator
+        from spat_sim.signal_plan import SignalPlan
+
+        p = spat_params
+        plan = SignalPlan(red_s=p['red_s'], yellow_s=p['yellow_s'], green_s=p['green_s'],
+                          red_offset_s=p.get('red_offset', 0.0),
+                          intersection_id=p.get('intersection_id', 1),
+                          group_id=p.get('group_id', 1), stop_line=p['stop_line'])
+        extension = ExtensionConfig(
+            mode=p['trigger_mode'], red_extension_s=p['red_extension_s'],
+            max_extension_s=p.get('max_extension_s', 6.0),
+            trigger_distance_m=p['trigger_distance_m'], trigger_time_s=p['trigger_time_s'],
+            repeat=p.get('extension_repeat', False))
+        config = GeneratorConfig(anchor_mode=p['anchor'], cycle_start=p['cycle_start'])
+        self.generator = SpatGenerator(plan, extension, config, start_time)
+
+    def observe(self, t: float, s: float, v: float) -> None:
+        from spat_sim.anchor import OdomSample
+        self.generator.on_odom(OdomSample(t, s, v))
+        self.generator.document(t)  # fires a time-triggered extension that is due
+
+    def state_at(self, t: float) -> str:
+        return self.generator.timeline.phase_at(t).state
+
+    def green_margin(self, t: float) -> float:
+        """Seconds after the green began (>= 0), or before the next green (< 0)."""
+        phase = self.generator.timeline.phase_at(t)
+        if phase.state == 'green':
+            return t - phase.start
+        if phase.state == 'red':
+            return t - phase.end
+        return t - self.generator.timeline.phase_at(phase.end + 1e-6).end  # yellow: next red
+
+    @property
+    def extension_fired(self) -> bool:
+        return bool(self.generator.actuator.fired)
+
+
+@dataclass(frozen=True)
+class Violation:
+    time: float
+    state: str
+    speed: float
+    margin_s: float = 0.0  # crossing time minus the next green onset (negative)
+
+    def describe(self, t0: float | None) -> str:
+        rel = f't0 + {self.time - t0:.2f} s' if t0 is not None else f't = {self.time:.2f}'
+        return (f'red-light violation: crossed the stop line at {rel} on {self.state} '
+                f'at {self.speed:.2f} m/s ({-self.margin_s * 1e3:.0f} ms before green)')
+
+
+@dataclass
+class Lifecycle:
+    stop_line: float
+    exit_point: float
+    truth: SignalTruth
+    end_on_exit: bool = True
+    t0: float | None = None
+    crossing_time: float | None = None
+    crossing_state: str = ''
+    crossing_margin_s: float | None = None  # after green onset (< 0: before it)
+    violation: Violation | None = None
+    ended: bool = False
+    last_t: float | None = None
+    last_s: float | None = None
+    last_v: float = 0.0
+    samples: int = 0
+    max_s: float = field(default=float('-inf'))
+
+    @classmethod
+    def from_card(cls, card: Card, start_time: float) -> Lifecycle:
+        from eco_bringup.nodeset import spat_params
+        return cls(card.scenario.stop_line, card.exit_point,
+                   SignalTruth(spat_params(card), start_time), card.run.limits.end_on_exit)
+
+    def on_state(self, t: float, s: float, v: float) -> None:
+        """One odometry sample (ROS time, position, speed)."""
+        self.samples += 1
+        if self.t0 is None and s >= 0.0:
+            self.t0 = self._interpolate_time(0.0, t, s, v)
+        self.truth.observe(t, s, v)
+        if self.crossing_time is None and self.last_s is not None \
+                and self.last_s < self.stop_line <= s:
+            when = self._interpolate_time(self.stop_line, t, s, v)
+            self.crossing_time = when
+            self.crossing_state = self.truth.state_at(when)
+            self.crossing_margin_s = self.truth.green_margin(when)
+            if self.crossing_state != 'green':
+                self.violation = Violation(when, self.crossing_state, v,
+                                           self.crossing_margin_s)
+        self.last_t, self.last_s, self.last_v = t, s, v
+        self.max_s = max(self.max_s, s)
+        if self.end_on_exit and s >= self.exit_point:
+            self.ended = True
+
+    def _interpolate_time(self, target: float, t: float, s: float, v: float) -> float:
+        if self.last_s is None or self.last_t is None or not self.last_s < target <= s:
+            return t
+        from spat_sim.anchor import OdomSample, crossing_time
+        return crossing_time(OdomSample(self.last_t, self.last_s, self.last_v),
+                             OdomSample(t, s, v), target)

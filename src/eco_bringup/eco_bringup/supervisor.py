@@ -1,0 +1,181 @@
+"""Start, watch and stop the processes of a run.
+
+Each child runs in its own process group (a node may spawn helpers; the whole group is
+signalled) with stdout and stderr in logs/<name>.log. Stopping follows the stop order,
+SIGINT first (rclpy nodes shut down cleanly and the recorder finalises the MCAP), then
+SIGTERM, then SIGKILL, each after a timeout. The recorder has the highest stop order, so
+it sees the last messages of every other node.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from eco_bringup.nodeset import ProcessSpec
+
+CLK_TCK = os.sysconf('SC_CLK_TCK') if hasattr(os, 'sysconf') else 100
+
+
+@dataclass
+class Child:
+    spec: ProcessSpec
+    proc: subprocess.Popen
+    log_path: Path
+    started: float
+    stopping: bool = False
+    stop_signal: str = ''   # the signal that finally ended it
+    cpu_s: float = 0.0      # last sampled user+system CPU time of the process group
+
+
+@dataclass(frozen=True)
+class Crash:
+    name: str
+    returncode: int
+    log_tail: str
+
+    def describe(self) -> str:
+        how = (f'killed by signal {signal.Signals(-self.returncode).name}'
+               if self.returncode < 0 else f'exited with code {self.returncode}')
+        tail = ('\n    ' + '\n    '.join(self.log_tail.splitlines())) if self.log_tail else ''
+        return f'{self.name} {how}{tail}'
+
+
+def tail(path: Path, lines: int = 12) -> str:
+    try:
+        text = path.read_text(errors='replace')
+    except OSError:
+        return ''
+    return '\n'.join(text.splitlines()[-lines:])
+
+
+def _group_cpu_seconds(pgid: int) -> float:
+    """User+system CPU of every live process in the group (children included when reaped)."""
+    total = 0
+    for entry in os.scandir('/proc'):
+        if not entry.name.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry.name}/stat') as fh:
+                stat = fh.read()
+        except OSError:
+            continue
+        fields = stat[stat.rfind(')') + 2:].split()
+        # fields[2] is pgrp; 11..14 are utime, stime, cutime, cstime (after the comm field)
+        if int(fields[2]) == pgid:
+            total += sum(int(x) for x in fields[11:15])
+    return total / CLK_TCK
+
+
+def apply_scheduling(pid: int, rt_priority: int, nice: int) -> str:
+    """Real-time priority, else niceness, for a just-started child; what was done.
+
+    Applied right after the exec, before the interpreter starts its threads, which inherit
+    the main thread's policy. The kernel's RT throttling (sched_rt_runtime_us) keeps a
+    runaway RT process from locking the machine.
+    """
+    done = []
+    if rt_priority > 0:
+        try:
+            os.sched_setscheduler(pid, os.SCHED_RR, os.sched_param(rt_priority))
+            return f'SCHED_RR priority {rt_priority}'
+        except OSError as err:
+            done.append(f'SCHED_RR {rt_priority} not permitted ({err.strerror})')
+    if nice:
+        try:
+            os.setpriority(os.PRIO_PROCESS, pid, nice)
+            done.append(f'nice {nice}')
+        except OSError as err:
+            done.append(f'nice {nice} not permitted ({err.strerror})')
+    return '; '.join(done)
+
+
+@dataclass
+class Supervisor:
+    log_dir: Path
+    children: list[Child] = field(default_factory=list)
+
+    def start(self, spec: ProcessSpec, extra_env: dict | None = None) -> Child:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = self.log_dir / f'{spec.name}.log'
+        env = dict(os.environ)
+        env.update(spec.env)
+        if extra_env:
+            env.update(extra_env)
+        log = open(log_path, 'ab', buffering=0)  # noqa: SIM115 - owned by the child
+        try:
+            proc = subprocess.Popen(list(spec.argv), stdout=log, stderr=subprocess.STDOUT,
+                                    stdin=subprocess.DEVNULL, env=env,
+                                    start_new_session=True)
+        except OSError as err:
+            log.close()
+            raise RuntimeError(f'cannot start {spec.name} ({spec.argv[0]}): {err.strerror}; '
+                               'is the workspace built and sourced '
+                               '(source tools/eco_env.sh)?') from err
+        log.close()  # the child holds its own descriptor
+        scheduling = apply_scheduling(proc.pid, spec.rt_priority, spec.nice)
+        if scheduling:
+            with open(log_path, 'a') as fh:
+                fh.write(f'[eco-run] scheduling: {scheduling}\n')
+        child = Child(spec, proc, log_path, time.monotonic())
+        self.children.append(child)
+        return child
+
+    def start_all(self, specs: list[ProcessSpec]) -> None:
+        for spec in specs:
+            self.start(spec)
+
+    def crashed(self) -> Crash | None:
+        """The first child that ended on its own (any exit while the run is live is a crash)."""
+        for child in self.children:
+            if child.stopping:
+                continue
+            code = child.proc.poll()
+            if code is not None:
+                return Crash(child.spec.name, code, tail(child.log_path))
+        return None
+
+    def sample_cpu(self) -> dict[str, float]:
+        for child in self.children:
+            if child.proc.poll() is None:
+                child.cpu_s = _group_cpu_seconds(child.proc.pid)
+        return {c.spec.name: c.cpu_s for c in self.children}
+
+    @staticmethod
+    def _signal(child: Child, sig: int) -> None:
+        try:
+            os.killpg(child.proc.pid, sig)
+        except ProcessLookupError:
+            pass
+
+    def stop_one(self, child: Child, grace_s: float) -> int:
+        """SIGINT, wait; SIGTERM, wait; SIGKILL. Returns the exit code."""
+        child.stopping = True
+        for sig, wait in ((signal.SIGINT, grace_s), (signal.SIGTERM, max(2.0, grace_s / 2)),
+                          (signal.SIGKILL, 5.0)):
+            if child.proc.poll() is not None:
+                break
+            self._signal(child, sig)
+            child.stop_signal = signal.Signals(sig).name
+            try:
+                child.proc.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        # Helpers left in the group (the leader is gone) must not outlive the run.
+        self._signal(child, signal.SIGKILL)
+        return child.proc.returncode if child.proc.returncode is not None else -9
+
+    def stop_all(self, grace_s: float, on_stop=None) -> dict[str, int]:
+        """Stop in stop order (recorder last). `on_stop(name)` is called before each."""
+        codes: dict[str, int] = {}
+        for child in sorted(self.children, key=lambda c: c.spec.stop_order):
+            if on_stop:
+                on_stop(child.spec.name)
+            codes[child.spec.name] = self.stop_one(child, grace_s)
+        return codes
+
+    def alive(self) -> list[str]:
+        return [c.spec.name for c in self.children if c.proc.poll() is None]

@@ -1,0 +1,122 @@
+"""node_set: one generator of command lines for eco-run and the launch file."""
+from __future__ import annotations
+
+import importlib.util
+import py_compile
+from pathlib import Path
+
+import pytest
+import yaml
+from eco_bringup.card import CardError, load_card, node_set, parse_card, resolve
+from eco_bringup.launch_support import prepare
+
+PKG = Path(__file__).resolve().parents[1]
+DEFAULT = PKG / 'config' / 'cards' / 'default.yaml'
+ENV = {'ECO_CAN_INTERFACE': 'udp_multicast'}
+
+
+def _specs(tmp_path, overrides=None):
+    card = resolve(load_card(DEFAULT, overrides), env={**ENV, 'ECO_RUNS_DIR': str(tmp_path)})
+    return card, node_set(card, tmp_path / 'run')
+
+
+def _ros_params(spec) -> dict:
+    return yaml.safe_load(Path(spec.params_file).read_text())['/**']['ros__parameters']
+
+
+def test_order_names_and_recorder_last(tmp_path):
+    _, specs = _specs(tmp_path)
+    names = [s.name for s in specs]
+    assert names == ['recorder', 'ecu', 'bridge', 'spat', 'planner', 'tracker']
+    # The vehicle (ECU sim) starts only once every ROS node is up and discovered.
+    assert [s.name for s in specs if s.start_stage == 1] == ['ecu']
+    by_stop = [s.name for s in sorted(specs, key=lambda s: s.stop_order)]
+    assert by_stop[-1] == 'recorder' and by_stop[0] == 'tracker'
+    for spec in specs:
+        assert spec.env['ECO_CAN_INTERFACE'] == 'udp_multicast'
+        assert spec.env['ECO_CAN_CHANNEL'] == '239.74.163.2'
+        assert spec.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+        if spec.name != 'ecu':
+            assert spec.argv[1:3] == ('--ros-args', '--params-file')
+            assert spec.argv[-2:] == ('-r', f'__node:={spec.ready_check.value[1:]}')
+
+
+def test_scenario_reaches_spat_sim_parameters(tmp_path):
+    _, specs = _specs(tmp_path, ['scenario.red_extension.seconds=4',
+                                 'scenario.v2x.loss=0.1', 'run.seed=9'])
+    spat = _ros_params(next(s for s in specs if s.name == 'spat'))
+    assert spat['red_extension_s'] == 4.0
+    assert spat['trigger_mode'] == 'distance' and spat['trigger_distance_m'] == 50.0
+    assert spat['anchor'] == 'vehicle_entry'
+    assert (spat['red_s'], spat['green_s'], spat['yellow_s']) == (34.8, 55.1, 3.2)
+    assert spat['loss_probability'] == 0.1 and spat['seed'] == 9
+    assert spat['horizon_cycles'] == 2  # package defaults are kept
+
+
+def test_disturbances_reach_the_ecu_config(tmp_path):
+    _, specs = _specs(tmp_path, ['vehicle.disturbance.actuator_delay_s=0.2',
+                                 'vehicle.disturbance.actuator_lag_s=0.3',
+                                 'vehicle.disturbance.gain_error=-0.05',
+                                 'vehicle.disturbance.grade_pct=1.0', 'run.seed=5'])
+    ecu = next(s for s in specs if s.name == 'ecu')
+    cfg = yaml.safe_load(Path(ecu.params_file).read_text())
+    dist = cfg['disturbances']
+    assert dist['extra_delay_s'] == 0.2 and dist['gain_error'] == -0.05
+    assert dist['seed'] == 5
+    assert ecu.argv[ecu.argv.index('--seed') + 1] == '5'
+    if 'ecu' in cfg:  # with the package's defaults present
+        assert cfg['ecu']['s0'] == -10.0 and cfg['ecu']['v0'] == 5.0
+        assert dist['throttle_tau_s'] == pytest.approx(0.25 + 0.3)
+        vehicle = yaml.safe_load(Path(cfg['vehicle']).read_text())
+        assert vehicle['grade_pct'] == 1.0 and vehicle['mass_kg'] > 0
+
+
+def test_planner_plugin_and_its_parameters(tmp_path):
+    _, specs = _specs(tmp_path, ['planner.plugin=analytical'])
+    planner = _ros_params(next(s for s in specs if s.name == 'planner'))
+    assert planner['planner'] == 'analytical'
+
+
+def test_unknown_node_parameter_is_refused_with_its_path(tmp_path):
+    card = resolve(parse_card({'name': 'x', 'scenario': {'spat_params': {'red_seconds': 3}},
+                               'tracker': {'params': {'kp': 1.0}}}), env=ENV)
+    with pytest.raises(CardError) as info:
+        node_set(card, tmp_path)
+    text = str(info.value)
+    assert 'scenario.spat_params.red_seconds: not a parameter of spat_sim_node' in text
+    assert 'tracker.params.kp: not a parameter of eco_tracker_node' in text
+
+
+def test_free_parameters_override_package_defaults(tmp_path):
+    _, specs = _specs(tmp_path, ['tracker.params.kp_s=0.6'])
+    assert _ros_params(next(s for s in specs if s.name == 'tracker'))['kp_s'] == 0.6
+
+
+def test_launch_support_builds_the_same_command_lines_as_eco_run(tmp_path, monkeypatch):
+    monkeypatch.setenv('ECO_CAN_INTERFACE', 'udp_multicast')
+    run_dir = tmp_path / 'launch_run'
+    got_dir, launched = prepare(str(DEFAULT), ['planner.plugin=analytical'], str(run_dir))
+    assert got_dir == run_dir.resolve()
+    assert (run_dir / 'card.yaml').is_file()
+    # eco-run resolves the card the same way; node_set on it gives identical argv.
+    card = resolve(load_card(DEFAULT, ['planner.plugin=analytical',
+                                       f'output.run_dir={run_dir}']))
+    direct = node_set(card, Path(card.output.run_dir))
+    assert [s.argv for s in launched] == [s.argv for s in direct]
+    assert [s.env for s in launched] == [s.env for s in direct]
+
+
+def test_launch_file_compiles_and_builds_where_launch_exists(tmp_path):
+    path = PKG / 'launch' / 'eco_test.launch.py'
+    py_compile.compile(str(path), doraise=True)
+    spec = importlib.util.spec_from_file_location('eco_test_launch', path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)  # imports without launch installed
+    try:
+        from launch import LaunchDescription  # noqa: F401
+    except ImportError:  # the pip-only set-up has no launch (a namespace dir may shadow it)
+        with pytest.raises(ImportError, match='launch'):
+            module.generate_launch_description()
+        return
+    description = module.generate_launch_description()
+    assert type(description).__name__ == 'LaunchDescription'
