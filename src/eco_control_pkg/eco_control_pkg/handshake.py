@@ -88,23 +88,30 @@ class EnableHandshake:
             self.phase = Phase.WAIT_ECU
             self.detail = 'SYSTEM_RPT lost'
 
-    def system_command(self, now: float) -> SystemCommand | None:
-        """The SYSTEM_CMD due now, or None (at most one per system_period_s)."""
+    def system_command(self, now: float, may_enable: bool = True) -> SystemCommand | None:
+        """The SYSTEM_CMD due now, or None (at most one per system_period_s).
+
+        may_enable is False while the tracker has no fresh vehicle state: an ECU enabled
+        then would be driven by a controller that can only brake to an emergency stop.
+        """
         if self.phase is Phase.SHUTDOWN:
             return SystemCommand(Request.DISABLE)
         if now - self._last_system_t < self.system_period_s - 1e-6:
             return None
-        command = self._due_request(now)
+        command = self._due_request(now, may_enable)
         if command.request is Request.NONE and not command.clear and not self.heartbeat:
             return None
         self._last_system_t = now
         return command
 
-    def _due_request(self, now: float) -> SystemCommand:
+    def _due_request(self, now: float, may_enable: bool) -> SystemCommand:
         if self.phase is Phase.DISENGAGED:
             # Repeated, not once: a lost frame must not leave the request unsent, and the
             # ECU ignores a disable when it is not ACTIVE.
             return SystemCommand(Request.DISABLE)
+        if self.phase is Phase.ENGAGING and not may_enable:
+            self.detail = 'waiting for a fresh vehicle state before enabling'
+            return SystemCommand(Request.NONE)
         if self.phase is Phase.ENGAGING and self.auto_enable \
                 and now - self._last_attempt_t >= self.enable_retry_s - 1e-6:
             self._last_attempt_t = now

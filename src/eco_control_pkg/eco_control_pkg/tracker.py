@@ -129,10 +129,14 @@ class TrackerCore:
             detail = hs.detail
         pedal = self.frames.pedals(out.throttle_pct, out.brake_decel, hs.pedals_enabled)
         frames = [pedal.throttle, pedal.brake]
-        system = hs.system_command(now)
+        system = hs.system_command(now, may_enable=self._state_fresh(now))
         if system is not None:
             frames.append(self.frames.system(system.request, system.clear))
         return TickResult(frames, out, detail)
+
+    def _state_fresh(self, now: float) -> bool:
+        st = self.state
+        return st is not None and now - st.stamp <= self.controller.config.safety.state_timeout_s
 
     def shutdown_frames(self) -> list[can.Message]:
         """Neutral pedals with ENABLE=0, then SYSTEM_CMD DISABLE."""

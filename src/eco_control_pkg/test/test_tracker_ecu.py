@@ -179,3 +179,21 @@ def test_replace_keeps_plans_ordered():
     rig.tracker.on_plan(newer)
     rig.tracker.on_plan(older)
     assert rig.tracker.plan.stamp == 5.0
+
+
+def test_no_enable_is_requested_before_a_fresh_vehicle_state():
+    # Under load the tracker could see READY before its first vehicle state; an ECU
+    # enabled then is driven by a controller that can only emergency-stop.
+    rig = Rig(EngageAtZero())
+    on_state = rig.tracker.on_state
+    rig.tracker.on_state = lambda state: None          # vehicle state withheld
+    rig.run(1.0)
+    assert rig.ecu.state is EcuState.READY
+    assert all(req != int(Request.ENABLE) for _, req in rig.system_requests)
+    assert rig.tracker.handshake.phase is Phase.ENGAGING
+    assert 'fresh vehicle state' in rig.tracker.handshake.detail
+    rig.tracker.on_state = on_state                    # states flow again
+    rig.run(1.0)
+    assert any(req == int(Request.ENABLE) for _, req in rig.system_requests)
+    assert rig.ecu.state is EcuState.ACTIVE
+    rig.assert_no_rejections()
