@@ -127,3 +127,24 @@ def test_solver_is_built_once(planner):
 def test_unknown_fuel_coefficients_that_break_convexity_fail_configuration():
     with pytest.raises(ValueError, match='non-convex'):
         load_planner('optimization', {'eta': 0.0})
+
+
+def test_a_waiting_vehicle_is_never_planned_backwards():
+    # Found by the property test: warm-started replans of a vehicle standing before a long
+    # red gave positions decreasing by ~1e-6 m (solver tolerance on v >= 0).
+    from eco_planner_pkg.plugin_api import SignalView
+    from eco_planner_pkg.registry import load_planner
+    from eco_planner_pkg.trajectory import EgoState
+    from spat_sim.codec import SignalEvent, SignalGroup, SpatDocument
+    planner = load_planner('optimization', {'deadline_ms': 2000.0})
+    for stale in (True, False):
+        planner.reset()
+        now = 93.17
+        for k in range(30):
+            events = (SignalEvent('red', 88.7, 143.9, 147.9, 143.9),
+                      SignalEvent('green', 143.9, 199.0, 199.0, 199.0))
+            doc = SpatDocument(1, 5, now, 160.0, (SignalGroup(1, events),))
+            plan = planner.plan(EgoState(129.7, 5e-324 if k else 0.0, 0.0, now),
+                                SignalView(doc, None, False, stale), now)
+            assert np.all(np.diff(plan.s) >= 0.0), (stale, k, np.min(np.diff(plan.s)))
+            now += 0.1

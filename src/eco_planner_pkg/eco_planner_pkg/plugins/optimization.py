@@ -188,6 +188,9 @@ class OptimizationPlanner(PlannerPlugin):
         s, v, a = sol.s.copy(), np.maximum(sol.v, 0.0), sol.a.copy()
         # the interior-point solution meets the fixed initial state only to its tolerance
         s[0], v[0], a[0] = targets.s0, *arr.physical_start(ego.v, ego.a, lim)
+        # v >= 0 holds only to the solver's tolerance: a vehicle waiting at standstill would
+        # otherwise be planned micrometres backwards
+        np.maximum.accumulate(s, out=s)
         # ... and the stop-line bounds to ~tol: a stop planned at the line stays on it
         k_hold = targets.k_depart + (targets.k_arrival == targets.k_depart)
         k_hold = min(max(k_hold, 0), len(s))
