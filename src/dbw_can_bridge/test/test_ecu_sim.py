@@ -53,6 +53,20 @@ def running_sim():
         sim_bus.shutdown()
 
 
+def _pedal_stream(bus, codec):
+    """Counters, a mutable pedal demand, and a sender of one THROTTLE_CMD + BRAKE_CMD pair."""
+    counters = {name: RollingCounter() for name in ('THROTTLE_CMD', 'BRAKE_CMD', 'SYSTEM_CMD')}
+    demand = {'pedal': 0.0, 'enable': False}
+
+    def send_commands():
+        bus.send(codec.encode('THROTTLE_CMD', {'PEDAL_CMD': demand['pedal'],
+                                               'ENABLE': demand['enable']},
+                              counters['THROTTLE_CMD'].next()))
+        bus.send(codec.encode('BRAKE_CMD', {'ENABLE': demand['enable']},
+                              counters['BRAKE_CMD'].next()))
+    return counters, demand, send_commands
+
+
 def _collect(bus, seconds, codec, on_tick=None):
     frames = []
     end = time.monotonic() + seconds
@@ -70,16 +84,7 @@ def _collect(bus, seconds, codec, on_tick=None):
 def test_the_process_reports_on_time_and_runs_the_handshake_on_a_real_bus(running_sim):
     sim, tracker = running_sim
     codec = DbwCodec()
-    counters = {'THROTTLE_CMD': RollingCounter(), 'BRAKE_CMD': RollingCounter(),
-                'SYSTEM_CMD': RollingCounter()}
-    demand = {'pedal': 0.0, 'enable': False}
-
-    def send_commands():
-        tracker.send(codec.encode('THROTTLE_CMD', {'PEDAL_CMD': demand['pedal'],
-                                                   'ENABLE': demand['enable']},
-                                  counters['THROTTLE_CMD'].next()))
-        tracker.send(codec.encode('BRAKE_CMD', {'ENABLE': demand['enable']},
-                                  counters['BRAKE_CMD'].next()))
+    counters, demand, send_commands = _pedal_stream(tracker, codec)
 
     frames = _collect(tracker, 1.0, codec, send_commands)
     assert sim.core.state is EcuState.READY
@@ -151,15 +156,7 @@ def test_commands_queued_while_the_simulator_stalled_do_not_time_it_out():
     thread = threading.Thread(target=sim.run, daemon=True)
     thread.start()
     codec = DbwCodec()
-    counters = {name: RollingCounter() for name in ('THROTTLE_CMD', 'BRAKE_CMD', 'SYSTEM_CMD')}
-    demand = {'pedal': 0.0, 'enable': False}
-
-    def send_commands():
-        tracker.send(codec.encode('THROTTLE_CMD', {'PEDAL_CMD': demand['pedal'],
-                                                   'ENABLE': demand['enable']},
-                                  counters['THROTTLE_CMD'].next()))
-        tracker.send(codec.encode('BRAKE_CMD', {'ENABLE': demand['enable']},
-                                  counters['BRAKE_CMD'].next()))
+    counters, demand, send_commands = _pedal_stream(tracker, codec)
     try:
         _collect(tracker, 0.5, codec, send_commands)
         tracker.send(codec.encode('SYSTEM_CMD', {'REQUEST': 1}, counters['SYSTEM_CMD'].next()))
