@@ -11,6 +11,9 @@ eco_planner_node:
     conservative: false          # true: red until max_end, green until min_end
     stop_dwell: 2.0              # s at the line on flashing red / dark
     green_start_margin: 0.3      # s: cross no earlier than this after green begins
+    continuity.enabled: true     # start each plan on the previous one while it is followed
+    continuity.max_position_error: 1.0   # m; further off: restart from the measured state
+    continuity.max_speed_error: 1.0      # m/s
     v_exp: 10.0
     v_max: -1.0                  # <= 0: v_exp + 1
     a_min: -2.0

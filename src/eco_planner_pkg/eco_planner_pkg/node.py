@@ -42,8 +42,9 @@ from eco_planner_pkg.plugin_api import (
     SignalView,
 )
 from eco_planner_pkg.registry import UnknownPlannerError, planner_class
+from eco_planner_pkg.replan_start import ContinuityConfig, replan_start
 from eco_planner_pkg.status import PlannerReport, report_to_msg
-from eco_planner_pkg.trajectory import EgoState
+from eco_planner_pkg.trajectory import EgoState, Trajectory
 
 OK, WARN, ERROR = 0, 1, 2
 
@@ -59,6 +60,12 @@ NODE_PARAMS = (
               -1, 1_000_000),
     ParamSpec('conservative', False, 'plan with max_end of red and min_end of green'),
     ParamSpec('stop_dwell', 2.0, 'wait at the line on flashing red / dark (s)', 0.0, 60.0),
+    ParamSpec('continuity.enabled', True, 'start each plan on the previous one while the '
+              'vehicle follows it (else from the measured state)'),
+    ParamSpec('continuity.max_position_error', 1.0, 'measured s further than this from the '
+              'previous plan (m) restarts from the measurement', 0.01, 100.0),
+    ParamSpec('continuity.max_speed_error', 1.0, 'measured v further than this from the '
+              'previous plan (m/s) restarts from the measurement', 0.01, 100.0),
     ParamSpec('green_start_margin', DEFAULT_GREEN_START_MARGIN, 'plan to cross no earlier than this after green '
               'begins (s): keeps a tracking lead from crossing on red', 0.0, 5.0),
     ParamSpec('v_exp', 10.0, 'expected (cruise) speed (m/s)', 0.5, 60.0, read_only=True),
@@ -108,6 +115,11 @@ class EcoPlannerNode(Node):
         self.spat_rejected = 0
         self._odom: tuple[float, float, float, float] | None = None  # s, v, stamp, received
         self._accel = 0.0
+        self._last_plan: Trajectory | None = None
+        self.continuity = ContinuityConfig(
+            bool(self.cfg['continuity.enabled']),
+            float(self.cfg['continuity.max_position_error']),
+            float(self.cfg['continuity.max_speed_error']))
         self.cycles = 0
         self.traj_pub = self.create_publisher(JointTrajectory, topics.TRAJECTORY,
                                               topics.qos_for(topics.TRAJECTORY))
@@ -176,9 +188,10 @@ class EcoPlannerNode(Node):
                 view.revision, spat_age_ms, ERROR, f'no plan: {why}'))
             return
         ego = EgoState(odom[0], odom[1], self._accel, odom[2])
+        start = replan_start(ego, self._last_plan, now, self.continuity)
         t0 = time.perf_counter()
         try:
-            traj = self.plugin.plan(ego, view, now)
+            traj = self.plugin.plan(start.state, view, now)
         except Exception as err:  # a plugin bug must not kill the node: report and go on
             self.get_logger().error(f'planner {self.plugin_name} raised: {err}\n'
                                     + traceback.format_exc(limit=3))
@@ -187,6 +200,7 @@ class EcoPlannerNode(Node):
                 False, None, None, '', view.revision, spat_age_ms, ERROR, str(err)))
             return
         solve_ms = (time.perf_counter() - t0) * 1e3
+        self._last_plan = traj
         self.traj_pub.publish(trajectory_to_msg(traj))
         meta = traj.meta
         fallback = bool(meta.get(META_FALLBACK, False))

@@ -120,7 +120,9 @@ def test_unknown_plugin_fails_start_up_listing_the_available_ones(context):
 
 
 def test_fresh_inputs_give_one_plan_per_cycle(context):
-    node = planner_node(context, planner='optimization')
+    # the probe's vehicle does not move; continuity would start later plans on the first
+    # one (within its 1 m tolerance), so this conversion check plans from the measurement
+    node = planner_node(context, planner='optimization', **{'continuity.enabled': False})
     probe = Probe(context)
     feed = lambda: (probe.send_ego(), probe.send_spat())  # noqa: E731
     assert run(context, node, probe, lambda: len(probe.plans) >= 3, feed)
@@ -221,5 +223,18 @@ def test_fresh_spat_overrides_an_old_one(context):
                lambda: msg_to_values(probe.status[-1])['spat_revision'] == '1', feed_ext)
     after = msg_to_values(probe.status[-1])
     assert float(after['t_arrival']) == pytest.approx(float(before['t_arrival']) + 6.0, abs=0.2)
+    node.destroy_node()
+    probe.node.destroy_node()
+
+
+def test_continuity_starts_the_next_plan_on_the_previous_one(context):
+    node = planner_node(context, planner='optimization')
+    probe = Probe(context)
+    feed = lambda: (probe.send_ego(), probe.send_spat())  # noqa: E731
+    assert run(context, node, probe, lambda: len(probe.plans) >= 3, feed)
+    previous, later = msg_to_trajectory(probe.plans[-2]), msg_to_trajectory(probe.plans[-1])
+    # the measured s stays 0 while the plan moves on: each plan starts on the one before
+    assert later.s[0] == pytest.approx(previous.sample(later.stamp).s, abs=1e-6)
+    assert later.s[0] > 0.0
     node.destroy_node()
     probe.node.destroy_node()

@@ -48,6 +48,7 @@ from eco_planner_pkg.plugin_api import (
     SignalView,
 )
 from eco_planner_pkg.registry import load_planner
+from eco_planner_pkg.replan_start import ContinuityConfig, replan_start
 from eco_planner_pkg.trajectory import EgoState, Trajectory
 from spat_sim.actuation import ExtensionConfig
 from spat_sim.anchor import OdomSample as SpatOdom
@@ -89,6 +90,7 @@ class PlannerNodeSettings:
     conservative: bool = False
     stop_dwell: float = 2.0
     green_start_margin: float = DEFAULT_GREEN_START_MARGIN
+    continuity: ContinuityConfig = field(default_factory=ContinuityConfig)
 
 
 @dataclass(frozen=True)
@@ -341,7 +343,8 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
             if ego is not None and now - ego_received <= node.ego_timeout:
                 view = _signal_view(latest_doc, now, node)
                 solve_start = time.perf_counter()
-                plan = planner.plan(ego, view, now)
+                start = replan_start(ego, plans[-1] if plans else None, now, node.continuity)
+                plan = planner.plan(start.state, view, now)
                 solve_ms = (time.perf_counter() - solve_start) * 1e3
                 plans.append(plan)
                 status.append((now, _status(plan, view, latest_doc, now, solve_ms,

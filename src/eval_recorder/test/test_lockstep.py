@@ -117,7 +117,11 @@ def test_analytical_planner_completes():
     assert r.end_reason == 'exit point reached'
     assert r.report is not None and r.evaluation_error == ''
     g = r.indicator()
-    assert g is not None and abs(g - 1.0) < 0.01, g
+    # Each cubic replan jumps in acceleration (METHOD.md); with plan continuity the tracker
+    # executes those jumps with lag, so part of the promised gain is lost: G = 0.967 with
+    # seed 1. (Before continuity each replan restarted from the measured state and G read
+    # 1.000 whatever happened.)
+    assert g is not None and 0.9 < g < 1.0, g
     assert r.report.tracking.rmse_s < 0.05 * tracking_bound_m(r.config)
     # the cubic aims green_start_margin (0.3 s) into green, so a tracking lead cannot turn
     # the arrival into a crossing on red; the plan grid may add up to one dt
@@ -156,3 +160,13 @@ def test_tiny_sweep_writes_its_files_with_the_aggregate_rows(tmp_path, capsys):
     text = (out / 'sweep.md').read_text()
     assert 'E[G]' in text and '| optimization |' in text and '| analytical |' in text
     assert (out / 'sweep_indicators.png').stat().st_size > 5000
+
+
+def test_the_lockstep_grade_case_no_longer_crawls():
+    # A 1 % grade the tracker does not know about: with every plan restarted from the
+    # measured state the optimization plans decayed to a standstill (54.9 s to the exit
+    # point instead of 38.5 s); with continuity the tracker's integrator takes the grade.
+    result = run_lockstep(LockstepConfig.from_card(
+        _card('optimization'), {'vehicle.disturbance.grade_pct': 1.0, 'run.seed': 1}))
+    assert result.end_reason == 'exit point reached'
+    assert result.report.executed.t_pass < 42.0, result.report.executed.t_pass
