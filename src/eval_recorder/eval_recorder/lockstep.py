@@ -74,6 +74,9 @@ _EPS = 1e-9
 TRIGGER_MODES = {'arrival': 'distance', 'time': 'time', 'none': 'none'}
 PLANNER_NODE_KEYS = ('replan_period', 'dt', 'spat_timeout', 'ego_timeout', 'signal_group',
                      'conservative', 'stop_dwell', 'green_start_margin')
+CONTINUITY_KEYS = {'enabled': bool, 'max_position_error': float, 'max_speed_error': float}
+# parameters of another plugin than the one run are carried by a card without effect
+PLUGIN_NAMES = ('stop_and_go', 'analytical', 'optimization')
 LIMIT_KEYS = ('v_exp', 'v_max', 'a_min', 'a_max', 'j_min', 'j_max', 'stop_line', 'exit_s', 'dt')
 SPAT_EXTRA_KEYS = ('red_offset', 'intersection_id', 'group_id', 'anchor_tolerance_s',
                    'provisional_anchor_tolerance_s', 'horizon_cycles', 'max_extension_s',
@@ -462,13 +465,18 @@ def _config_from_card(card: dict) -> LockstepConfig:
     plugin_params: dict[str, Any] = {}
     limits = PlannerLimits(stop_line=stop_line, exit_s=exit_s).as_dict()
     limits['v_max'] = -1.0
+    continuity: dict[str, Any] = {}
     for key, value in card['planner']['params'].items():
         if key in LIMIT_KEYS:
             limits[key] = value
         elif key in PLANNER_NODE_KEYS:
             node_values[key] = value
+        elif key.startswith('continuity.') and key[11:] in CONTINUITY_KEYS:
+            continuity[key[11:]] = CONTINUITY_KEYS[key[11:]](value)
         elif key.startswith(plugin + '.'):
             plugin_params[key[len(plugin) + 1:]] = value
+        elif key.split('.', 1)[0] not in PLUGIN_NAMES:
+            raise CardSectionError(f'planner.params.{key}: not a parameter of eco_planner_node')
         elif key == 'planner':
             raise CardSectionError('planner.params.planner: choose the plugin with planner.plugin')
         elif '.' not in key:
@@ -477,7 +485,8 @@ def _config_from_card(card: dict) -> LockstepConfig:
         limits['dt'] = node_values.pop('dt')
     plugin_params.update(card['planner']['plugin_params'])
     node = PlannerNodeSettings(**{k: type(getattr(PlannerNodeSettings(), k))(v)
-                                  for k, v in node_values.items()})
+                                  for k, v in node_values.items()},
+                               continuity=ContinuityConfig(**continuity))
 
     # vehicle, ECU and disturbances, as eco_bringup.nodeset.ecu_config maps them
     d = veh['disturbance']

@@ -132,6 +132,10 @@ def test_analytical_planner_completes():
 def test_card_sections_are_checked():
     with pytest.raises(CardSectionError, match='scenario.red_extention'):
         LockstepConfig.from_card({'scenario': {'red_extention': {'seconds': 2.0}}})
+    with pytest.raises(CardSectionError, match='planner.params.continuity.enabeld'):
+        LockstepConfig.from_card({'planner': {'params': {'continuity.enabeld': False}}})
+    off = LockstepConfig.from_card({'planner': {'params': {'continuity.enabled': False}}})
+    assert off.planner_node.continuity.enabled is False
     with pytest.raises(CardSectionError, match='planner.params.replan_perod'):
         LockstepConfig.from_card({'planner': {'params': {'replan_perod': 0.2}}})
     cfg = LockstepConfig.from_card({'vehicle': {'disturbance': {'actuator_lag_s': 0.3}}},
