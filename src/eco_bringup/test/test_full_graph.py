@@ -96,7 +96,7 @@ def test_ctrl_c_stops_in_order_and_leaves_a_valid_bag(isolated_net, tmp_path, af
 
 
 campaigns = pytest.mark.skipif(os.environ.get('ECO_RUN_CAMPAIGNS') != '1',
-                               reason='the paper campaigns take 10-20 min each; '
+                               reason='the paper campaigns take 5-7 min each; '
                                       'set ECO_RUN_CAMPAIGNS=1 to run them')
 
 

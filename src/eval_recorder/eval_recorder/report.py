@@ -62,11 +62,12 @@ def table_row(r: RunReport) -> dict:
     }
 
 
-def _fmt(value) -> str:
+def format_value(value, digits: int = 4) -> str:
+    """A table cell: – for missing, floats to `digits` places (one place from 1000 on)."""
     if value is None:
         return '–'
     if isinstance(value, float):
-        return f'{value:.4f}' if abs(value) < 1000 else f'{value:.1f}'
+        return f'{value:.{digits}f}' if abs(value) < 1000 else f'{value:.1f}'
     return str(value)
 
 
@@ -77,11 +78,11 @@ def markdown_table(reports: list[RunReport]) -> str:
     lines = [head, rule]
     for r in reports:
         row = table_row(r)
-        rg = ' / '.join(f'{i.name} = {_fmt(_num(i.value))}' for i in r.indicators)
+        rg = ' / '.join(f'{i.name} = {format_value(_num(i.value))}' for i in r.indicators)
         lines.append('| ' + ' | '.join([
-            Path(r.run).name or r.run, r.kind, _fmt(row['U(J)']), _fmt(row['U(J^B)']),
-            _fmt(row['U(J*)']), _fmt(row['RMSE_s']), rg, _fmt(row['RMSE_v']), _fmt(row['E']),
-            _fmt(row['T_pass']), str(row['stops'])]) + ' |')
+            Path(r.run).name or r.run, r.kind, format_value(row['U(J)']), format_value(row['U(J^B)']),
+            format_value(row['U(J*)']), format_value(row['RMSE_s']), rg, format_value(row['RMSE_v']), format_value(row['E']),
+            format_value(row['T_pass']), str(row['stops'])]) + ' |')
     return '\n'.join(lines) + '\n'
 
 
@@ -96,7 +97,7 @@ def markdown_report(r: RunReport) -> str:
              f'- evaluation window: s from {r.config.s_start:g} m to {r.config.s_end:g} m '
              f'(t0 = {r.executed.t_start:.3f} s, end = {r.executed.t_end:.3f} s); every '
              'trajectory cut by distance',
-             f'- δ (median planning period): {_fmt(_num(r.stitched.delta_median))} s; '
+             f'- δ (median planning period): {format_value(_num(r.stitched.delta_median))} s; '
              f'{len(r.stitched.segments)} plan segments of {r.n_plans} plans',
              f'- J^B: {r.benchmark_source}',
              f'- SPaT revisions in the window: {r.spat_revisions}',
@@ -104,16 +105,16 @@ def markdown_report(r: RunReport) -> str:
                                      or 'none recorded'),
              '', '## Figures', '',
              '| | executed J | benchmark J^B | stitched plan |', '|---|---|---|---|',
-             f'| T_pass (s) | {_fmt(r.executed.t_pass)} | {_fmt(r.benchmark.t_pass)} | '
-             f'{_fmt(r.stitched.duration)} |',
-             f'| E | {_fmt(r.executed.energy)} | {_fmt(r.benchmark.energy)} | '
-             f'{_fmt(r.stitched.energy)} |',
-             f'| U | {_fmt(r.executed.utility)} | {_fmt(r.benchmark.utility)} | '
-             f'{_fmt(r.stitched.utility)} |',
+             f'| T_pass (s) | {format_value(r.executed.t_pass)} | {format_value(r.benchmark.t_pass)} | '
+             f'{format_value(r.stitched.duration)} |',
+             f'| E | {format_value(r.executed.energy)} | {format_value(r.benchmark.energy)} | '
+             f'{format_value(r.stitched.energy)} |',
+             f'| U | {format_value(r.executed.utility)} | {format_value(r.benchmark.utility)} | '
+             f'{format_value(r.stitched.utility)} |',
              f'| stops | {r.executed.stops} | {r.benchmark.stops} | |',
-             '', f'Tracking: position RMSE {_fmt(_num(r.tracking.rmse_s))} m, speed RMSE '
-             f'{_fmt(_num(r.tracking.rmse_v))} m/s, max |e_s| '
-             f'{_fmt(_num(r.tracking.max_abs_e_s))} m over {len(r.tracking.t)} samples.', '']
+             '', f'Tracking: position RMSE {format_value(_num(r.tracking.rmse_s))} m, speed RMSE '
+             f'{format_value(_num(r.tracking.rmse_v))} m/s, max |e_s| '
+             f'{format_value(_num(r.tracking.max_abs_e_s))} m over {len(r.tracking.t)} samples.', '']
     for i in r.indicators:
         if i.value is None:
             lines.append(f'{i.name} undefined: {i.reason}')

@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from eval_recorder.report import format_value
+
 # The robustness ladder of docs/packages/eco_bringup.md (internal disturbances).
 DISTURBANCE_PRESETS: dict[str, dict[str, float]] = {
     'none': {},
@@ -144,13 +146,6 @@ def _key(value):
     return json.dumps(value, sort_keys=True, default=str)
 
 
-def _fmt(value, digits: int = 4) -> str:
-    if value is None:
-        return '–'
-    if isinstance(value, float):
-        return f'{value:.{digits}f}' if abs(value) < 1000 else f'{value:.1f}'
-    return str(value)
-
 
 def cell_table(cells: list[dict]) -> str:
     head = ('| planner | {p} | n | E[R/G] | std | p5 | p50 | p95 | U(J) | U(J^B) | U(J*) '
@@ -158,12 +153,12 @@ def cell_table(cells: list[dict]) -> str:
     param = cells[0]['parameter'] if cells else 'value'
     lines = [head.format(p=param), '|' + '|'.join(['---'] * 14) + '|']
     for c in cells:
-        ind = f"E[{c['indicator']}] = {_fmt(c['mean'])}"
+        ind = f"E[{c['indicator']}] = {format_value(c['mean'])}"
         lines.append('| ' + ' | '.join([
-            c['planner'], _fmt(c['value']), f"{c['n_defined']}/{c['n']}", ind, _fmt(c['std']),
-            _fmt(c['p5']), _fmt(c['p50']), _fmt(c['p95']), _fmt(c['U(J)'], 3),
-            _fmt(c['U(J^B)'], 3), _fmt(c['U(J*)'], 3), _fmt(c['RMSE_s']),
-            f"{c['on_green']}/{c['n']}", _fmt(c['min_margin_s'])]) + ' |')
+            c['planner'], format_value(c['value']), f"{c['n_defined']}/{c['n']}", ind, format_value(c['std']),
+            format_value(c['p5']), format_value(c['p50']), format_value(c['p95']), format_value(c['U(J)'], 3),
+            format_value(c['U(J^B)'], 3), format_value(c['U(J*)'], 3), format_value(c['RMSE_s']),
+            f"{c['on_green']}/{c['n']}", format_value(c['min_margin_s'])]) + ' |')
     return '\n'.join(lines) + '\n'
 
 
@@ -172,7 +167,7 @@ def row_table(rows: list[dict]) -> str:
             'crossing_state', 'error')
     lines = ['| ' + ' | '.join(cols) + ' |', '|' + '|'.join(['---'] * len(cols)) + '|']
     for r in rows:
-        lines.append('| ' + ' | '.join(_fmt(r[c]) for c in cols) + ' |')
+        lines.append('| ' + ' | '.join(format_value(r[c]) for c in cols) + ' |')
     return '\n'.join(lines) + '\n'
 
 
@@ -219,7 +214,7 @@ def plot_indicators(cells: list[dict], rows: list[dict], path: Path) -> Path:
         for p, d in filled:
             ax.plot(p + rng.uniform(-0.15, 0.15, len(d)), d, '.', alpha=0.6, color='#1f77b4')
     ax.set_xticks(positions)
-    ax.set_xticklabels([f'{pl}\n{_fmt(v, 3)}' for pl, v, _n in keys], fontsize=8)
+    ax.set_xticklabels([f'{pl}\n{format_value(v, 3)}' for pl, v, _n in keys], fontsize=8)
     names = sorted({n for _p, _v, n in keys})
     ax.set_ylabel(' / '.join(names))
     ax.set_xlabel(cells[0]['parameter'] if cells else '')
