@@ -1,7 +1,7 @@
 """Acceptance through the full graph, in the isolated namespace: one run per eco planner.
 
 Each run starts the six processes with eco-run on the default card (reference scenario 1)
-and takes about a minute of real time. The campaigns take 10-20 minutes each and only run
+and takes about a minute of real time. The campaigns take 5-7 minutes each and only run
 with ECO_RUN_CAMPAIGNS=1:
     ECO_RUN_CAMPAIGNS=1 tools/netns-run python -m pytest src/eco_bringup -k campaign_full
 """
