@@ -90,7 +90,7 @@ class RunMonitor(Node):
         self.lifecycle.on_state(stamp if stamp > 0 else self.now_s(), s, v)
 
     def _on_spat(self, msg: String) -> None:
-        from spat_sim.codec import SpatError, decode
+        from eco_common.spat_codec import SpatError, decode
         self.seen.spat_count += 1
         try:
             self.seen.spat_doc = decode(msg.data)

@@ -1,1 +1,1 @@
-"""The bench's shared ROS contract: topic names, QoS profiles, parameters, node entry point."""
+"""The bench's shared vehicle-side vocabulary: topics and QoS, parameters, node entry point, trajectory types, plan messages, the eco_spat/1 codec, the fuel and utility model."""

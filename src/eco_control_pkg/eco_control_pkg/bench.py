@@ -42,8 +42,8 @@ class RollingPlanner:
         self.solve_s: list[float] = []
 
     def __call__(self, now, state, t0):
+        from eco_common.trajectory import EgoState
         from eco_planner_pkg.plugin_api import SignalView
-        from eco_planner_pkg.trajectory import EgoState
         from spat_sim.offline import OfflineSpat
         from spat_sim.signal_plan import SignalPlan
 

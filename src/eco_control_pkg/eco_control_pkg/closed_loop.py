@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
-from eco_planner_pkg.trajectory import EgoState, Trajectory
+from eco_common.trajectory import EgoState, Trajectory
 
 from eco_control_pkg.controller import ControlOutput, LongitudinalController, Mode
 from eco_control_pkg.safety import RedPhase

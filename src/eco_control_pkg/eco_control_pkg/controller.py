@@ -22,7 +22,7 @@ from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
-from eco_planner_pkg.trajectory import EgoState, Trajectory
+from eco_common.trajectory import EgoState, Trajectory
 
 from eco_control_pkg.pedal_map import PedalLimits, PedalRequest, PedalShaper
 from eco_control_pkg.safety import (

@@ -24,15 +24,15 @@ from dbw_can_bridge.transport import TransportError, open_bus, resolve_transport
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, declare_all
+from eco_common.plan_msg import msg_to_trajectory
+from eco_common.spat_codec import SpatError
+from eco_common.spat_codec import decode as decode_spat
 from eco_common.time_util import to_sec, to_time_msg
-from eco_planner_pkg.msg_conversion import msg_to_trajectory
-from eco_planner_pkg.trajectory import EgoState
+from eco_common.trajectory import EgoState
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
-from spat_sim.codec import SpatError
-from spat_sim.codec import decode as decode_spat
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 

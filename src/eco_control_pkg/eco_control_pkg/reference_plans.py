@@ -7,7 +7,7 @@ are known in closed form: a transition from v1 to v2 over T covers (v1 + v2)/2 Â
 from __future__ import annotations
 
 import numpy as np
-from eco_planner_pkg.trajectory import Trajectory
+from eco_common.trajectory import Trajectory
 
 DT = 0.1
 STOP_LINE = 160.0
@@ -67,9 +67,9 @@ def extend_at_constant_speed(plan: Trajectory, until: float, dt: float = DT) -> 
 def scenario1_planner_plan(planner: str = 'optimization', horizon: float = 60.0) -> Trajectory:
     """The named planner's nominal scenario-1 plan from t0 = 0: the vehicle at s = 0 with
     5 m/s as the 34.8 s red begins (METHOD.md reference experiment), no extension."""
+    from eco_common.trajectory import EgoState
     from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
     from eco_planner_pkg.registry import load_planner
-    from eco_planner_pkg.trajectory import EgoState
     from spat_sim.offline import OfflineSpat
     from spat_sim.signal_plan import SignalPlan
 

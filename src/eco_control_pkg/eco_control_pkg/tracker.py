@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import can
 from dbw_can_bridge.codec import Decoded
 from dbw_can_bridge.protocol import SPEED_INVALID, EcuState, Reason
-from eco_planner_pkg.trajectory import EgoState, Trajectory
+from eco_common.trajectory import EgoState, Trajectory
 
 from eco_control_pkg.controller import ControlOutput, LongitudinalController, Mode
 from eco_control_pkg.frames import CommandFrames
@@ -74,7 +74,7 @@ class TrackerCore:
         self.signal_group_id = signal_group_id
         self.state: EgoState | None = None
         self.plan: Trajectory | None = None
-        self.spat = None  # spat_sim.codec.SpatDocument
+        self.spat = None  # eco_common.spat_codec.SpatDocument
         self.feedback = EcuFeedback()
         self._was_active = False
 

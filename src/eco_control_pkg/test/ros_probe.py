@@ -19,10 +19,10 @@ import sys
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
+from eco_common.plan_msg import trajectory_to_msg
 from eco_common.time_util import to_sec
+from eco_common.trajectory import Trajectory
 from eco_control_pkg.reference_plans import scenario1_planner_plan
-from eco_planner_pkg.msg_conversion import trajectory_to_msg
-from eco_planner_pkg.trajectory import Trajectory
 from rclpy.node import Node
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import JointTrajectory

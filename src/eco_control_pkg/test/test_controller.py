@@ -6,6 +6,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from dbw_can_bridge.vehicle_model import load_vehicle_params
+from eco_common.trajectory import EgoState, Trajectory
 from eco_control_pkg.controller import LongitudinalController, Mode
 from eco_control_pkg.parameters import controller_config, load_tracker_yaml, make_pedal_map
 from eco_control_pkg.pedal_map import ModelPedalMap
@@ -15,7 +16,6 @@ from eco_control_pkg.safety import (
     predicted_stop_position,
     stop_line_overshoot,
 )
-from eco_planner_pkg.trajectory import EgoState, Trajectory
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

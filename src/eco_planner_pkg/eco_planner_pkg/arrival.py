@@ -17,10 +17,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from eco_common.trajectory import EgoState
+
 from eco_planner_pkg.cubic import Cubic
 from eco_planner_pkg.plugin_api import CrossingWindow, PlannerLimits, SignalView
 from eco_planner_pkg.profiles import Kinematic, Profile, speed_change
-from eco_planner_pkg.trajectory import EgoState
 
 CRUISE = 'cruise'
 CUBIC = 'cubic'

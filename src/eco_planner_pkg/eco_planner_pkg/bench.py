@@ -24,6 +24,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from eco_common.trajectory import EgoState
 
 from eco_planner_pkg import arrival as arr
 from eco_planner_pkg.ocp import IpoptBackend
@@ -31,7 +32,6 @@ from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
 from eco_planner_pkg.plugins.optimization import targets_for
 from eco_planner_pkg.registry import load_planner
 from eco_planner_pkg.scenarios import reference_spat
-from eco_planner_pkg.trajectory import EgoState
 
 DEFAULT_SEED = pathlib.Path('..') / 'shared' / 'anchors' / 'seed_style_planner.py'
 

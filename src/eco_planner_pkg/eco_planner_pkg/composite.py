@@ -9,12 +9,12 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from eco_common.trajectory import Trajectory
 
 from eco_planner_pkg.arrival import physical_start
 from eco_planner_pkg.openloop import bound_problems
 from eco_planner_pkg.plugin_api import PlannerLimits
 from eco_planner_pkg.profiles import Kinematic, Profile, speed_change
-from eco_planner_pkg.trajectory import Trajectory
 
 
 class Piece(Protocol):

@@ -21,16 +21,17 @@ import traceback
 from diagnostic_msgs.msg import DiagnosticArray
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, ParamSpec, declare_all
+from eco_common.plan_msg import trajectory_to_msg
+from eco_common.spat_codec import SpatDocument, SpatError, decode
 from eco_common.time_util import to_sec
+from eco_common.trajectory import EgoState, Trajectory
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from spat_sim.codec import SpatDocument, SpatError, decode
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from eco_common import topics
-from eco_planner_pkg.msg_conversion import trajectory_to_msg
 from eco_planner_pkg.plugin_api import (
     DEFAULT_GREEN_START_MARGIN,
     META_CASE,
@@ -44,7 +45,6 @@ from eco_planner_pkg.plugin_api import (
 from eco_planner_pkg.registry import UnknownPlannerError, planner_class
 from eco_planner_pkg.replan_start import ContinuityConfig, replan_start
 from eco_planner_pkg.status import PlannerReport, report_to_msg
-from eco_planner_pkg.trajectory import EgoState, Trajectory
 
 OK, WARN, ERROR = 0, 1, 2
 

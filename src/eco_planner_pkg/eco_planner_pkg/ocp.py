@@ -29,8 +29,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+from eco_common.fuel import FuelModel
 
-from eco_planner_pkg.fuel import FuelModel
 from eco_planner_pkg.plugin_api import PlannerLimits
 
 NX, NU = 3, 1

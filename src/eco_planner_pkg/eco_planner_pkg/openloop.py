@@ -8,9 +8,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from eco_common.trajectory import EgoState, Trajectory
 
 from eco_planner_pkg.plugin_api import GO, STATE_RULES, PlannerLimits, PlannerPlugin, SignalView
-from eco_planner_pkg.trajectory import EgoState, Trajectory
 
 TOL_V = 1e-3
 TOL_A = 1e-3

@@ -24,9 +24,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
-from spat_sim.codec import SpatDocument
-
-from eco_planner_pkg.trajectory import EgoState, Trajectory
+from eco_common.spat_codec import SpatDocument
+from eco_common.trajectory import EgoState, Trajectory
 
 PLANNER_API_VERSION = 1
 

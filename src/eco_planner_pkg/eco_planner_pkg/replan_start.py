@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from eco_planner_pkg.trajectory import EgoState, Trajectory
+from eco_common.trajectory import EgoState, Trajectory
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ max_end allows the actuated extension (up to 6 s, MUTCD 2 to 6 s).
 """
 from __future__ import annotations
 
-from spat_sim.codec import SignalEvent, SignalGroup, SpatDocument
+from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument
 
 RED, GREEN, YELLOW = 34.8, 55.1, 3.2
 MAX_EXTENSION = 6.0

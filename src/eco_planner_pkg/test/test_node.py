@@ -5,8 +5,9 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from eco_common.params import ParameterError
+from eco_common.plan_msg import msg_to_trajectory
+from eco_common.spat_codec import encode
 from eco_common.time_util import to_time_msg
-from eco_planner_pkg.msg_conversion import msg_to_trajectory
 from eco_planner_pkg.node import EcoPlannerNode
 from eco_planner_pkg.scenarios import reference_spat
 from eco_planner_pkg.status import msg_to_values
@@ -14,7 +15,6 @@ from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from spat_sim.codec import encode
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 

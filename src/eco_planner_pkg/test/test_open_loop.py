@@ -6,11 +6,11 @@ arrives" — early enough for a jerk-limited vehicle to react.
 """
 import numpy as np
 import pytest
+from eco_common.trajectory import EgoState
 from eco_planner_pkg.openloop import bound_problems, run_open_loop
 from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
 from eco_planner_pkg.registry import load_planner
 from eco_planner_pkg.scenarios import RED, reference_spat, restamped
-from eco_planner_pkg.trajectory import EgoState
 
 LIM = PlannerLimits()
 DETECTOR_S = 100.0
@@ -83,7 +83,7 @@ def test_entering_at_the_end_of_green_stops_for_the_red(planners, name):
 
 
 def test_eco_planners_use_less_fuel_than_stop_and_go(planners):
-    from eco_planner_pkg.fuel import FuelModel
+    from eco_common.fuel import FuelModel
     fuel = {}
     for name in PLUGINS:
         planners[name].reset()

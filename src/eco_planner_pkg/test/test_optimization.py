@@ -1,12 +1,12 @@
 import numpy as np
 import pytest
+from eco_common.trajectory import EgoState
 from eco_planner_pkg.ocp import IpoptBackend, _input_function, _target_vector
 from eco_planner_pkg.openloop import bound_problems, crossing_time
 from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
 from eco_planner_pkg.plugins.optimization import OptimizationPlanner, targets_for
 from eco_planner_pkg.registry import load_planner
 from eco_planner_pkg.scenarios import reference_spat, restamped
-from eco_planner_pkg.trajectory import EgoState
 
 from eco_planner_pkg import arrival as arr
 
@@ -132,10 +132,10 @@ def test_unknown_fuel_coefficients_that_break_convexity_fail_configuration():
 def test_a_waiting_vehicle_is_never_planned_backwards():
     # Found by the property test: warm-started replans of a vehicle standing before a long
     # red gave positions decreasing by ~1e-6 m (solver tolerance on v >= 0).
+    from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument
+    from eco_common.trajectory import EgoState
     from eco_planner_pkg.plugin_api import SignalView
     from eco_planner_pkg.registry import load_planner
-    from eco_planner_pkg.trajectory import EgoState
-    from spat_sim.codec import SignalEvent, SignalGroup, SpatDocument
     planner = load_planner('optimization', {'deadline_ms': 2000.0})
     for stale in (True, False):
         planner.reset()

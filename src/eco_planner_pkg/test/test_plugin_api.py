@@ -1,4 +1,5 @@
 import pytest
+from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument
 from eco_planner_pkg.plugin_api import (
     GO,
     PLANNER_API_VERSION,
@@ -9,7 +10,6 @@ from eco_planner_pkg.plugin_api import (
     SignalView,
 )
 from eco_planner_pkg.scenarios import reference_spat
-from spat_sim.codec import SignalEvent, SignalGroup, SpatDocument
 
 
 def doc_of(*events, stamp=0.0):

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from eco_common.trajectory import EgoState
 from eco_planner_pkg.cubic import Cubic
 from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
 from eco_planner_pkg.profiles import (
@@ -10,7 +11,6 @@ from eco_planner_pkg.profiles import (
     stop_segments,
 )
 from eco_planner_pkg.scenarios import reference_spat
-from eco_planner_pkg.trajectory import EgoState
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

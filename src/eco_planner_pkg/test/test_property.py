@@ -6,13 +6,13 @@ it; an optimization plan that is not a fallback was solved within its deadline.
 """
 import numpy as np
 import pytest
+from eco_common.spat_codec import STATES, SignalEvent, SignalGroup, SpatDocument
+from eco_common.trajectory import EgoState
 from eco_planner_pkg.openloop import bound_problems, crossing_problem, crossing_time
 from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
 from eco_planner_pkg.registry import load_planner
-from eco_planner_pkg.trajectory import EgoState
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from spat_sim.codec import STATES, SignalEvent, SignalGroup, SpatDocument
 
 LIM = PlannerLimits()
 DEADLINE_MS = 250.0   # generous: unit tests must not depend on machine load

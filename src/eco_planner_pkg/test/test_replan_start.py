@@ -1,6 +1,6 @@
 import pytest
+from eco_common.trajectory import EgoState, Trajectory
 from eco_planner_pkg.replan_start import ContinuityConfig, replan_start
-from eco_planner_pkg.trajectory import EgoState, Trajectory
 
 PLAN = Trajectory.from_arrays([10.0, 11.0, 12.0], [0.0, 5.0, 10.0], [5.0, 5.0, 5.0],
                               [0.0, 0.0, 0.0], 10.0)

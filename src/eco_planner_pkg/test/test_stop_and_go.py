@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
+from eco_common.trajectory import EgoState
 from eco_planner_pkg.openloop import bound_problems, crossing_time
 from eco_planner_pkg.plugin_api import PlannerLimits
 from eco_planner_pkg.plugins.stop_and_go import simulate_benchmark
 from eco_planner_pkg.scenarios import reference_spat, restamped
-from eco_planner_pkg.trajectory import EgoState
 
 LIM = PlannerLimits()
 START = EgoState(0.0, 5.0, 0.0, 0.0)
@@ -42,7 +42,7 @@ def test_benchmark_waits_without_spat_and_goes_at_the_first_document():
 
 
 def test_dark_signal_is_stop_then_proceed():
-    from spat_sim.codec import SignalEvent, SignalGroup, SpatDocument
+    from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument
     dark = SpatDocument(1, 0, 0.0, 160.0, (SignalGroup(1, (SignalEvent('dark', 0.0, 500.0, 500.0, 500.0),)),))
     jb = simulate_benchmark([(0.0, dark)], EgoState(100.0, 10.0, 0.0, 0.0), 190.0, LIM,
                             stop_dwell=2.0)

@@ -13,14 +13,14 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from eco_common.spat_codec import SpatDocument, SpatError, decode
 from eco_common.time_util import to_sec
-from eco_planner_pkg.trajectory import Trajectory
+from eco_common.trajectory import Trajectory
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Message
 from mcap.stream_reader import StreamReader
 from rclpy.serialization import deserialize_message
-from spat_sim.codec import SpatDocument, SpatError, decode
 
 from eco_common import topics as T
 from eval_recorder import fast_cdr
@@ -204,7 +204,7 @@ def _deserialize(msg: RawMessage):
 
 
 def _plan_from_cdr(data: bytes) -> Trajectory:
-    """Same result as eco_planner_pkg.msg_conversion.msg_to_trajectory (tested), ~50x faster."""
+    """Same result as eco_common.plan_msg.msg_to_trajectory (tested), ~50x faster."""
     stamp, names, t_rel, s, v, a = fast_cdr.joint_trajectory(data)
     if names != ['s']:
         raise ValueError(f"expected joint_names ['s'], got {names}")

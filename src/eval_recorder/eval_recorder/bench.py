@@ -233,7 +233,7 @@ def bench_eval(seconds: float) -> list[tuple[str, float, float]]:
 
 def eval_with_rclpy_decoding(run: str) -> int:
     """Baseline: the same evaluation, every message decoded by deserialize_message."""
-    from eco_planner_pkg.msg_conversion import msg_to_trajectory
+    from eco_common.plan_msg import msg_to_trajectory
     from rclpy.serialization import deserialize_message
 
     from eval_recorder import bag_reader, fast_cdr

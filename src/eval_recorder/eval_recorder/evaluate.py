@@ -4,8 +4,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from eco_planner_pkg.fuel import FuelModel, UtilityWeights
-from eco_planner_pkg.trajectory import EgoState, Trajectory
+from eco_common.fuel import FuelModel, UtilityWeights
+from eco_common.trajectory import EgoState, Trajectory
 
 from eval_recorder import metrics as M
 from eval_recorder.bag_reader import RunData, spat_revisions

@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from eco_planner_pkg.fuel import FuelModel
+from eco_common.fuel import FuelModel
 
 from eval_recorder import report as rep
 from eval_recorder.bag_reader import RunLoadError, load_run

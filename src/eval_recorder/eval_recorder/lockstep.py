@@ -32,6 +32,8 @@ from dbw_can_bridge.bridge_core import BridgeCore
 from dbw_can_bridge.codec import CounterCheck, DbwCodec, Decoded
 from dbw_can_bridge.ecu import EcuConfig, EcuCore
 from dbw_can_bridge.vehicle_model import Disturbances, VehicleParams, load_vehicle_params
+from eco_common.spat_codec import SpatDocument
+from eco_common.trajectory import EgoState, Trajectory
 from eco_control_pkg.controller import Mode
 from eco_control_pkg.frames import CommandFrames
 from eco_control_pkg.handshake import EnableHandshake
@@ -49,19 +51,17 @@ from eco_planner_pkg.plugin_api import (
 )
 from eco_planner_pkg.registry import load_planner
 from eco_planner_pkg.replan_start import ContinuityConfig, replan_start
-from eco_planner_pkg.trajectory import EgoState, Trajectory
 from spat_sim.actuation import ExtensionConfig
 from spat_sim.anchor import OdomSample as SpatOdom
-from spat_sim.codec import SpatDocument
 from spat_sim.degradation import ChannelConfig, V2xChannel
 from spat_sim.generator import GeneratorConfig, SpatGenerator
 from spat_sim.signal_plan import SignalPlan
 
+from eco_common import spat_codec
 from eval_recorder import metrics as M
 from eval_recorder.bag_reader import RunData, Series
 from eval_recorder.evaluate import EvalOptions, RunReport, evaluate_run
 from eval_recorder.lockstep_card import CardSectionError, resolve_card
-from spat_sim import codec as spat_codec
 
 PHYSICS_DT_S = 0.01       # the ECU's physics tick and the VEHICLE_STATE period
 START_TIME_S = 100.0      # simulated ROS time of the start (any epoch works; > 0 like ROS)

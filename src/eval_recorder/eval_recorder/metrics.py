@@ -15,8 +15,8 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from eco_planner_pkg.fuel import FuelModel, UtilityWeights
-from eco_planner_pkg.trajectory import Trajectory
+from eco_common.fuel import FuelModel, UtilityWeights
+from eco_common.trajectory import Trajectory
 
 
 class EvaluationError(ValueError):

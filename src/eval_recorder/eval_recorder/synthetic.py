@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from eco_common.plan_msg import trajectory_to_msg
+from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument, encode
 from eco_common.time_util import to_time_msg
-from eco_planner_pkg.msg_conversion import trajectory_to_msg
-from eco_planner_pkg.trajectory import Trajectory
+from eco_common.trajectory import Trajectory
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
-from spat_sim.codec import SignalEvent, SignalGroup, SpatDocument, encode
 from std_msgs.msg import String
 
 from eco_common import topics as T

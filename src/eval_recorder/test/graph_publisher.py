@@ -41,8 +41,8 @@ def make_message(topic: str, i: int):
         msg.accel.linear.x = 0.001 * i
         return msg
     if topic == T.TRAJECTORY:
-        from eco_planner_pkg.msg_conversion import trajectory_to_msg
-        from eco_planner_pkg.trajectory import Trajectory
+        from eco_common.plan_msg import trajectory_to_msg
+        from eco_common.trajectory import Trajectory
         t = 1000.0 + i * 0.1 + np.arange(0, 5.0, 0.1)
         return trajectory_to_msg(Trajectory.from_arrays(t, 5.0 * (t - 1000.0), np.full(len(t), 5.0),
                                                         np.zeros(len(t)), t[0]))

@@ -6,10 +6,10 @@ import json
 
 import numpy as np
 import pytest
+from eco_common.fuel import FuelModel
+from eco_common.plan_msg import msg_to_trajectory, trajectory_to_msg
 from eco_common.time_util import to_time_msg
-from eco_planner_pkg.fuel import FuelModel
-from eco_planner_pkg.msg_conversion import msg_to_trajectory, trajectory_to_msg
-from eco_planner_pkg.trajectory import Trajectory
+from eco_common.trajectory import Trajectory
 from eval_recorder.bag_reader import RunLoadError, load_run
 from eval_recorder.mcap_bag import BagOptions, BagWriter, TopicInfo
 from eval_recorder.synthetic import SignalTiming, cruise, stop_and_go, write_synthetic_run

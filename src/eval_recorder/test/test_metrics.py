@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 import pytest
-from eco_planner_pkg.fuel import FuelModel, UtilityWeights
-from eco_planner_pkg.trajectory import Trajectory
+from eco_common.fuel import FuelModel, UtilityWeights
+from eco_common.trajectory import Trajectory
 
 from eval_recorder import metrics as M
 

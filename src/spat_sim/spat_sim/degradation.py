@@ -12,8 +12,7 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
-
-from spat_sim.codec import SignalGroup, SpatDocument
+from eco_common.spat_codec import SignalGroup, SpatDocument
 
 
 class ChannelError(ValueError):

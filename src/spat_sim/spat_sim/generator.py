@@ -9,9 +9,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from eco_common.spat_codec import SpatDocument
+
 from spat_sim.actuation import ExtensionConfig, RedExtensionActuator
 from spat_sim.anchor import EntryAnchor, OdomSample
-from spat_sim.codec import SpatDocument
 from spat_sim.signal_plan import RedExtension, SignalPlan, Timeline, schedule
 
 ANCHOR_MODES = ('vehicle_entry', 'absolute')

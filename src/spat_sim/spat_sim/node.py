@@ -19,7 +19,7 @@ from rclpy.exceptions import (
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from spat_sim import codec
+from eco_common import spat_codec as codec
 from spat_sim.actuation import (
     DEFAULT_TRIGGER_DISTANCE_M,
     DEFAULT_TRIGGER_TIME_S,

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from spat_sim.codec import SpatDocument
+from eco_common.spat_codec import SpatDocument
+
 from spat_sim.signal_plan import (
     ANY_RED,
     ExtensionOutlook,

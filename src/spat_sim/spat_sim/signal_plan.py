@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from spat_sim.codec import SignalEvent, SignalGroup, SpatDocument
+from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument
 
 RED, GREEN, YELLOW = 'red', 'green', 'yellow'
 PHASE_ORDER = (RED, GREEN, YELLOW)

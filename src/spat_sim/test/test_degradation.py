@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from spat_sim.codec import decode, encode
+from eco_common.spat_codec import decode, encode
 from spat_sim.degradation import ChannelConfig, ChannelError, V2xChannel
 from spat_sim.signal_plan import ANY_RED, ExtensionOutlook, SignalPlan, Timeline, schedule
 

@@ -3,11 +3,11 @@ revision, and the schedule change that was specified (and no other)."""
 from __future__ import annotations
 
 import pytest
+from eco_common.spat_codec import decode, encode
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from spat_sim.actuation import ActuationError, ExtensionConfig
 from spat_sim.anchor import OdomSample
-from spat_sim.codec import decode, encode
 from spat_sim.generator import GeneratorConfig, SpatGenerator
 from spat_sim.signal_plan import SignalPlan
 

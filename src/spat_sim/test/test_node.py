@@ -17,7 +17,7 @@ from rclpy.parameter import Parameter
 from spat_sim.node import PARAMS, SpatSimNode, main
 from std_msgs.msg import String
 
-from spat_sim import codec
+from eco_common import spat_codec as codec
 
 PKG = Path(__file__).resolve().parents[1]
 

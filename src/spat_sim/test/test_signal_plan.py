@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import pytest
+from eco_common.spat_codec import decode, encode
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from spat_sim.codec import decode, encode
 from spat_sim.signal_plan import (
     ANY_RED,
     ExtensionOutlook,

@@ -10,6 +10,8 @@ bounded stop profile (jerk-limited stop at the line) and is flagged.
 """
 from __future__ import annotations
 
+from eco_common.trajectory import EgoState, Trajectory
+
 from eco_planner_pkg import arrival as arr
 from eco_planner_pkg.composite import Wait, compose, cruise_from, flag_if_out_of_bounds
 from eco_planner_pkg.cubic import Cubic, restart_cubic, stop_cubic
@@ -25,7 +27,6 @@ from eco_planner_pkg.plugin_api import (
     SignalView,
 )
 from eco_planner_pkg.profiles import Kinematic, Profile, decel_for_distance, stop_segments
-from eco_planner_pkg.trajectory import EgoState, Trajectory
 
 NAME = 'analytical'
 MIN_DECEL = 0.05  # m/s², the gentlest deceleration the bounded stop searches from

@@ -10,10 +10,11 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from eco_common.fuel import FuelModel
+from eco_common.trajectory import EgoState, Trajectory
 
 from eco_planner_pkg import arrival as arr
 from eco_planner_pkg.composite import cut_at_exit
-from eco_planner_pkg.fuel import FuelModel
 from eco_planner_pkg.ocp import (
     ArrivalProblem,
     IpoptBackend,
@@ -32,7 +33,6 @@ from eco_planner_pkg.plugin_api import (
     PluginParam,
 )
 from eco_planner_pkg.plugins.analytical import analytical_plan
-from eco_planner_pkg.trajectory import EgoState, Trajectory
 
 NAME = 'optimization'
 SOLVERS = ('hpipm', 'osqp', 'ipopt')

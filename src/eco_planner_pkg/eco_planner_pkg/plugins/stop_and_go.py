@@ -20,7 +20,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from spat_sim.codec import SpatDocument
+from eco_common.spat_codec import SpatDocument
+from eco_common.trajectory import EgoState, Trajectory
 
 from eco_planner_pkg.arrival import PASS_MARGIN, physical_start
 from eco_planner_pkg.composite import cruise_from, cut_at_exit, flag_if_out_of_bounds
@@ -46,7 +47,6 @@ from eco_planner_pkg.profiles import (
     stop_distance,
     stop_segments,
 )
-from eco_planner_pkg.trajectory import EgoState, Trajectory
 
 NAME = 'stop_and_go'
 CRUISING, BRAKING, STOPPED, EMERGENCY = 'cruising', 'braking', 'stopped', 'emergency'

@@ -6,10 +6,10 @@ accelerations [a]; time_from_start is relative to header.stamp, which is the pla
 from __future__ import annotations
 
 import numpy as np
-from eco_common.time_util import to_duration_msg, to_sec, to_time_msg
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from eco_planner_pkg.trajectory import Trajectory
+from eco_common.time_util import to_duration_msg, to_sec, to_time_msg
+from eco_common.trajectory import Trajectory
 
 FRAME_ID = 'approach'
 JOINT = 's'

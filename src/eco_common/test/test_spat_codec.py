@@ -6,9 +6,7 @@ import json
 import math
 
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
-from hypothesis import strategies as st
-from spat_sim.codec import (
+from eco_common.spat_codec import (
     GO_STATES,
     SCHEMA,
     STATES,
@@ -21,6 +19,8 @@ from spat_sim.codec import (
     from_dict,
     to_dict,
 )
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 EXAMPLE = {
     'schema': 'eco_spat/1', 'intersection_id': 1, 'revision': 0, 'stamp': 12.3,

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
-from eco_planner_pkg.msg_conversion import msg_to_trajectory, trajectory_to_msg
-from eco_planner_pkg.trajectory import Trajectory
+from eco_common.plan_msg import msg_to_trajectory, trajectory_to_msg
+from eco_common.trajectory import Trajectory
 
 
 def test_round_trip_keeps_samples_and_absolute_times():
