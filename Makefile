@@ -14,11 +14,18 @@ PKG_INPUTS := $(shell find src -name package.xml -o -name setup.py -o -name setu
 PYTEST_ARGS ?=
 CARD ?= src/eco_bringup/config/cards/default.yaml
 
-.PHONY: setup venv build test lint demo campaigns bench clean
+.PHONY: setup setup-ray venv build test lint demo campaigns bench clean ros2-tools
 
 setup: $(VENV)/.stamp install/.stamp
 
 venv: $(VENV)/.stamp
+
+# Optional: the Ray backend of eco-sweep / eco-campaign --lockstep (requirements-ray.txt).
+setup-ray: setup $(VENV)/.ray-stamp
+
+$(VENV)/.ray-stamp: requirements-ray.txt
+	$(VENV)/bin/pip install --quiet -r requirements-ray.txt
+	@touch $@
 
 $(VENV)/.stamp: requirements.txt
 	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "python3 >= 3.11 is needed"'
@@ -43,8 +50,22 @@ build: $(VENV)/.stamp
 		$(if $(PKG),--packages-select $(PKG))
 	@touch install/.stamp
 
+# Upstream Jazzy launch/launch_ros/launch_testing/ros2cli (vendored sources, see
+# ../shared/vendor/ros2-jazzy-python/REVISIONS) for machines without a system ROS; the
+# launch tests use them (or /opt/ros/jazzy's own tools, which then come first).
+ROS2_TOOLS ?= .ros2-tools
+ROS2_VENDOR ?= ../shared/vendor/ros2-jazzy-python
+ros2-tools: $(VENV)/.stamp
+ifeq ($(SYSTEM_ROS),1)
+	@echo "system ROS 2 in /opt/ros/jazzy: its ros2 launch is used, nothing to install"
+else
+	@if [ -f $(ROS2_VENDOR)/install.sh ]; then \
+	  bash $(ROS2_VENDOR)/install.sh $(ROS2_TOOLS) $(abspath $(VENV))/bin/python; \
+	else echo "no $(ROS2_VENDOR)/install.sh: the launch tests will be skipped"; fi
+endif
+
 # The whole suite runs inside a private, loopback-only network namespace.
-test: setup
+test: setup ros2-tools
 	$(ENV) && tools/netns-run python -m pytest $(PYTEST_ARGS)
 
 lint: setup

@@ -14,7 +14,6 @@ import shutil
 import signal
 import subprocess
 import sys
-from pathlib import Path
 
 HOW_TO_RUN = ('network namespaces need root (or CAP_SYS_ADMIN): run the suite as root, '
               "e.g. 'sudo make test', or in a container started with --cap-add SYS_ADMIN")
@@ -127,7 +126,3 @@ class IsolatedNetwork:
 
 def vcan_required() -> bool:
     return os.environ.get('ECO_REQUIRE_VCAN', '') == '1'
-
-
-def workspace_root() -> Path:
-    return Path(__file__).resolve().parents[1]

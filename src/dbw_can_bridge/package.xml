@@ -9,15 +9,15 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>eco_common</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-msgpack</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- from PyPI (pinned in the workspace venv): python-can 4.6.1 (+ msgpack for
-       udp_multicast), cantools 45.1.0, crccheck 1.3.1 -->
+  <!-- exec_depend (pip, no rosdep key, pinned in requirements.txt): cantools crccheck -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -26,5 +26,10 @@ setup(
             'dbw_ecu_sim = dbw_can_bridge.ecu_sim:main',
             'dbw_bridge_node = dbw_can_bridge.bridge_node:main',
         ],
+        # DBW profiles (dbw_can_bridge.profile_api); a lab adds its vehicle in its own package
+        'eco_bench.dbw_profiles': [
+            'eco_dbw = dbw_can_bridge.profiles.eco_dbw:EcoDbwProfile',
+            'pacmod3 = dbw_can_bridge.profiles.pacmod3:Pacmod3Profile',
+        ],
     },
 )

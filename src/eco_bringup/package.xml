@@ -14,8 +14,21 @@
   <exec_depend>eco_planner_pkg</exec_depend>
   <exec_depend>eco_control_pkg</exec_depend>
   <exec_depend>eval_recorder</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-rich</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- exec_depend (pip, no rosdep key, pinned in requirements.txt): mcap mcap-ros2-support -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>std_srvs</test_depend>
+  <test_depend>launch_pytest</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -25,8 +25,10 @@ setup(
     entry_points={
         'console_scripts': [
             'eco-run = eco_bringup.run_cli:main',
+            'eco-monitor = eco_bringup.monitor:main',
             'eco-campaign = eco_bringup.campaign:main',
             'eco-soak = eco_bringup.soak:main',
+            'eco-sweep = eco_bringup.sim.sweep_cli:main',
         ],
     },
 )

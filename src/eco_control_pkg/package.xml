@@ -9,15 +9,21 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>eco_common</exec_depend>
+  <exec_depend>dbw_can_bridge</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>eco_planner_pkg</exec_depend>
-  <exec_depend>dbw_can_bridge</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-can</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
+  <test_depend>std_srvs</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <!-- test_depend (pip, no rosdep key, pinned in requirements.txt): cantools -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -14,7 +14,8 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>spat_sim</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <!-- exec_depend (pip, no rosdep key, pinned in requirements.txt): casadi -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

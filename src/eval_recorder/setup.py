@@ -25,7 +25,8 @@ setup(
             'eval_recorder_node = eval_recorder.recorder_node:main',
             'eco-eval = eval_recorder.evaluate_cli:main',
             'eco-replay = eval_recorder.replay:main',
-            'eco-sweep = eval_recorder.sweep_cli:main',
+            'eco-replan = eval_recorder.replan_cli:main',
+            'eco-bag = eval_recorder.bag_cli:main',
         ],
     },
 )

@@ -3,6 +3,8 @@ vehicle: default            # config/vehicle_<name>.yaml, or a path to a vehicle
 can_interface: ''           # '' -> ECO_CAN_INTERFACE, else socketcan on vcan0 if it exists, else udp_multicast
 can_channel: ''             # '' -> ECO_CAN_CHANNEL, else vcan0 / 239.74.163.2
 status_period_s: 1.0        # one status line on stdout per period (0: never)
+dbw_profile: eco_dbw        # the DBW profile emulated: eco_dbw (bench), pacmod3 (PACMod 3), ...
+auth_key_file: ''           # '': no authentication; else the shared key (eco_dbw MAC on commands)
 ecu:
   command_timeout_s: 0.100        # THROTTLE_CMD / BRAKE_CMD older than this disengage
   system_cmd_timeout_s: 0.250     # SYSTEM_CMD timeout, used only with require_system_heartbeat
@@ -10,7 +12,8 @@ ecu:
   fault_after_rejections: 3       # rejected input frames in a row that latch FAULT
   safe_stop_decel: 2.0            # m/s^2: the vehicle deceleration a safe stop never exceeds
   safe_stop_jerk: 4.0             # m/s^3: brake ramp-up of a safe stop
-  throttle_release_rate: 500.0    # %/s: throttle ramp-down of a safe stop
+  conflict_hold_s: 1.0            # a CLEAR is refused this long after a counter conflict
+  auth_failure: fault             # a command with a wrong MAC: fault (latch FAULT) or reject (drop, count)
   standstill_hold_decel: 2.0      # m/s^2 of brake holding the stopped car
   hold_until_active: true         # freeze the car at (s0, v0) until the ECU first becomes ACTIVE
   physics_dt_s: 0.01              # 100 Hz vehicle model

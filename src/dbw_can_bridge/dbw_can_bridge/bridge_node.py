@@ -6,6 +6,8 @@ the 10 Hz status timer and the enable service.
 """
 from __future__ import annotations
 
+import gc
+import sys
 import threading
 import time
 
@@ -13,7 +15,9 @@ import can
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eco_common.node_main import run_node
 from eco_common.params import ParamSpec, declare_all
+from eco_common.realtime import ensure_thread_rt_priority
 from eco_common.time_util import to_time_msg
+from eco_common.trajectory import OdomSample
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -21,8 +25,9 @@ from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import SetBool
 
-from dbw_can_bridge.bridge_core import LEVEL_ERROR, LEVEL_OK, LEVEL_WARN, BridgeCore, OdomSample
-from dbw_can_bridge.codec import DbwCodec, EncodeError, RollingCounter
+from dbw_can_bridge.bridge_core import LEVEL_ERROR, LEVEL_OK, LEVEL_WARN, make_bridge_core
+from dbw_can_bridge.codec import EncodeError
+from dbw_can_bridge.profiles import DEFAULT_PROFILE, UnknownProfileError, load_profile
 from dbw_can_bridge.protocol import SYSTEM_CMD_PERIOD_S, EcuState, Reason, Request
 from dbw_can_bridge.transport import (
     SUPPORTED_INTERFACES,
@@ -33,6 +38,11 @@ from dbw_can_bridge.transport import (
 from eco_common import topics
 
 PARAMS = (
+    ParamSpec('dbw_profile', DEFAULT_PROFILE, 'DBW profile: the CAN interface of the vehicle '
+              '(entry-point group eco_bench.dbw_profiles: eco_dbw, pacmod3, ...)', read_only=True),
+    ParamSpec('start_position_m', -10.0, 'position s where the vehicle is when by-wire control '
+              'is first enabled, for profiles that report no position (pacmod3), m',
+              min=-1e6, max=1e6, read_only=True),
     ParamSpec('can_interface', '', 'CAN interface; empty: ECO_CAN_INTERFACE, else socketcan on '
               'vcan0 where it exists, else udp_multicast', read_only=True,
               choices=('', *SUPPORTED_INTERFACES)),
@@ -44,10 +54,16 @@ PARAMS = (
     ParamSpec('child_frame_id', 'base_link', 'child_frame_id of /vehicle/odom'),
     ParamSpec('status_rate_hz', 10.0, '/dbw/status publication rate, Hz', min=0.5, max=100.0,
               read_only=True),
-    ParamSpec('vehicle_state_timeout_s', 0.05, 'VEHICLE_STATE (10 ms) older than this is a '
-              'report timeout (ERROR)', min=0.011, max=10.0),
-    ParamSpec('system_report_timeout_s', 0.5, 'SYSTEM_RPT (100 ms) older than this is a '
-              'report timeout (ERROR)', min=0.11, max=10.0),
+    ParamSpec('vehicle_state_timeout_s', 0.0, 'the speed report (eco_dbw VEHICLE_STATE, 10 ms) '
+              'older than this is a report timeout (ERROR); 0: 5 periods of the profile',
+              min=0.0, max=10.0),
+    ParamSpec('system_report_timeout_s', 0.0, 'the status report (eco_dbw SYSTEM_RPT, 100 ms) '
+              'older than this is a report timeout (ERROR); 0: 5 periods of the profile',
+              min=0.0, max=10.0),
+    ParamSpec('rx_rt_priority', 11, 'SCHED_RR priority of the node\'s Python threads (the '
+              'CAN receive thread on the odometry path, the executor and its workers), kept '
+              'where the process already runs higher; without the privilege a log line and '
+              'the inherited scheduling; 0: inherit', min=0, max=49, read_only=True),
     ParamSpec('enable_timeout_s', 1.0, '/dbw/enable waits at most this long for the ECU, s',
               min=0.1, max=10.0),
 )
@@ -62,13 +78,13 @@ class DbwBridgeNode(Node):
         self.params = declare_all(self, PARAMS)
         self.transport = resolve_transport(self.params['can_interface'],
                                            self.params['can_channel'])
-        self.codec = DbwCodec()
-        self.core = BridgeCore(self.codec, self.params['distance_offset_m'],
-                               self.params['vehicle_state_timeout_s'],
-                               self.params['system_report_timeout_s'])
+        self.profile = load_profile(self.params['dbw_profile'])
+        self.core = make_bridge_core(self.params, self.profile)
+        self.codec = self.core.codec
         self._lock = threading.Lock()
         self._changed = threading.Condition(self._lock)
-        self._system_counter = RollingCounter()
+        self._system_counter = self.codec.new_counter('SYSTEM_CMD') \
+            if 'SYSTEM_CMD' in self.codec.frame_names else None
         self.bus = open_bus(self.transport)
         self.odom_pub = self.create_publisher(Odometry, topics.ODOM, topics.qos_for(topics.ODOM))
         self.accel_pub = self.create_publisher(AccelStamped, topics.ACCEL,
@@ -82,10 +98,24 @@ class DbwBridgeNode(Node):
                             callback_group=MutuallyExclusiveCallbackGroup())
         self.create_timer(1.0 / self.params['status_rate_hz'], self._publish_status)
         self._running = True
+        # issue 13, the bridge stall: under normal scheduling the receive thread waited on
+        # the CPU run queue for up to ~480 ms on a loaded host; at eco-run's SCHED_RR 10 it
+        # still waited for the GIL while a thread holding it was preempted by other
+        # processes' work at that level. Set here, in the thread that will spin, it is
+        # inherited by the receive thread and the executor's workers, which start later;
+        # the middleware's threads (already running, never holding the GIL) keep theirs.
+        self.scheduling = ensure_thread_rt_priority(int(self.params['rx_rt_priority']))
         self._rx_thread = threading.Thread(target=self._receive_loop, name='dbw_can_rx',
                                            daemon=True)
         self._rx_thread.start()
-        self.get_logger().info(f'bridging DBW reports from {self.transport.describe()}')
+        # issue 13, the bridge stall: one GIL hand-off in 1 ms rather than 5 ms, and the
+        # start-up objects (rclpy, cantools) out of the full collections, which took
+        # 60-67 ms here under load when they traversed them.
+        sys.setswitchinterval(0.001)
+        gc.collect()
+        gc.freeze()
+        self.get_logger().info(f'bridging {self.profile.name} DBW reports from '
+                               f'{self.transport.describe()}')
 
     def _on_params_set(self, params) -> None:
         for param in params:
@@ -93,9 +123,11 @@ class DbwBridgeNode(Node):
                 if param.name == 'distance_offset_m':
                     self.core.distance_offset_m = float(param.value)
                 elif param.name == 'vehicle_state_timeout_s':
-                    self.core.vehicle_state_timeout_s = float(param.value)
+                    self.core.vehicle_state_timeout_s = float(param.value) \
+                        or self.profile.motion_timeout_s()
                 elif param.name == 'system_report_timeout_s':
-                    self.core.system_report_timeout_s = float(param.value)
+                    self.core.system_report_timeout_s = float(param.value) \
+                        or self.profile.status_timeout_s()
             if param.name in self.params:
                 self.params[param.name] = param.value
 
@@ -104,6 +136,7 @@ class DbwBridgeNode(Node):
 
     # ----------------------------------------------------------- CAN thread
     def _receive_loop(self) -> None:
+        self.get_logger().info(f'CAN receive thread and executor: {self.scheduling}')
         while self._running:
             try:
                 msg = self.bus.recv(timeout=0.1)
@@ -120,10 +153,15 @@ class DbwBridgeNode(Node):
                 sample = self.core.on_frame(msg, now)
                 self._changed.notify_all()
             if sample is not None:
-                self._publish_odom(sample)
+                try:
+                    self._publish_odom(sample)
+                except RuntimeError:  # rclpy's RCLError
+                    if self.context.ok():
+                        raise
+                    return  # Ctrl-C: rclpy invalidated the publishers before close()
 
     def _publish_odom(self, sample: OdomSample) -> None:
-        stamp = to_time_msg(sample.stamp)
+        stamp = to_time_msg(sample.t)
         odom = Odometry()
         odom.header.stamp = stamp
         odom.header.frame_id = self.params['frame_id']
@@ -158,14 +196,14 @@ class DbwBridgeNode(Node):
         if seen is not None:
             # another sender (the tracker) uses SYSTEM_CMD too: continue its sequence
             self._system_counter.continue_after(seen)
+        counter = self._system_counter.next()
         try:
-            msg = self.codec.encode('SYSTEM_CMD', {'REQUEST': int(request)},
-                                    self._system_counter.next())
+            msg = self.codec.encode('SYSTEM_CMD', {'REQUEST': int(request)}, counter)
             self.bus.send(msg)
         except (can.CanError, EncodeError) as err:
             raise RuntimeError(f'cannot send SYSTEM_CMD: {err}') from err
         with self._lock:
-            self.core.last_system_cmd_counter = msg.data[6] & 0x0F
+            self.core.last_system_cmd_counter = counter
 
     def _on_enable(self, request, response):
         want = bool(request.data)
@@ -183,11 +221,14 @@ class DbwBridgeNode(Node):
     def _handshake(self, enable: bool) -> tuple[bool, str]:
         """Send the request (repeated each SYSTEM_CMD period) until the ECU confirms."""
         deadline = time.monotonic() + self.params['enable_timeout_s']
+        if self._system_counter is None:
+            return False, (f'refused: DBW profile {self.profile.name} has no system request '
+                           'frame; the tracker enables it through its command frames '
+                           '(auto_enable)')
         with self._lock:
-            pedal = self.core.latest['THROTTLE_RPT'].signals.get('PEDAL_CMD', 0.0)
-        if enable and pedal:
-            return False, (f'refused: the pedal command is {pedal} %; the ECU enables only '
-                           'with zero pedal')
+            blocker = self.core.interpreter.enable_blocker()
+        if enable and blocker:
+            return False, f'refused: {blocker}'
         request = Request.ENABLE if enable else Request.DISABLE
         while True:
             sent_at = self._now()
@@ -196,9 +237,9 @@ class DbwBridgeNode(Node):
             with self._changed:
                 while time.monotonic() < resend_at:
                     rpt = self.core.system_report()
-                    if rpt.t >= sent_at and rpt.signals:
-                        state = EcuState(rpt.signals['STATE'])
-                        reason = rpt.signals['REASON']
+                    status = self.core.ecu_status()
+                    if rpt.t >= sent_at and status is not None:
+                        state, reason = status.state, status.reason
                         if enable and state is EcuState.ACTIVE:
                             return True, 'ECU ACTIVE'
                         if not enable and state is not EcuState.ACTIVE:
@@ -238,7 +279,7 @@ class _ExecutorAfterInit:
 def _make_node():
     try:
         return DbwBridgeNode()
-    except TransportError as err:
+    except (TransportError, UnknownProfileError) as err:
         from eco_common.params import ParameterError
         raise ParameterError(str(err)) from err
 

@@ -5,11 +5,25 @@ DBC range raises EncodeError, so a sender can never put a silently clipped comma
 bus. Decoding never raises: it returns a Decoded frame or a Rejected one with a typed
 reason, in the order a receiver must check them (ID, DLC, CRC, counter, signal ranges).
 
+Integrity (chosen by the DBW profile): ``crc8_counter`` (the bench's own eco_dbw frames)
+or ``none`` (frames without counter or checksum, e.g. PACMod 3; then undefined bits must
+be 0, which rejects random data).
+
 CRC: CRC-8 SAE J1850 (poly 0x1D, init 0xFF, xorout 0xFF) over the 11-bit ID as two bytes,
 low byte first, followed by data bytes 0..6; the result is byte 7.
+
+Freshness: a frame with a FRESHNESS_HI signal carries a longer freshness value,
+``FRESHNESS_HI << 4 | COUNTER`` (16 bits for 12 high bits), so a frame captured 16 frames
+earlier is stale, not fresh; `counter` in encode/decode is then that whole value.
+
+Authentication (optional, AUTOSAR SecOC style): with a key, frames that have a MAC signal
+carry HMAC-SHA256(key, ID low, ID high, data bytes 0..6 with the MAC bits zero) truncated
+to the MAC width; the freshness value is inside the authenticated bytes.
 """
 from __future__ import annotations
 
+import hashlib
+import hmac
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -24,8 +38,33 @@ from dbw_can_bridge.protocol import COUNTER_MODULUS
 from dbw_can_bridge.resources import package_file
 
 DBC_NAME = 'eco_dbw.dbc'
-OWNED_SIGNALS = ('COUNTER', 'CRC')  # filled by the codec, never by the caller
+OWNED_SIGNALS = ('COUNTER', 'CRC', 'FRESHNESS_HI', 'MAC')  # filled by the codec
+INTEGRITY_CRC8_COUNTER = 'crc8_counter'
+INTEGRITY_NONE = 'none'
+INTEGRITY_MODES = (INTEGRITY_CRC8_COUNTER, INTEGRITY_NONE)
 FRAME_LENGTH = 8
+MIN_KEY_BYTES = 16
+
+
+class AuthKeyError(ValueError):
+    """The authentication key file is missing, unreadable or too short."""
+
+
+def load_auth_key(path: str | Path) -> bytes:
+    """The shared key from a file: hex text (32+ hex digits) or raw bytes (16+)."""
+    try:
+        raw = Path(path).read_bytes()
+    except OSError as err:
+        raise AuthKeyError(f'authentication key file {path}: {err.strerror or err}') from None
+    text = raw.strip()
+    try:
+        key = bytes.fromhex(text.decode('ascii'))
+    except (UnicodeDecodeError, ValueError):
+        key = raw
+    if len(key) < MIN_KEY_BYTES:
+        raise AuthKeyError(f'authentication key file {path}: {len(key)} bytes, need at '
+                           f'least {MIN_KEY_BYTES} (e.g. 32 hex digits)')
+    return key
 
 
 class EncodeError(ValueError):
@@ -36,7 +75,9 @@ class RejectReason(Enum):
     UNKNOWN_ID = 'unknown_id'
     BAD_DLC = 'bad_dlc'
     BAD_CRC = 'bad_crc'
-    BAD_COUNTER = 'bad_counter'
+    BAD_COUNTER = 'bad_counter'  # a skip: frames lost, or a second sender
+    COUNTER_CONFLICT = 'counter_conflict'  # a repeat or a stale value: a second stream
+    BAD_MAC = 'bad_mac'
     DECODE_ERROR = 'decode_error'
 
 
@@ -97,10 +138,11 @@ def default_dbc_path() -> Path:
 
 
 class RollingCounter:
-    """A sender's 4-bit rolling counter: 0, 1, ..., 15, 0, ..."""
+    """A sender's rolling counter: 0, 1, ..., modulus - 1, 0, ... (4 bits by default)."""
 
-    def __init__(self, start: int = 0):
-        self._next = start % COUNTER_MODULUS
+    def __init__(self, start: int = 0, modulus: int = COUNTER_MODULUS):
+        self.modulus = modulus
+        self._next = start % modulus
 
     @property
     def value(self) -> int:
@@ -109,12 +151,12 @@ class RollingCounter:
 
     def next(self) -> int:
         current = self._next
-        self._next = (current + 1) % COUNTER_MODULUS
+        self._next = (current + 1) % self.modulus
         return current
 
     def continue_after(self, seen: int) -> None:
         """Continue another sender's sequence on a shared ID (e.g. SYSTEM_CMD)."""
-        self._next = (seen + 1) % COUNTER_MODULUS
+        self._next = (seen + 1) % self.modulus
 
 
 class CounterCheck:
@@ -126,6 +168,10 @@ class CounterCheck:
     lost frame costs one rejection, not a stream of them. A frame that failed its CRC
     carried a counter the receiver could not read, so `lost(frame_id)` lets the next
     frame skip that many values without a second rejection for the same fault.
+
+    A repeated value, or (with a freshness value longer than 4 bits) one behind the last,
+    is a COUNTER_CONFLICT: one sender never repeats itself, so a second stream (injected
+    or replayed frames) is on the ID. A value too far ahead is a skip (BAD_COUNTER).
     """
 
     def __init__(self, resync_after_s: float | Mapping[int, float] | None = None):
@@ -138,8 +184,9 @@ class CounterCheck:
             return self._resync.get(frame_id)
         return self._resync
 
-    def check(self, frame_id: int, counter: int, now: float | None = None) -> str | None:
-        """None when the counter is the expected one, else why it is not."""
+    def check(self, frame_id: int, counter: int, now: float | None = None,
+              modulus: int = COUNTER_MODULUS) -> tuple[RejectReason, str] | None:
+        """None when the counter is the expected one, else (reason, why)."""
         previous = self._last.get(frame_id)
         self._last[frame_id] = (counter, now)
         lost = self._lost.pop(frame_id, 0)
@@ -150,16 +197,24 @@ class CounterCheck:
         if window is not None and now is not None and seen_at is not None \
                 and now - seen_at > window:
             return None
-        expected = (last + 1) % COUNTER_MODULUS
-        if (counter - expected) % COUNTER_MODULUS <= min(lost, COUNTER_MODULUS - 2):
+        expected = (last + 1) % modulus
+        ahead = (counter - expected) % modulus
+        if ahead <= min(lost, modulus - 2):
             return None
         if counter == last:
-            return f'counter {counter} repeated'
-        return f'counter {counter} skipped (expected {expected})'
+            return RejectReason.COUNTER_CONFLICT, f'counter {counter} repeated'
+        if modulus > COUNTER_MODULUS and ahead >= modulus // 2:
+            return RejectReason.COUNTER_CONFLICT, (f'freshness {counter} is stale (last '
+                                                   f'{last})')
+        return RejectReason.BAD_COUNTER, f'counter {counter} skipped (expected {expected})'
 
     def lost(self, frame_id: int) -> None:
         """A frame of this ID was received but unreadable (bad CRC)."""
         self._lost[frame_id] = self._lost.get(frame_id, 0) + 1
+
+    def last(self, frame_id: int) -> int | None:
+        seen = self._last.get(frame_id)
+        return seen[0] if seen else None
 
     def reset(self, frame_id: int | None = None) -> None:
         if frame_id is None:
@@ -174,33 +229,74 @@ class CounterCheck:
 class _Frame:
     message: cantools.database.Message
     limits: dict = field(default_factory=dict)  # signal -> (min, max, half LSB)
+    modulus: int = 0  # counter modulus, 0 without a counter
+    defined_mask: bytes = bytes(FRAME_LENGTH)  # bits some signal uses
+    mac: tuple[int, int] | None = None  # (start bit, length) of the MAC signal
+
+
+def _signal_mask(message) -> bytes:
+    mask = bytearray(FRAME_LENGTH)
+    for sig in message.signals:
+        probe = {s.name: 0 for s in message.signals}
+        probe[sig.name] = -1 if sig.is_signed else (1 << sig.length) - 1
+        data = message.encode(probe, scaling=False, strict=False, padding=False)
+        for i, byte in enumerate(data):
+            mask[i] |= byte
+    return bytes(mask)
 
 
 class DbwCodec:
-    """Encode and check DBW frames against the project's DBC."""
+    """Encode and check DBW frames against a profile's DBC.
 
-    def __init__(self, dbc_path: str | Path | None = None):
+    integrity: 'crc8_counter' (every frame has COUNTER and CRC) or 'none' (no counter or
+    checksum; bits no signal defines must be 0). auth_key: with a key, frames that have a
+    MAC signal are authenticated (`encode` fills the MAC, `decode` rejects a wrong one).
+    """
+
+    def __init__(self, dbc_path: str | Path | None = None,
+                 integrity: str = INTEGRITY_CRC8_COUNTER, auth_key: bytes | None = None):
+        if integrity not in INTEGRITY_MODES:
+            raise ValueError(f'integrity {integrity!r}; known: {", ".join(INTEGRITY_MODES)}')
         self.dbc_path = Path(dbc_path) if dbc_path is not None else default_dbc_path()
+        self.integrity = integrity
+        self.auth_key = auth_key
         self.db = cantools.database.load_file(str(self.dbc_path), strict=True)
         self._by_name: dict[str, _Frame] = {}
         self._by_id: dict[int, _Frame] = {}
+        checked = integrity == INTEGRITY_CRC8_COUNTER
         for message in self.db.messages:
-            missing = [s for s in OWNED_SIGNALS if s not in message.signal_tree]
-            if missing or message.length != FRAME_LENGTH or message.is_extended_frame:
+            missing = [s for s in OWNED_SIGNALS[:2] if s not in message.signal_tree]
+            if (checked and missing) or message.length != FRAME_LENGTH \
+                    or message.is_extended_frame:
                 raise ValueError(f'{self.dbc_path}: frame {message.name} must be an 8-byte '
-                                 f'11-bit frame with COUNTER and CRC (missing {missing})')
+                                 f'11-bit frame' + (f' with COUNTER and CRC (missing '
+                                                    f'{missing})' if checked else ''))
             limits = {}
             for sig in message.signals:
                 lo = sig.minimum if sig.minimum is not None else -math.inf
                 hi = sig.maximum if sig.maximum is not None else math.inf
                 limits[sig.name] = (lo, hi, abs(sig.scale) / 2)
-            frame = _Frame(message, limits)
+            modulus = 0
+            if checked:
+                fresh = message.get_signal_by_name('FRESHNESS_HI') \
+                    if 'FRESHNESS_HI' in message.signal_tree else None
+                modulus = COUNTER_MODULUS << (fresh.length if fresh else 0)
+            mac = None
+            if 'MAC' in message.signal_tree:
+                sig = message.get_signal_by_name('MAC')
+                mac = (sig.start, sig.length)
+            frame = _Frame(message, limits, modulus, _signal_mask(message), mac)
             self._by_name[message.name] = frame
             self._by_id[message.frame_id] = frame
 
     @property
     def frame_names(self) -> list[str]:
         return list(self._by_name)
+
+    @property
+    def checked(self) -> bool:
+        """Frames carry a counter and a CRC."""
+        return self.integrity == INTEGRITY_CRC8_COUNTER
 
     def frame_id(self, frame_name: str) -> int:
         return self._frame(frame_name).message.frame_id
@@ -209,8 +305,19 @@ class DbwCodec:
         frame = self._by_id.get(frame_id)
         return frame.message.name if frame else None
 
+    def counter_modulus(self, frame_name: str) -> int:
+        """How many counter values the frame's counter (and freshness) has; 0: none."""
+        return self._frame(frame_name).modulus
+
+    def new_counter(self, frame_name: str, start: int = 0) -> RollingCounter:
+        """A sender's counter for this frame (4-bit or the longer freshness value)."""
+        return RollingCounter(start, self._frame(frame_name).modulus or COUNTER_MODULUS)
+
+    def authenticated(self, frame_name: str) -> bool:
+        return self.auth_key is not None and self._frame(frame_name).mac is not None
+
     def signal_names(self, frame_name: str) -> list[str]:
-        """The signals a caller sets (COUNTER and CRC are the codec's)."""
+        """The signals a caller sets (COUNTER, CRC, FRESHNESS_HI and MAC are the codec's)."""
         return [s.name for s in self._frame(frame_name).message.signals
                 if s.name not in OWNED_SIGNALS]
 
@@ -229,14 +336,27 @@ class DbwCodec:
             raise EncodeError(f'unknown frame {frame_name!r}; known: '
                               f'{", ".join(self._by_name)}') from None
 
-    def encode(self, frame_name: str, signals: Mapping, counter: int,
+    def _mac(self, frame: _Frame, data: bytes) -> int:
+        start, length = frame.mac
+        zeroed = int.from_bytes(data[:7], 'little') & ~(((1 << length) - 1) << start)
+        fid = frame.message.frame_id
+        body = bytes((fid & 0xFF, (fid >> 8) & 0xFF)) + zeroed.to_bytes(7, 'little')
+        digest = hmac.new(self.auth_key, body, hashlib.sha256).digest()
+        return int.from_bytes(digest[:8], 'little') & ((1 << length) - 1)
+
+    def encode(self, frame_name: str, signals: Mapping, counter: int | None = 0,
                timestamp: float = 0.0) -> can.Message:
-        """A complete frame with COUNTER and CRC. Unset signals are 0."""
+        """A complete frame with COUNTER (and FRESHNESS_HI), MAC and CRC. Unset signals are 0.
+
+        Without a counter in the profile, `counter` is ignored.
+        """
         frame = self._frame(frame_name)
-        if isinstance(counter, bool) or not isinstance(counter, int) \
-                or not 0 <= counter < COUNTER_MODULUS:
-            raise EncodeError(f'{frame_name}: counter {counter!r} is not an integer 0..15')
         values: dict = {name: 0 for name in frame.limits}
+        if frame.modulus:
+            if isinstance(counter, bool) or not isinstance(counter, int) \
+                    or not 0 <= counter < frame.modulus:
+                raise EncodeError(f'{frame_name}: counter {counter!r} is not an integer '
+                                  f'0..{frame.modulus - 1}')
         for name, value in signals.items():
             if name in OWNED_SIGNALS:
                 raise EncodeError(f'{frame_name}.{name} is set by the codec, not the caller')
@@ -251,12 +371,23 @@ class DbwCodec:
             if not lo <= value <= hi:
                 raise EncodeError(f'{frame_name}.{name} = {value} is outside [{lo}, {hi}]')
             values[name] = value
-        values['COUNTER'] = counter
+        if frame.modulus:
+            values['COUNTER'] = counter % COUNTER_MODULUS
+            if 'FRESHNESS_HI' in values:
+                values['FRESHNESS_HI'] = counter // COUNTER_MODULUS
         try:
-            data = bytearray(frame.message.encode(values, strict=True))
+            # strict=False: the loop above has checked every value against the DBC's
+            # minimum/maximum (frame.limits), which is all strict=True checks again; it was
+            # a third of the encode time, and the lockstep encodes ~15,000 frames a run.
+            data = bytearray(frame.message.encode(values, strict=False))
         except (cantools.database.EncodeError, ValueError, KeyError) as err:
             raise EncodeError(f'{frame_name}: {err}') from err
-        data[7] = compute_crc(frame.message.frame_id, data)
+        if frame.mac is not None and self.auth_key is not None:
+            start, length = frame.mac
+            word = int.from_bytes(data[:7], 'little') | (self._mac(frame, data) << start)
+            data[:7] = word.to_bytes(7, 'little')
+        if frame.modulus:
+            data[7] = compute_crc(frame.message.frame_id, data)
         return can.Message(arbitration_id=frame.message.frame_id, data=bytes(data),
                            is_extended_id=False, dlc=FRAME_LENGTH, timestamp=timestamp)
 
@@ -276,23 +407,39 @@ class DbwCodec:
             return Rejected(frame_id, RejectReason.BAD_DLC,
                             f'{name}: DLC {msg.dlc} with {len(data)} data bytes'
                             f'{" (remote frame)" if msg.is_remote_frame else ""}, expected 8', name)
-        crc = compute_crc(frame_id, data)
-        if crc != data[7]:
-            if counter_check is not None:
-                counter_check.lost(frame_id)
-            return Rejected(frame_id, RejectReason.BAD_CRC,
-                            f'{name}: CRC 0x{data[7]:02X}, computed 0x{crc:02X}', name)
+        if frame.modulus:
+            crc = compute_crc(frame_id, data)
+            if crc != data[7]:
+                if counter_check is not None:
+                    counter_check.lost(frame_id)
+                return Rejected(frame_id, RejectReason.BAD_CRC,
+                                f'{name}: CRC 0x{data[7]:02X}, computed 0x{crc:02X}', name)
+        else:
+            stray = [i for i, (b, m) in enumerate(zip(data, frame.defined_mask, strict=True)) if b & ~m]
+            if stray:
+                return Rejected(frame_id, RejectReason.DECODE_ERROR,
+                                f'{name}: undefined bits set in byte {stray[0]}', name)
+        if frame.mac is not None and self.auth_key is not None:
+            start, length = frame.mac
+            carried = (int.from_bytes(data[:7], 'little') >> start) & ((1 << length) - 1)
+            if not hmac.compare_digest(carried.to_bytes(4, 'little'),
+                                       self._mac(frame, data).to_bytes(4, 'little')):
+                return Rejected(frame_id, RejectReason.BAD_MAC, f'{name}: MAC mismatch', name)
         try:
             values = frame.message.decode(data, decode_choices=False, scaling=True)
         except (cantools.database.DecodeError, ValueError) as err:
             return Rejected(frame_id, RejectReason.DECODE_ERROR, f'{name}: {err}', name)
-        counter = int(values.pop('COUNTER'))
-        values.pop('CRC')
+        counter = -1
+        if frame.modulus:
+            counter = int(values.pop('COUNTER')) + COUNTER_MODULUS * int(
+                values.pop('FRESHNESS_HI', 0))
+            values.pop('CRC')
+        values.pop('MAC', None)
         when = msg.timestamp if now is None else now
-        if counter_check is not None:
-            problem = counter_check.check(frame_id, counter, when)
+        if counter_check is not None and frame.modulus:
+            problem = counter_check.check(frame_id, counter, when, frame.modulus)
             if problem:
-                return Rejected(frame_id, RejectReason.BAD_COUNTER, f'{name}: {problem}', name)
+                return Rejected(frame_id, problem[0], f'{name}: {problem[1]}', name)
         for sig, value in values.items():
             lo, hi, half_lsb = frame.limits[sig]
             if not lo - half_lsb <= value <= hi + half_lsb:

@@ -4,13 +4,21 @@ No sockets and no wall clock: `on_frame(msg, now)` takes a received frame, `step
 advances the vehicle in fixed physics ticks up to `now` and returns the reports due.
 The process wrapper (ecu_sim) supplies a bus and the clock; tests supply simulated time.
 
+The CAN side is the DBW profile's `EcuPort` (which frames mean what, which reports go
+out); the state machine, the vehicle model, the safe stop and the driver are shared by
+every profile. The rules below are the bench profile's (eco_dbw); pacmod3 documents its own.
+
 Safety rules (after production DBW systems, see docs/packages/dbw_can_bridge.md):
 - MANUAL -> READY on a valid THROTTLE_CMD/BRAKE_CMD with ENABLE=0, or on a CLEAR.
 - READY -> ACTIVE only on SYSTEM_CMD ENABLE with zero pedal, fresh commands, no override.
 - ACTIVE disengages (to READY, braking to a stop) on a command timeout, a bad CRC, a
   repeated or skipped counter, an invalid frame, or a disable; to MANUAL on an override.
 - `fault_after_rejections` rejected input frames in a row latch FAULT; CLEAR, then a
-  separate enable, recovers.
+  separate enable, recovers. A counter conflict (a repeated or stale freshness value: a
+  second command stream) or a failed MAC latches FAULT at once; a CLEAR is refused until
+  `conflict_hold_s` has passed without a conflict.
+- On any disengage or fault the throttle request is cut to zero at once (and what is
+  still in the powertrain's dead time with it); the brake then stops the car.
 - Throttle and brake at once: the brake wins and the event is flagged.
 """
 from __future__ import annotations
@@ -42,9 +50,7 @@ from dbw_can_bridge.vehicle_model import (
 )
 
 _EPS = 1e-9
-# Within a tick, ODOMETRY goes out just before VEHICLE_STATE so a receiver that
-# extrapolates position by speed starts from the distance of the same tick.
-_REPORT_ORDER = ('ODOMETRY', 'VEHICLE_STATE', 'THROTTLE_RPT', 'BRAKE_RPT', 'SYSTEM_RPT')
+AUTH_FAILURE_ACTIONS = ('fault', 'reject')
 
 
 @dataclass(frozen=True)
@@ -55,7 +61,8 @@ class EcuConfig:
     fault_after_rejections: int = 3  # rejected input frames in a row that latch FAULT
     safe_stop_decel: float = 2.0  # m/s^2, limit of the vehicle deceleration in a safe stop
     safe_stop_jerk: float = 4.0  # m/s^3, brake ramp-up rate of a safe stop
-    throttle_release_rate: float = 500.0  # %/s, throttle ramp-down of a safe stop
+    conflict_hold_s: float = 1.0  # a CLEAR is refused this long after a counter conflict
+    auth_failure: str = 'fault'  # a failed MAC: 'fault' latches FAULT, 'reject' drops it
     standstill_hold_decel: float = 2.0  # m/s^2 of brake that holds the stopped car
     hold_until_active: bool = True  # freeze the car at (s0, v0) until first ACTIVE
     physics_dt_s: float = 0.01
@@ -72,15 +79,19 @@ class EcuConfig:
             if isinstance(value, float) and not math.isfinite(value):
                 raise ValueError(f'ECU {f.name} must be finite')
         positive = ('command_timeout_s', 'system_cmd_timeout_s', 'safe_stop_decel',
-                    'safe_stop_jerk', 'throttle_release_rate', 'physics_dt_s',
-                    'max_report_lag_s')
+                    'safe_stop_jerk', 'physics_dt_s', 'max_report_lag_s')
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f'ECU {name} must be > 0')
         if self.fault_after_rejections < 1:
             raise ValueError('ECU fault_after_rejections must be >= 1')
-        if self.standstill_hold_decel < 0 or self.driver_speed_gain < 0:
-            raise ValueError('ECU standstill_hold_decel and driver_speed_gain must be >= 0')
+        if self.standstill_hold_decel < 0 or self.driver_speed_gain < 0 \
+                or self.conflict_hold_s < 0:
+            raise ValueError('ECU standstill_hold_decel, driver_speed_gain and '
+                             'conflict_hold_s must be >= 0')
+        if self.auth_failure not in AUTH_FAILURE_ACTIONS:
+            raise ValueError(f'ECU auth_failure {self.auth_failure!r}; known: '
+                             f'{", ".join(AUTH_FAILURE_ACTIONS)}')
 
     @classmethod
     def from_mapping(cls, data) -> EcuConfig:
@@ -94,7 +105,7 @@ class EcuConfig:
 
 class DriveMode(Enum):
     DBW = 'dbw'  # ACTIVE: the controller's commands drive the actuators
-    SAFE_STOP = 'safe_stop'  # disengaged: throttle ramps off, brake stops and holds the car
+    SAFE_STOP = 'safe_stop'  # disengaged: throttle cut, brake stops and holds the car
     DRIVER = 'driver'  # the simulated driver holds the speed it had when it took over
 
 
@@ -104,6 +115,8 @@ class EcuCounts:
     rx_bad_crc: int = 0
     rx_bad_counter: int = 0
     rx_invalid: int = 0  # bad DLC or out-of-range signals
+    rx_conflicts: int = 0  # repeated or stale freshness values (a second stream)
+    rx_bad_mac: int = 0
     rx_ignored: int = 0  # frames on IDs the ECU does not listen to
     timeouts: int = 0
     conflicts: int = 0
@@ -142,10 +155,14 @@ class _Pending:
 class EcuCore:
     def __init__(self, vehicle_params: VehicleParams, config: EcuConfig | None = None,
                  disturbances: Disturbances | None = None, codec: DbwCodec | None = None,
-                 t0: float = 0.0):
+                 t0: float = 0.0, profile=None):
+        from dbw_can_bridge.profiles import load_profile
+
         self.config = config or EcuConfig()
         self.disturbances = disturbances or Disturbances()
-        self.codec = codec or DbwCodec()
+        self.profile = profile if profile is not None else load_profile('eco_dbw')
+        self.codec = codec or self.profile.codec()
+        self.port = self.profile.ecu_port(self.codec)
         cfg = self.config
         self.vehicle = LongitudinalVehicle(vehicle_params, self.disturbances, cfg.s0, cfg.v0, t0)
         self.t0 = t0
@@ -165,32 +182,82 @@ class EcuCore:
         self._throttle = _Command()
         self._brake = _Command()
         self._system_t = -math.inf
-        self._flags = {fid: _IdFlags() for fid in p.ECU_INPUT_IDS}
-        self._counter_check = CounterCheck(resync_after_s={
-            p.THROTTLE_CMD: cfg.command_timeout_s, p.BRAKE_CMD: cfg.command_timeout_s,
-            p.SYSTEM_CMD: cfg.system_cmd_timeout_s, p.DRIVER_OVERRIDE_TEST: 1.0})
+        self._last_conflict_t = -math.inf
+        self._flags = {fid: _IdFlags() for fid in self.port.input_ids}
+        self._counter_check = CounterCheck(resync_after_s=self.port.counter_resync_s(self))
         self._override_at_done = cfg.override_at_s is None
         self._rng = random.Random(self.disturbances.seed)
         dt = cfg.physics_dt_s
         self._next_tick = t0 + dt
-        self._report_due = {name: t0 + period for name, period in p.REPORT_PERIODS_S.items()}
-        self._report_counters = {name: RollingCounter() for name in p.REPORT_PERIODS_S}
+        periods = self.port.report_periods_s
+        self._report_due = {name: t0 + period for name, period in periods.items()}
+        self._report_counters = {name: RollingCounter() for name in periods}
         self._pending: list[_Pending] = []
         self._seq = 0
 
     # ----------------------------------------------------------------- inputs
     def on_frame(self, msg: can.Message, now: float) -> Decoded | Rejected | None:
         """Handle one received frame; returns what the codec made of it (None: not ours)."""
-        if msg.arbitration_id not in p.ECU_INPUT_IDS or msg.is_extended_id:
+        if msg.arbitration_id not in self.port.input_ids or msg.is_extended_id:
             self.counts.rx_ignored += 1
             return None
         self.counts.rx_frames += 1
-        result = self.codec.decode(msg, self._counter_check, now)
-        if isinstance(result, Rejected):
-            self._on_rejected(result)
+        return self.port.on_frame(self, msg, now)
+
+    def decode_input(self, msg: can.Message, now: float) -> Decoded | Rejected:
+        """The codec's verdict with this ECU's counter check (for ports)."""
+        return self.codec.decode(msg, self._counter_check, now)
+
+    def flags(self, frame_id: int) -> _IdFlags:
+        return self._flags.setdefault(frame_id, _IdFlags())
+
+    def command(self, actuator: str, now: float, value: float, enable: bool) -> None:
+        """A valid pedal command in bench units: 'throttle' % or 'brake' m/s²."""
+        command = _Command(now, float(value), bool(enable))
+        if actuator == 'throttle':
+            self._throttle = command
         else:
-            self._on_valid(result, now)
-        return result
+            self._brake = command
+
+    def system_seen(self, now: float) -> None:
+        self._system_t = now
+
+    def mark_ready(self) -> None:
+        """A controller is present: MANUAL -> READY (not while an override is latched)."""
+        if self.state is EcuState.MANUAL and not self.override_latched:
+            self.state = EcuState.READY
+
+    def request_enable(self, now: float) -> None:
+        self._try_enable(now)
+
+    def request_disable(self, reason: Reason = Reason.DISABLE_CMD) -> None:
+        if self.state is EcuState.ACTIVE:
+            self._disengage(reason)
+
+    def clear(self, now: float) -> None:
+        if now - self._last_conflict_t < self.config.conflict_hold_s:
+            self._event(Reason.CLEAR_REJECTED)  # a second stream is (was just) on the bus
+            return
+        self._clear()
+
+    def valid_frame(self, frame_id: int) -> None:
+        """A valid input frame: the run of rejections ends, the frame's flags clear."""
+        self.counts.rejects_in_a_row = 0
+        self._flags[frame_id] = _IdFlags()
+
+    def reject(self, reason: Reason, now: float, disengage: bool = True,
+               fault_now: bool = False) -> None:
+        """A rejected input frame: disengage, and FAULT at once or after the limit."""
+        self.counts.rejects_in_a_row += 1
+        if reason is Reason.COUNTER_CONFLICT:
+            self.counts.rx_conflicts += 1
+            self._last_conflict_t = now
+        if disengage:
+            self._disengage(reason)
+        if fault_now or self.counts.rejects_in_a_row >= self.config.fault_after_rejections:
+            self._fault(reason)
+        else:
+            self._event(reason)
 
     def set_override(self, asserted: bool) -> None:
         """The driver-override input (pedal or steering-torque sensor stand-in); it latches."""
@@ -297,6 +364,7 @@ class EcuCore:
             return
         self.state = EcuState.READY
         self.safe_stop = True
+        self._cut_throttle()
         if reason is Reason.TIMEOUT:
             self.counts.timeouts += 1
         self._event(reason)
@@ -304,7 +372,15 @@ class EcuCore:
     def _fault(self, reason: Reason) -> None:
         self._disengage(reason)
         self.state = EcuState.FAULT
+        self._cut_throttle()
         self._event(reason)
+
+    def _cut_throttle(self) -> None:
+        """Throttle request to zero now: the by-wire output is cut, so a request still in
+        the powertrain's dead time (the last, possibly injected, command) never lands."""
+        self.throttle_request = 0.0
+        self._throttle = _Command(self._throttle.t, 0.0, False)
+        self.vehicle.powertrain.cut()
 
     def _event(self, reason: Reason) -> None:
         self.reason = reason
@@ -359,7 +435,7 @@ class EcuCore:
             self.throttle_request = self.vehicle.cruise_throttle()
             self.brake_request = 0.0
         else:
-            self._update_requests(t, dt)
+            self._update_requests(dt)
             self.vehicle.step(dt, self.throttle_request, self.brake_request)
         self._schedule_reports(t)
 
@@ -368,7 +444,7 @@ class EcuCore:
             return DriveMode.DBW
         return DriveMode.SAFE_STOP if self.safe_stop else DriveMode.DRIVER
 
-    def _update_requests(self, t: float, dt: float) -> None:
+    def _update_requests(self, dt: float) -> None:
         mode = self._mode()
         if mode is DriveMode.DRIVER and self.drive_mode is not DriveMode.DRIVER:
             self._driver_speed = max(self.vehicle.state.v, 0.0)
@@ -393,7 +469,7 @@ class EcuCore:
         cfg = self.config
         vehicle = self.vehicle
         st = vehicle.state
-        throttle = max(0.0, self.throttle_request - cfg.throttle_release_rate * dt)
+        throttle = 0.0  # cut, never ramped from the last request
         if st.v > STANDSTILL_SPEED:
             # brake only what the resistances do not already provide, so the total
             # deceleration stays within safe_stop_decel
@@ -420,8 +496,7 @@ class EcuCore:
     # ---------------------------------------------------------------- reports
     def _schedule_reports(self, t: float) -> None:
         d = self.disturbances
-        for name in _REPORT_ORDER:
-            period = p.REPORT_PERIODS_S[name]
+        for name, period in self.port.report_periods_s.items():
             if t + _EPS < self._report_due[name]:
                 continue
             self._report_due[name] += period
@@ -432,49 +507,18 @@ class EcuCore:
                 self.counts.reports_dropped += 1
                 continue
             release = t + (self._rng.uniform(0.0, d.report_jitter_s) if d.report_jitter_s else 0.0)
-            msg = self.codec.encode(name, self._report_signals(name), counter, timestamp=release)
+            msg = self.codec.encode(name, self.port.report_signals(self, name), counter,
+                                    timestamp=release)
             self._seq += 1
             heapq.heappush(self._pending, _Pending(release, self._seq, msg))
 
-    def _clip(self, frame: str, signal: str, value: float) -> float:
+    def clip(self, frame: str, signal: str, value: float) -> float:
         lo, hi = self.codec.signal_range(frame, signal)
         return min(max(value, lo), hi)
 
-    def _report_signals(self, name: str) -> dict:
-        now_fault = self.state is EcuState.FAULT
-        common = {'ENABLED': self.state is EcuState.ACTIVE, 'OVERRIDE': self.override_latched,
-                  'FAULT': now_fault}
-        veh = self.vehicle
-        t = self.vehicle.state.t
-        timeout = self.config.command_timeout_s
-        if name == 'THROTTLE_RPT':
-            flags = self._flags[p.THROTTLE_CMD]
-            return {**common, 'PEDAL_CMD': self._throttle.value,
-                    'PEDAL_OUTPUT': self._clip(name, 'PEDAL_OUTPUT', veh.throttle_output_pct),
-                    'TIMEOUT': t - self._throttle.t > timeout, 'BAD_CRC': flags.bad_crc,
-                    'BAD_COUNTER': flags.bad_counter}
-        if name == 'BRAKE_RPT':
-            flags = self._flags[p.BRAKE_CMD]
-            return {**common, 'DECEL_CMD': self._brake.value,
-                    'DECEL_OUTPUT': self._clip(name, 'DECEL_OUTPUT', veh.brake_output_decel),
-                    'TIMEOUT': t - self._brake.t > timeout, 'BAD_CRC': flags.bad_crc,
-                    'BAD_COUNTER': flags.bad_counter, 'CONFLICT': self.conflict,
-                    'CONFLICTS': min(self.counts.conflicts, p.COUNT_SATURATION)}
-        if name == 'VEHICLE_STATE':
-            speed, accel = self.measured_speed_accel()
-            return {'SPEED': self._clip(name, 'SPEED', speed),
-                    'ACCEL': self._clip(name, 'ACCEL', accel),
-                    'STANDSTILL': abs(veh.state.v) <= STANDSTILL_SPEED}
-        if name == 'ODOMETRY':
-            return {'DISTANCE': self._clip(name, 'DISTANCE', veh.state.s), 'HELD': self.held}
-        sat = p.COUNT_SATURATION
-        c = self.counts
-        return {'STATE': int(self.state), 'OVERRIDE': self.override_latched,
-                'SAFE_STOP': self.safe_stop, 'CONFLICT': self.conflict,
-                'REASON': int(self.reason), 'RX_BAD_CRC': min(c.rx_bad_crc, sat),
-                'RX_BAD_COUNTER': min(c.rx_bad_counter, sat), 'TIMEOUTS': min(c.timeouts, sat),
-                'RX_INVALID': min(c.rx_invalid, sat),
-                'REJECTS_IN_A_ROW': min(c.rejects_in_a_row, p.REJECTS_IN_A_ROW_SATURATION)}
+    def command_timed_out(self, actuator: str) -> bool:
+        cmd = self._throttle if actuator == 'throttle' else self._brake
+        return self.vehicle.state.t - cmd.t > self.config.command_timeout_s
 
     def measured_speed_accel(self) -> tuple[float, float]:
         """The speed and acceleration sensors: truth plus the configured bias and noise."""

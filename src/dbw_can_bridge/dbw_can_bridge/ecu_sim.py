@@ -17,12 +17,16 @@ from pathlib import Path
 import can
 import yaml
 
+from dbw_can_bridge.codec import load_auth_key
 from dbw_can_bridge.ecu import EcuConfig, EcuCore
+from dbw_can_bridge.profiles import DEFAULT_PROFILE, UnknownProfileError, load_profile
 from dbw_can_bridge.resources import package_file
 from dbw_can_bridge.transport import TransportError, open_bus, resolve_transport
 from dbw_can_bridge.vehicle_model import Disturbances, load_vehicle_params
+from eco_common import safe_output
 
-_TOP_KEYS = {'vehicle', 'can_interface', 'can_channel', 'status_period_s', 'ecu', 'disturbances'}
+_TOP_KEYS = {'vehicle', 'can_interface', 'can_channel', 'status_period_s', 'dbw_profile',
+             'auth_key_file', 'ecu', 'disturbances'}
 _DISTURBANCE_FLAGS = {
     'extra_delay': ('extra_delay_s', float, 'extra actuator dead time, s'),
     'throttle_tau': ('throttle_tau_s', float, 'powertrain lag time constant override, s'),
@@ -45,6 +49,8 @@ class SimSettings:
     status_period_s: float
     ecu: EcuConfig
     disturbances: Disturbances
+    dbw_profile: str = DEFAULT_PROFILE
+    auth_key_file: str = ''
 
 
 def parse_args(args=None) -> argparse.Namespace:
@@ -54,6 +60,7 @@ def parse_args(args=None) -> argparse.Namespace:
     parser.add_argument('--interface', help='CAN interface: socketcan, udp_multicast, virtual')
     parser.add_argument('--channel', help='CAN channel (vcan0, 239.74.163.2, ...)')
     parser.add_argument('--seed', type=int, help='seed of every random disturbance')
+    parser.add_argument('--dbw-profile', help='DBW profile to emulate (eco_dbw, pacmod3, ...)')
     parser.add_argument('--no-hold', action='store_true',
                         help='run the dynamics from the start (hold_until_active false)')
     parser.add_argument('--override-at', type=float, metavar='S',
@@ -65,15 +72,47 @@ def parse_args(args=None) -> argparse.Namespace:
     return parser.parse_args(args)
 
 
+def settings_from_mapping(data: Mapping, source: str = 'config') -> SimSettings:
+    """The simulator's settings from its nested config (config/ecu_sim.yaml's layout).
+
+    The process (after its command-line overrides) and the lockstep simulator both build
+    the ECU from here; an unknown key is an error naming `source`.
+    """
+    if not isinstance(data, Mapping):
+        raise ValueError(f'{source}: expected a mapping')
+    unknown = sorted(set(data) - _TOP_KEYS)
+    if unknown:
+        raise ValueError(f'{source}: unknown keys {unknown}; known: {sorted(_TOP_KEYS)}')
+    try:
+        return SimSettings(
+            vehicle=str(data.get('vehicle') or 'default'),
+            can_interface=str(data.get('can_interface') or ''),
+            can_channel=str(data.get('can_channel') or ''),
+            status_period_s=float(data.get('status_period_s', 1.0)),
+            dbw_profile=str(data.get('dbw_profile') or DEFAULT_PROFILE),
+            auth_key_file=str(data.get('auth_key_file') or ''),
+            ecu=EcuConfig.from_mapping(data.get('ecu') or {}),
+            disturbances=Disturbances.from_mapping(data.get('disturbances') or {}))
+    except (TypeError, ValueError) as err:
+        raise ValueError(f'{source}: {err}') from err
+
+
+def make_ecu_core(settings: SimSettings, t0: float, vehicle=None) -> EcuCore:
+    """The EcuCore of the settings' profile (and key); `vehicle` overrides the named one."""
+    profile = load_profile(settings.dbw_profile)
+    key = load_auth_key(settings.auth_key_file) if settings.auth_key_file else None
+    params = vehicle if vehicle is not None else load_vehicle_params(settings.vehicle)
+    return EcuCore(params, settings.ecu, settings.disturbances, codec=profile.codec(key),
+                   t0=t0, profile=profile)
+
+
 def load_settings(ns: argparse.Namespace) -> SimSettings:
     path = Path(ns.config) if ns.config else package_file('config', 'ecu_sim.yaml')
     with open(path, encoding='utf-8') as handle:
         data = yaml.safe_load(handle) or {}
     if not isinstance(data, Mapping):
         raise ValueError(f'{path}: expected a mapping')
-    unknown = sorted(set(data) - _TOP_KEYS)
-    if unknown:
-        raise ValueError(f'{path}: unknown keys {unknown}; known: {sorted(_TOP_KEYS)}')
+    data = dict(data)
     ecu = dict(data.get('ecu') or {})
     disturbances = dict(data.get('disturbances') or {})
     if ns.no_hold:
@@ -86,16 +125,12 @@ def load_settings(ns: argparse.Namespace) -> SimSettings:
         value = getattr(ns, flag)
         if value is not None:
             disturbances[key] = value
-    try:
-        return SimSettings(
-            vehicle=str(ns.vehicle or data.get('vehicle') or 'default'),
-            can_interface=ns.interface or str(data.get('can_interface') or ''),
-            can_channel=ns.channel or str(data.get('can_channel') or ''),
-            status_period_s=float(data.get('status_period_s', 1.0)),
-            ecu=EcuConfig.from_mapping(ecu),
-            disturbances=Disturbances.from_mapping(disturbances))
-    except (TypeError, ValueError) as err:
-        raise ValueError(f'{path}: {err}') from err
+    data.update(ecu=ecu, disturbances=disturbances)
+    for key, value in (('vehicle', ns.vehicle), ('can_interface', ns.interface),
+                       ('can_channel', ns.channel), ('dbw_profile', ns.dbw_profile)):
+        if value:
+            data[key] = value
+    return settings_from_mapping(data, str(path))
 
 
 class EcuSimProcess:
@@ -105,8 +140,7 @@ class EcuSimProcess:
         self.bus = bus
         self.clock = clock
         self.wall_clock = wall_clock  # the clock of python-can's receive timestamps
-        self.core = EcuCore(load_vehicle_params(settings.vehicle), settings.ecu,
-                            settings.disturbances, t0=clock())
+        self.core = make_ecu_core(settings, clock())
         self.running = True
         self.send_errors = 0
         self.receive_errors = 0
@@ -175,28 +209,40 @@ class EcuSimProcess:
 
 
 def main(args=None) -> int:
+    # The simulated vehicle must not die because its status line cannot be written (a full
+    # disk under the run directory): such lines are dropped and counted.
+    safe_output.install()
     ns = parse_args(args)
     try:
         settings = load_settings(ns)
         transport = resolve_transport(settings.can_interface, settings.can_channel)
         bus = open_bus(transport)
-    except (ValueError, FileNotFoundError, TransportError) as err:
+    except (ValueError, FileNotFoundError, TransportError, UnknownProfileError) as err:
         print(f'[dbw_ecu_sim] fatal: {err}', file=sys.stderr)
         return 2
-    sim = EcuSimProcess(settings, bus)
+    try:
+        sim = EcuSimProcess(settings, bus)
+    except (ValueError, UnknownProfileError) as err:  # AuthKeyError is a ValueError
+        bus.shutdown()
+        print(f'[dbw_ecu_sim] fatal: {err}', file=sys.stderr)
+        return 2
 
     def stop(_signum, _frame):
         sim.running = False
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
-    print(f'[dbw_ecu_sim] vehicle={settings.vehicle} on {transport.describe()} '
+    print(f'[dbw_ecu_sim] profile={settings.dbw_profile} vehicle={settings.vehicle} '
+          f'on {transport.describe()} '
           f'hold_until_active={settings.ecu.hold_until_active}', flush=True)
     try:
         sim.run(ns.duration)
     finally:
         print(sim.status_line(), flush=True)
         bus.shutdown()
+        if safe_output.dropped():
+            sys.__stderr__.write(f'[dbw_ecu_sim] {safe_output.dropped()} log writes were '
+                                 'dropped (disk full or output gone)\n')
     return 0
 
 

@@ -21,7 +21,6 @@ COMMAND_IDS = (THROTTLE_CMD, BRAKE_CMD, SYSTEM_CMD)
 ECU_INPUT_IDS = (*COMMAND_IDS, DRIVER_OVERRIDE_TEST)
 REPORT_IDS = (THROTTLE_RPT, BRAKE_RPT, VEHICLE_STATE, ODOMETRY, SYSTEM_RPT)
 
-COMMAND_PERIOD_S = 0.020
 COMMAND_TIMEOUT_S = 0.100
 SYSTEM_CMD_PERIOD_S = 0.100
 SYSTEM_CMD_TIMEOUT_S = 0.250
@@ -60,6 +59,9 @@ class Reason(IntEnum):
     ENABLE_REJECTED = 7
     CLEARED = 8
     INVALID_FRAME = 9
+    COUNTER_CONFLICT = 10  # a repeated or stale freshness value: a second command stream
+    BAD_MAC = 11  # a command failed authentication
+    CLEAR_REJECTED = 12  # a CLEAR within conflict_hold_s of a counter conflict
 
 
 class Request(IntEnum):

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from dbw_can_bridge.codec import CounterCheck, DbwCodec, Decoded, RollingCounter
+from dbw_can_bridge.codec import CounterCheck, DbwCodec, Decoded
 from dbw_can_bridge.ecu import EcuConfig, EcuCore
 from dbw_can_bridge.protocol import Request
 from dbw_can_bridge.vehicle_model import Disturbances, load_vehicle_params
@@ -22,10 +22,11 @@ class SimHarness:
     config: EcuConfig = field(default_factory=EcuConfig)
     disturbances: Disturbances | None = None
     now: float = 0.0
+    codec: DbwCodec = CODEC  # e.g. one with an authentication key
 
     def __post_init__(self):
-        self.ecu = EcuCore(PARAMS, self.config, self.disturbances, CODEC, t0=self.now)
-        self.counters = {name: RollingCounter() for name in
+        self.ecu = EcuCore(PARAMS, self.config, self.disturbances, self.codec, t0=self.now)
+        self.counters = {name: self.codec.new_counter(name) for name in
                          ('THROTTLE_CMD', 'BRAKE_CMD', 'SYSTEM_CMD', 'DRIVER_OVERRIDE_TEST')}
         self.reports = []  # (time, can.Message)
         self.trace = []  # (time, VehicleState) per tick
@@ -33,7 +34,7 @@ class SimHarness:
     def frame(self, name, signals, counter=None):
         if counter is None:
             counter = self.counters[name].next()
-        return CODEC.encode(name, signals, counter)
+        return self.codec.encode(name, signals, counter)
 
     def send(self, name, signals, counter=None):
         return self.ecu.on_frame(self.frame(name, signals, counter), self.now)

@@ -243,6 +243,16 @@ class DeadTimeLag:
         self.output = value
         self._history = deque([(-math.inf, value)])
 
+    def cut(self) -> None:
+        """The command is cut: what is still in the dead time may only fall, never exceed
+        the present output, so the output never rises after the cut."""
+        ceiling = self.output
+        history = deque()
+        for t, v in self._history:
+            ceiling = min(v, ceiling)
+            history.append((t, ceiling))
+        self._history = history
+
     def step(self, t: float, dt: float, command: float) -> float:
         """Feed `command` issued at t; return the output at t + dt."""
         self._history.append((t, command))

@@ -14,7 +14,7 @@ import threading
 import time
 
 import rclpy
-from dbw_can_bridge.codec import DbwCodec, Decoded, RollingCounter
+from dbw_can_bridge.codec import DbwCodec, Decoded
 from dbw_can_bridge.transport import open_bus, resolve_transport
 from diagnostic_msgs.msg import DiagnosticArray
 from eco_common.time_util import to_sec
@@ -86,7 +86,8 @@ class Probe:
                     self.ecu_state = got.signals['STATE']
 
     def tx_loop(self):
-        throttle, brake = RollingCounter(), RollingCounter()
+        throttle = self.codec.new_counter('THROTTLE_CMD')
+        brake = self.codec.new_counter('BRAKE_CMD')
         next_t = time.monotonic()
         while self.running:
             if not self.streaming:

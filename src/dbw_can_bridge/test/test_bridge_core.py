@@ -24,7 +24,7 @@ def test_odometry_extrapolates_the_last_distance_by_speed():
     assert feed.send('VEHICLE_STATE', {'SPEED': 10.0}, 0.0) is None  # no position yet
     feed.send('ODOMETRY', {'DISTANCE': 5.0}, 1.000)
     sample = feed.send('VEHICLE_STATE', {'SPEED': 10.0, 'ACCEL': 0.5}, 1.012)
-    assert sample.stamp == 1.012 and sample.v == 10.0 and sample.a == 0.5
+    assert sample.t == 1.012 and sample.v == 10.0 and sample.a == 0.5
     assert sample.s == pytest.approx(100.0 + 5.0 + 10.0 * 0.012)
 
 
@@ -35,7 +35,7 @@ def test_bus_receive_timestamps_give_the_stamp_and_the_extrapolation_interval():
     core.on_frame(odo, 1000.0005)
     # the bridge thread was late for this frame: node-clock gap 2.5 ms, bus gap 10 ms
     sample = core.on_frame(vs, 1000.003)
-    assert sample.stamp == 1000.010
+    assert sample.t == 1000.010
     assert sample.s == pytest.approx(5.0 + 10.0 * 0.010)
 
 
@@ -44,7 +44,7 @@ def test_bus_timestamps_on_another_clock_are_not_used():
     core.on_frame(CODEC.encode('ODOMETRY', {'DISTANCE': 5.0}, 0, timestamp=1.7e9), 50.0)
     sample = core.on_frame(CODEC.encode('VEHICLE_STATE', {'SPEED': 10.0}, 0,
                                         timestamp=1.7e9 + 0.01), 50.004)
-    assert sample.stamp == 50.004 and sample.s == pytest.approx(5.0 + 10.0 * 0.004)
+    assert sample.t == 50.004 and sample.s == pytest.approx(5.0 + 10.0 * 0.004)
 
 
 def test_a_held_vehicle_is_not_extrapolated():

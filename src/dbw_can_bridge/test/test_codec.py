@@ -4,6 +4,7 @@ import can
 import pytest
 from crccheck.crc import Crc8SaeJ1850
 from dbw_can_bridge.codec import (
+    OWNED_SIGNALS,
     CounterCheck,
     DbwCodec,
     Decoded,
@@ -96,7 +97,7 @@ def _grid_values(codec, name):
     for pick in ('min', 'max', 'mid'):
         values = {}
         for sig in message.signals:
-            if sig.name in ('COUNTER', 'CRC'):
+            if sig.name in OWNED_SIGNALS:
                 continue
             lo, hi = codec.signal_range(name, sig.name)
             if pick == 'min':
@@ -162,18 +163,62 @@ def test_rolling_counter_wraps_from_15_to_0():
 
 def test_counter_check_accepts_the_wrap_and_rejects_repeats_and_skips(codec):
     check = CounterCheck()
-    sequence = [13, 14, 15, 0, 1]
+    # command frames: a 16-bit freshness value that wraps at 65536
+    sequence = [65533, 65534, 65535, 0, 1]
     for c in sequence:
         got = codec.decode(codec.encode('THROTTLE_CMD', {}, c), check)
         assert isinstance(got, Decoded), got
     repeated = codec.decode(codec.encode('THROTTLE_CMD', {}, 1), check)
-    assert repeated.reason is RejectReason.BAD_COUNTER and 'repeated' in repeated.detail
+    assert repeated.reason is RejectReason.COUNTER_CONFLICT and 'repeated' in repeated.detail
     skipped = codec.decode(codec.encode('THROTTLE_CMD', {}, 4), check)
     assert skipped.reason is RejectReason.BAD_COUNTER and 'expected 2' in skipped.detail
     # the sender's new sequence is followed after one rejection
     assert isinstance(codec.decode(codec.encode('THROTTLE_CMD', {}, 5), check), Decoded)
-    # other IDs have their own sequence
+    # other IDs have their own sequence; reports keep the 4-bit counter and its wrap
     assert isinstance(codec.decode(codec.encode('BRAKE_CMD', {}, 0), check), Decoded)
+    for c in (14, 15, 0, 1):
+        assert isinstance(codec.decode(codec.encode('SYSTEM_RPT', {}, c), check), Decoded)
+    assert codec.decode(codec.encode('SYSTEM_RPT', {}, 1), check).reason \
+        is RejectReason.COUNTER_CONFLICT
+
+
+def test_a_frame_captured_16_frames_earlier_is_stale_not_fresh(codec):
+    check = CounterCheck(resync_after_s=0.1)
+    captured = None
+    for i in range(40):
+        msg = codec.encode('THROTTLE_CMD', {'PEDAL_CMD': 0.5 * i, 'ENABLE': 1}, i)
+        if i == 40 - 16:
+            captured = msg
+        assert isinstance(codec.decode(msg, check, now=i * 0.02), Decoded)
+    # 16 frames later its 4-bit COUNTER is the expected one, its freshness value is not
+    assert captured.data[6] & 0x0F == 40 % 16
+    got = codec.decode(captured, check, now=40 * 0.02)
+    assert got.reason is RejectReason.COUNTER_CONFLICT and 'stale' in got.detail
+
+
+def test_authenticated_frames_fail_without_the_key_and_with_a_wrong_one(codec, tmp_path):
+    from dbw_can_bridge.codec import AuthKeyError, load_auth_key
+    key_file = tmp_path / 'key'
+    key_file.write_text('00112233445566778899aabbccddeeff\n')
+    key = load_auth_key(key_file)
+    assert key == bytes.fromhex('00112233445566778899aabbccddeeff')
+    ecu = DbwCodec(auth_key=key)
+    good = ecu.encode('THROTTLE_CMD', {'PEDAL_CMD': 20.0, 'ENABLE': 1}, 7)
+    assert isinstance(ecu.decode(good), Decoded)
+    # the attacker knows the DBC and the CRC, not the key
+    for forger in (codec, DbwCodec(auth_key=b'x' * 16)):
+        forged = forger.encode('THROTTLE_CMD', {'PEDAL_CMD': 80.0, 'ENABLE': 1}, 8)
+        assert ecu.decode(forged).reason is RejectReason.BAD_MAC
+    # the MAC covers the ID: the same bytes on BRAKE_CMD fail
+    moved = can.Message(arbitration_id=0x1A1, data=good.data, is_extended_id=False)
+    moved.data[7] = compute_crc(0x1A1, moved.data)
+    assert ecu.decode(moved).reason is RejectReason.BAD_MAC
+    short = tmp_path / 'short'
+    short.write_text('0011')
+    with pytest.raises(AuthKeyError, match='at least 16'):
+        load_auth_key(short)
+    with pytest.raises(AuthKeyError, match='missing'):
+        load_auth_key(tmp_path / 'missing')
 
 
 def test_counter_check_resyncs_after_a_silence(codec):
@@ -215,7 +260,8 @@ def test_a_frame_lost_to_a_bad_crc_is_not_rejected_twice(codec):
     ('THROTTLE_CMD', {'COUNTER': 1}, 0, 'set by the codec'),
     ('THROTTLE_CMD', {'CRC': 1}, 0, 'set by the codec'),
     ('THROTTLE_COMMAND', {}, 0, 'unknown frame'),
-    ('THROTTLE_CMD', {}, 16, 'counter'),
+    ('THROTTLE_CMD', {}, 65536, 'counter'),
+    ('SYSTEM_RPT', {}, 16, 'counter'),
     ('THROTTLE_CMD', {}, -1, 'counter'),
     ('THROTTLE_CMD', {}, True, 'counter'),
 ])

@@ -110,16 +110,30 @@ def test_bad_crc_is_rejected_counted_and_disengages():
     assert rpt['BAD_CRC'] == 1 and rpt['PEDAL_CMD'] == 0.0
 
 
-@pytest.mark.parametrize('offset, detail', [(0, 'repeated'), (2, 'skipped')])
-def test_repeated_or_skipped_counter_is_rejected_and_counted(offset, detail):
+def test_a_skipped_counter_is_rejected_counted_and_disengages():
     h = Harness()
     h.engage()
-    last = (h.ecu._counter_check._last[0x1A0][0])
-    result = h.send('THROTTLE_CMD', {'PEDAL_CMD': 10.0, 'ENABLE': 1},
-                    counter=(last + offset) % 16)
-    assert result.reason is RejectReason.BAD_COUNTER and detail in result.detail
+    last = h.ecu._counter_check.last(0x1A0)
+    result = h.send('THROTTLE_CMD', {'PEDAL_CMD': 10.0, 'ENABLE': 1}, counter=last + 2)
+    assert result.reason is RejectReason.BAD_COUNTER and 'skipped' in result.detail
     assert h.ecu.counts.rx_bad_counter == 1
     assert h.ecu.state is EcuState.READY and h.ecu.reason is Reason.BAD_COUNTER
+
+
+def test_a_repeated_counter_is_a_conflict_that_latches_fault_at_once():
+    h = Harness()
+    h.engage()
+    last = h.ecu._counter_check.last(0x1A0)
+    result = h.send('THROTTLE_CMD', {'PEDAL_CMD': 10.0, 'ENABLE': 1}, counter=last)
+    assert result.reason is RejectReason.COUNTER_CONFLICT and 'repeated' in result.detail
+    assert h.ecu.state is EcuState.FAULT and h.ecu.reason is Reason.COUNTER_CONFLICT
+    assert h.ecu.counts.rx_conflicts == 1
+    # a CLEAR within conflict_hold_s is refused: a second stream may still be on the bus
+    h.system(clear=True)
+    assert h.ecu.state is EcuState.FAULT and h.ecu.reason is Reason.CLEAR_REJECTED
+    h.advance(1.0, pedal=0.0, enable=False)
+    h.system(clear=True)
+    assert h.ecu.state is EcuState.READY and h.ecu.reason is Reason.CLEARED
 
 
 def test_fault_after_n_rejections_in_a_row_latches_until_clear_then_enable():

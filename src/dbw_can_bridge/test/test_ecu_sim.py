@@ -4,7 +4,7 @@ import time
 
 import can
 import pytest
-from dbw_can_bridge.codec import CounterCheck, DbwCodec, Decoded, RejectReason, RollingCounter
+from dbw_can_bridge.codec import CounterCheck, DbwCodec, Decoded, RejectReason
 from dbw_can_bridge.ecu_sim import EcuSimProcess, load_settings, main, parse_args
 from dbw_can_bridge.protocol import EcuState, Reason
 from dbw_can_bridge.transport import CanTransport, open_bus
@@ -55,7 +55,7 @@ def running_sim():
 
 def _pedal_stream(bus, codec):
     """Counters, a mutable pedal demand, and a sender of one THROTTLE_CMD + BRAKE_CMD pair."""
-    counters = {name: RollingCounter() for name in ('THROTTLE_CMD', 'BRAKE_CMD', 'SYSTEM_CMD')}
+    counters = {name: codec.new_counter(name) for name in ('THROTTLE_CMD', 'BRAKE_CMD', 'SYSTEM_CMD')}
     demand = {'pedal': 0.0, 'enable': False}
 
     def send_commands():

@@ -9,10 +9,19 @@ Resume: state.json records each run's status. A run that completed is never run 
 one that was interrupted (status running) or failed is run again in a fresh run
 directory, the old one kept beside it. The definition's fingerprint is stored, so a
 changed definition is refused instead of mixing results of two different campaigns.
+
+Repeats: `--repeat N` runs every (test, planner) with the seeds seed … seed + N − 1 (run
+ids TEST-PLANNER-sSEED); the table gives mean, spread and 95 % CI per cell. `--lockstep`
+runs the same cards in the lockstep simulator instead of the full graph (seconds instead
+of ~45 s per run; docs/packages/eco_bringup_sim.md lists the differences), on
+`--backend local|ray`, resumable, with the sweep's tables (<campaign dir>/lockstep/).
+Disturbances: a definition's or test's `disturbance:` names a ladder step
+(config/ladders.yaml, eco_bringup.ladders); `--disturbance STEP` sets the base one.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import json
 import os
@@ -25,6 +34,7 @@ from pathlib import Path
 
 import yaml
 
+from eco_bringup import ladders
 from eco_bringup.card import (
     PLANNERS,
     RUN_KINDS,
@@ -34,7 +44,7 @@ from eco_bringup.card import (
     read_yaml,
     utc_stamp,
 )
-from eco_bringup.outcome import Exit
+from eco_bringup.outcome import Exit, read_run_summary
 from eco_bringup.schema import CardError
 
 STATE_VERSION = 1
@@ -45,6 +55,7 @@ class TestDef:
     id: str
     label: str
     overrides: dict
+    disturbance: str = ''     # a ladder step (config/ladders.yaml), '' = the base one
 
 
 @dataclass(frozen=True)
@@ -58,6 +69,7 @@ class CampaignDef:
     base_overrides: dict
     tests: tuple[TestDef, ...]
     source: Path
+    disturbance: str = ''     # the base ladder step of every test
 
 
 @dataclass(frozen=True)
@@ -66,6 +78,7 @@ class PlannedRun:
     test: TestDef
     planner: str
     card: dict        # the merged card document (validated)
+    seed: int = 1
 
 
 def campaigns_dir() -> Path:
@@ -73,7 +86,7 @@ def campaigns_dir() -> Path:
 
 
 def installed_campaigns_dir() -> Path | None:
-    from eco_bringup.nodeset import package_share
+    from eco_bringup.node_params import package_share
     share = package_share('eco_bringup')
     if share is None:
         return None
@@ -97,7 +110,7 @@ def load_definition(path: Path) -> CampaignDef:
     data = read_yaml(path)
     problems: list[str] = []
     allowed = {'name', 'kind', 'description', 'base_card', 'planners', 'seed',
-               'base_overrides', 'tests'}
+               'base_overrides', 'tests', 'disturbance'}
     for key in data:
         if key not in allowed:
             problems.append(f'{key}: unknown key (known keys: {", ".join(sorted(allowed))})')
@@ -140,41 +153,54 @@ def load_definition(path: Path) -> CampaignDef:
         if t['id'] in seen_ids:
             problems.append(f'tests[{i}].id: duplicate id {t["id"]!r}')
         seen_ids.add(t['id'])
-        extra = set(t) - {'id', 'label', 'overrides'}
+        extra = set(t) - {'id', 'label', 'overrides', 'disturbance'}
         if extra:
             problems.append(f'tests[{i}]: unknown keys {", ".join(sorted(extra))}')
         overrides = t.get('overrides') or {}
         if not isinstance(overrides, dict):
             problems.append(f'tests[{i}].overrides: must be a mapping')
             overrides = {}
-        tests.append(TestDef(t['id'], str(t.get('label', t['id'])), overrides))
+        step = str(t.get('disturbance') or '')
+        if step and step not in ladders.steps():
+            problems.append(f'tests[{i}].disturbance: no ladder step {step!r} (known: '
+                            f'{", ".join(ladders.steps())})')
+        tests.append(TestDef(t['id'], str(t.get('label', t['id'])), overrides, step))
+    base_step = str(data.get('disturbance') or '')
+    if base_step and base_step not in ladders.steps():
+        problems.append(f'disturbance: no ladder step {base_step!r} (known: '
+                        f'{", ".join(ladders.steps())})')
     if problems:
         raise CardError(problems, str(path))
     return CampaignDef(name, kind, str(data.get('description', '')), base_path,
-                       tuple(planners), seed, base_overrides, tuple(tests), path)
+                       tuple(planners), seed, base_overrides, tuple(tests), path, base_step)
 
 
-def plan_runs(defn: CampaignDef) -> list[PlannedRun]:
-    """Every (test, planner) run with its validated card; errors name the test."""
+def plan_runs(defn: CampaignDef, repeat: int = 1) -> list[PlannedRun]:
+    """Every (test, planner, seed) run with its validated card; errors name the test.
+    One repeat keeps the run ids TEST-PLANNER; more are TEST-PLANNER-sSEED."""
     base = read_yaml(defn.base_card)
+    base = apply_overrides(base, ladders.step(defn.disturbance or ladders.NONE))
     base = apply_overrides(base, defn.base_overrides)
     runs = []
     problems = []
+    seeds = range(defn.seed, defn.seed + repeat)
     for test in defn.tests:
         for planner in defn.planners:
-            run_id = f'{test.id}-{planner}'
-            data = apply_overrides(base, test.overrides)
-            data = apply_overrides(data, {'name': f'{defn.name}-{run_id}',
-                                          'planner.plugin': planner,
-                                          'run.kind': defn.kind, 'run.seed': defn.seed,
-                                          'description': f'{defn.name}: {test.label}, '
-                                                         f'{planner}'})
-            try:
-                parse_card(data, f'{defn.source} test {test.id} ({planner})')
-            except CardError as err:
-                problems.extend(f'tests.{test.id} ({planner}): {p}' for p in err.problems)
-                continue
-            runs.append(PlannedRun(run_id, test, planner, data))
+            for seed in seeds:
+                run_id = f'{test.id}-{planner}' + (f'-s{seed}' if repeat > 1 else '')
+                data = apply_overrides(base, ladders.step(test.disturbance or ladders.NONE))
+                data = apply_overrides(data, test.overrides)
+                data = apply_overrides(data, {'name': f'{defn.name}-{run_id}',
+                                              'planner.plugin': planner,
+                                              'run.kind': defn.kind, 'run.seed': seed,
+                                              'description': f'{defn.name}: {test.label}, '
+                                                             f'{planner}'})
+                try:
+                    parse_card(data, f'{defn.source} test {test.id} ({planner})')
+                except CardError as err:
+                    problems.extend(f'tests.{test.id} ({planner}): {p}' for p in err.problems)
+                    break
+                runs.append(PlannedRun(run_id, test, planner, data, seed))
     if problems:
         raise CardError(problems, str(defn.source))
     return runs
@@ -225,7 +251,7 @@ def _eco_run_argv(card_file: Path, run_dir: Path, allow_network: bool) -> list[s
     return argv
 
 
-def execute(defn: CampaignDef, runs: list[PlannedRun], camp_dir: Path, state: CampaignState,
+def execute(runs: list[PlannedRun], camp_dir: Path, state: CampaignState,
             allow_network: bool, retry_failed: bool, log=print, runner=_eco_run_argv) -> None:
     """Run every run not completed yet; `runner(card_file, run_dir, allow_network)` is argv."""
     cards_dir = camp_dir / 'cards'
@@ -269,7 +295,7 @@ def execute(defn: CampaignDef, runs: list[PlannedRun], camp_dir: Path, state: Ca
                 child['proc'] = proc
                 code = proc.wait()
                 child.pop('proc', None)
-            summary = _read_json(run_dir / 'eco-run.json')
+            summary = read_run_summary(run_dir)
             entry.update(exit_code=code, seconds=round(time.monotonic() - t_start, 1),
                          cause=summary.get('cause', ''), finished=utc_stamp())
             if code == Exit.INTERRUPTED or stop['flag']:
@@ -284,13 +310,6 @@ def execute(defn: CampaignDef, runs: list[PlannedRun], camp_dir: Path, state: Ca
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-
-
-def _read_json(path: Path) -> dict:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return {}
 
 
 def main(args=None) -> int:
@@ -314,7 +333,22 @@ def main(args=None) -> int:
                         help='passed to eco-run (see eco-run --help)')
     parser.add_argument('--dry-run', action='store_true',
                         help='validate and list the runs, start nothing')
+    parser.add_argument('--repeat', type=int, default=1, metavar='N',
+                        help='run every (test, planner) with N seeds (seed … seed + N − 1); '
+                             'the tables give mean, spread and 95 %% CI per cell')
+    parser.add_argument('--disturbance', metavar='STEP',
+                        help='base disturbance ladder step of every test (config/ladders.yaml)')
+    parser.add_argument('--lockstep', action='store_true',
+                        help='run the cards in the lockstep simulator (simulated time, no ROS '
+                             'graph) instead of eco-run; writes <campaign dir>/lockstep/')
+    from eco_bringup.sim.sweep_cli import add_backend_options
+    add_backend_options(parser)
     opts = parser.parse_args(sys.argv[1:] if args is None else args)
+    if opts.repeat < 1 or opts.workers < 1:
+        parser.error('--repeat and --workers must be >= 1')
+    if not opts.lockstep and (opts.backend != 'local' or opts.address):
+        parser.error('--backend and --address are for --lockstep (the full graph runs one '
+                     'eco-run at a time)')
     if opts.list or not opts.name:
         for path in sorted(campaigns_dir().glob('*.yaml')):
             desc = (yaml.safe_load(path.read_text()) or {}).get('description', '')
@@ -322,7 +356,10 @@ def main(args=None) -> int:
         return 0 if opts.list else Exit.BAD_CARD
     try:
         defn = load_definition(find_definition(opts.name))
-        runs = plan_runs(defn)
+        if opts.disturbance:
+            ladders.step(opts.disturbance)
+            defn = dataclasses.replace(defn, disturbance=opts.disturbance)
+        runs = plan_runs(defn, opts.repeat)
     except CardError as err:
         print(f'eco-campaign: {err}', file=sys.stderr)
         return Exit.BAD_CARD
@@ -336,17 +373,21 @@ def main(args=None) -> int:
     root = Path(opts.output_dir) if opts.output_dir else default_runs_dir()
     camp_dir = (Path(opts.campaign_dir) if opts.campaign_dir
                 else root / 'campaigns' / defn.name).resolve()
+    if opts.lockstep and not opts.campaign_dir:
+        camp_dir = camp_dir.with_name(camp_dir.name + '-lockstep')
     if opts.dry_run:
         print(f'campaign {defn.name} ({defn.kind}) -> {camp_dir}')
         for r in runs:
-            print(f'  {r.id}: {r.test.label}, {r.planner}')
+            print(f'  {r.id}: {r.test.label}, {r.planner}, seed {r.seed}')
         return 0
+    if opts.lockstep:
+        return run_lockstep_campaign(defn, runs, camp_dir, opts)
     if opts.fresh and camp_dir.exists():
         aside = camp_dir.with_name(f'{camp_dir.name}.{utc_stamp()}')
         camp_dir.rename(aside)
         print(f'eco-campaign: previous campaign directory kept as {aside}')
     camp_dir.mkdir(parents=True, exist_ok=True)
-    all_runs = plan_runs(defn)
+    all_runs = plan_runs(defn, opts.repeat)
     try:
         state = CampaignState.open(camp_dir / 'state.json', defn.name, fingerprint(all_runs))
     except CardError as err:
@@ -356,7 +397,7 @@ def main(args=None) -> int:
     print(f'eco-campaign: {defn.name}: {len(runs)} runs -> {camp_dir}')
     t_start = time.monotonic()
     try:
-        execute(defn, runs, camp_dir, state, opts.allow_network, not opts.no_retry)
+        execute(runs, camp_dir, state, opts.allow_network, not opts.no_retry)
     except CampaignInterrupted as err:
         print(f'eco-campaign: interrupted during {err}; run the same command again to resume '
               '(completed runs are skipped)')
@@ -370,6 +411,36 @@ def main(args=None) -> int:
         return Exit.NO_REPORT
     return 0
 
+
+def run_lockstep_campaign(defn: CampaignDef, runs: list[PlannedRun], camp_dir: Path,
+                          opts) -> int:
+    """The campaign's cards as lockstep jobs (resumable rows, the sweep's tables)."""
+    from eco_bringup.sim import runner
+    from eco_bringup.sim import sweep as S
+    jobs = [S.SweepJob(i, r.planner, None, r.seed, r.card, r.test.id, 'test')
+            for i, r in enumerate(runs)]
+    out = camp_dir / 'lockstep'
+    print(f'eco-campaign: {defn.name}: {len(jobs)} lockstep runs -> {out}')
+    try:
+        rows, skipped, wall = runner.run_all(
+            S.run_job, jobs, out, backend=opts.backend, workers=opts.workers,
+            address=opts.address, progress=not opts.no_progress, columns=S.ROW_COLUMNS,
+            describe=lambda r: f"{r['test']} {r['planner']} seed {r['seed']}")
+    except runner.BackendError as err:
+        print(f'eco-campaign: {err}', file=sys.stderr)
+        return Exit.BAD_CARD
+    seeds = sorted({r.seed for r in runs})
+    meta = {'campaign': defn.name, 'kind': defn.kind, 'planners': list(defn.planners),
+            'parameter': 'test', 'values': [t.id for t in defn.tests],
+            'cells_per_planner': len(defn.tests), 'seeds': seeds,
+            'disturbance': defn.disturbance or 'per test: ' + ', '.join(
+                f'{t.id} {t.disturbance or "none"}' for t in defn.tests),
+            'overrides': defn.base_overrides, 'backend': opts.backend,
+            'address': opts.address, 'workers': opts.workers, 'skipped': skipped,
+            'wall_time_s': wall, 'labels': {t.id: t.label for t in defn.tests}}
+    failed = S.finish(out, meta, rows, 'eco-campaign',
+                      title=f'# Campaign {defn.name} (lockstep)\n\n{defn.description}')
+    return Exit.NO_REPORT if failed else 0
 
 if __name__ == '__main__':
     sys.exit(main())

@@ -1,7 +1,9 @@
 """The combined table and comparison plots of a campaign (METHOD.md layout).
 
-Rows are (test, planner); columns U(J), U(J^B), U(J*), RMSE and R or G, read from each
-run's report.json. eco-eval is also run over all run directories so its own combined
+Rows are (test, planner, seed); columns U(J), U(J^B), U(J*), RMSE and R or G, read from each
+run's report.json. Below them, per (test, planner) cell: mean, spread and 95 % CI over the
+repeats and the planner differences, with the sweep's tables (eco_bringup.sim.sweep) and
+an indicator-with-interval plot per planner (compare_indicator_ci.png). eco-eval is also run over all run directories so its own combined
 table sits beside ours (logs/eco-eval-combined.log records how it went).
 """
 from __future__ import annotations
@@ -12,6 +14,8 @@ import math
 import shutil
 import subprocess
 from pathlib import Path
+
+from eval_recorder.report import format_value
 
 # Where eval_recorder's report.json keeps each column (eval_recorder owns the format).
 COLUMNS = {
@@ -39,12 +43,6 @@ def metrics(report: dict) -> dict[str, float | None]:
     return {col: _get(report, path) for col, path in COLUMNS.items()}
 
 
-def _fmt(value) -> str:
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return '—'
-    return f'{value:.3f}'
-
-
 def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
     """Write summary.md/.csv/.json and plots; return the runs that did not complete."""
     indicator = {'resilience': 'G', 'robustness': 'R', 'both': 'both'}[defn.kind]
@@ -69,17 +67,37 @@ def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
         elif any(values[c] is None for c in ind_cols):
             failures.append(f'{run.id} (report has no {"/".join(ind_cols)})')
         rows.append({'run': run.id, 'test': run.test.label, 'planner': run.planner,
-                     'status': status, **values, 'run_dir': str(run_dir)})
+                     'seed': getattr(run, 'seed', defn.seed), 'status': status, **values,
+                     'kind': report.get('kind'), 'ill_conditioned': '; '.join(
+                         str(v.get('ill_conditioned') or '') for v in
+                         (report.get('indicators') or {}).values() if isinstance(v, dict)
+                         and v.get('ill_conditioned')),
+                     'convention': report.get('convention', ''), 'run_dir': str(run_dir)})
+    from eco_bringup.sim import sweep as S
+    seeds = sorted({r['seed'] for r in rows})
+    conventions = sorted({r['convention'] for r in rows if r['convention']}) or ['bench']
     lines = [f'# Campaign {defn.name}', '', defn.description, '',
-             f'Indicator: {indicator}; base card {defn.base_card.name}; seed {defn.seed}. '
-             'Rows not "done" come from a run that failed (see state.json for the cause); '
-             'their figures cover the recorded part only and are left out of the plots.', '',
-             '| test | planner | ' + ' | '.join(cols) + ' | status |',
-             '|---|---|' + '---:|' * len(cols) + '---|']
+             f'Indicator: {indicator}; base card {defn.base_card.name}; seeds {seeds}; '
+             f'disturbance {defn.disturbance or "per test"}. Rows not "done" come from a run '
+             'that failed (see state.json for the cause); their figures cover the recorded '
+             'part only and are left out of the plots and statistics.', '',
+             '| test | planner | seed | ' + ' | '.join(cols) + ' | status |',
+             '|---|---|---|' + '---:|' * len(cols) + '---|']
     for row in rows:
-        lines.append(f'| {row["test"]} | {row["planner"]} | '
-                     + ' | '.join(_fmt(row[c]) for c in cols) + f' | {row["status"]} |')
+        lines.append(f'| {row["test"]} | {row["planner"]} | {row["seed"]} | '
+                     + ' | '.join(format_value(row[c], 3) for c in cols) + f' | {row["status"]} |')
+    done = [_stat_row(r) for r in rows if r['status'] == 'done']
     plots = comparison_plots(rows, ind_cols, camp_dir)
+    if done:
+        cells = S.aggregate(done, 'test')
+        diffs = S.differences(done)
+        lines += ['', '## Uncertainty over the repeats', '',
+                  S.method_text(', '.join(conventions)), '', S.cell_table(cells)]
+        if diffs:
+            lines += [S.difference_table(diffs, 'test')]
+        lines += [S.resolution_text(cells, diffs)]
+        (camp_dir / 'cells.csv').write_text(S.csv_text(cells, S.cell_columns(cells)))
+        plots.append(S.plot_indicators(cells, done, camp_dir / 'compare_indicator_ci.png'))
     if plots:
         lines += ['', 'Plots: ' + ', '.join(p.name for p in plots)]
     combined = run_eco_eval_combined(defn, rows, camp_dir)
@@ -87,8 +105,9 @@ def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
         lines += ['', combined]
     (camp_dir / 'summary.md').write_text('\n'.join(lines) + '\n')
     with open(camp_dir / 'summary.csv', 'w', newline='') as fh:
-        writer = csv.DictWriter(fh, fieldnames=['run', 'test', 'planner', 'status', *COLUMNS,
-                                                'run_dir'])
+        writer = csv.DictWriter(fh, fieldnames=['run', 'test', 'planner', 'seed', 'status',
+                                                *COLUMNS, 'ill_conditioned', 'run_dir'],
+                                extrasaction='ignore')
         writer.writeheader()
         writer.writerows(rows)
     (camp_dir / 'summary.json').write_text(json.dumps(
@@ -96,6 +115,15 @@ def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
         indent=2))
     print('\n'.join(lines[6:]))
     return failures
+
+
+def _stat_row(row: dict) -> dict:
+    """A campaign row in the sweep's row form (what S.aggregate reads)."""
+    return {'test': row['test'], 'planner': row['planner'], 'value': None, 'seed': row['seed'],
+            'kind': row['kind'] or '', 'R': row['R'], 'G': row['G'], 'U(J)': row['U(J)'],
+            'U(J^B)': row['U(J^B)'], 'U(J*)': row['U(J*)'], 'RMSE_s': row['RMSE'],
+            'ill_conditioned': row['ill_conditioned'], 'crossing_state': None,
+            'crossing_margin_s': None, 'plan_p95_5s_m': None}
 
 
 def comparison_plots(rows, ind_cols, camp_dir: Path) -> list[Path]:

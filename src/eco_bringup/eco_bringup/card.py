@@ -3,8 +3,9 @@
 A card is YAML. `load_card` validates it against the dataclasses below (every problem is
 reported with its key path and the reason), `resolve` fixes everything the machine
 decides (CAN transport, output directory, run name) so the result, written as card.yaml
-into the run directory, reproduces the run. `node_set` (in nodeset.py, re-exported here)
-turns a resolved card into the processes that both eco-run and the launch file start.
+into the run directory, reproduces the run. `node_params.node_params` is the one mapping of a
+card onto node parameters; `nodeset.node_set` turns it into the processes that both eco-run
+and the launch file start.
 """
 from __future__ import annotations
 
@@ -115,6 +116,12 @@ class Vehicle:
                                          doc='extra ECU-sim config keys (name: value)')
     bridge_params: dict[str, object] = spec(default_factory=dict,
                                             doc='extra dbw_bridge_node parameters')
+    dbw_profile: str = spec('eco_dbw', doc="the vehicle's drive-by-wire CAN profile (entry "
+                            'point in eco_bench.dbw_profiles): eco_dbw (the bench), pacmod3 '
+                            '(AutonomouStuff PACMod 3); the tracker, the bridge and the ECU '
+                            'sim all speak it')
+    auth_key_file: str = spec('', doc='key shared by the tracker and the ECU for '
+                              'authenticated commands (eco_dbw MAC); empty = off')
 
 
 @dataclass(frozen=True)
@@ -238,9 +245,22 @@ def _semantic_problems(card: Card) -> list[str]:
                         'which the red begins (> 0)')
     if card.can.channel and not card.can.interface:
         problems.append('can.channel: a channel needs can.interface as well')
+    problems.extend(_profile_problems(card.vehicle))
     for table in ('params', 'plugin_params'):
         if 'planner' in getattr(card.planner, table):
             problems.append(f'planner.{table}.planner: choose the plugin with planner.plugin')
+    return problems
+
+
+def _profile_problems(vehicle: Vehicle) -> list[str]:
+    from dbw_can_bridge.profiles import available_profiles
+    known = sorted(available_profiles())
+    problems = []
+    if vehicle.dbw_profile not in known:
+        problems.append(f'vehicle.dbw_profile: unknown DBW profile {vehicle.dbw_profile!r}; '
+                        f'available profiles: {", ".join(known) or "(none)"}')
+    if vehicle.auth_key_file and not os.path.isfile(vehicle.auth_key_file):
+        problems.append(f'vehicle.auth_key_file: {vehicle.auth_key_file}: no such file')
     return problems
 
 
@@ -280,7 +300,7 @@ def apply_overrides(data: dict, overrides: dict | list[str] | None) -> dict:
         if isinstance(value, dict) and '.' not in key and isinstance(out.get(key), dict):
             out[key] = deep_merge(out[key], value)
         else:
-            set_path(out, key, value)
+            set_path(out, key, value, Card)
     return out
 
 
@@ -340,11 +360,5 @@ def dump_card(card: Card, path: Path) -> None:
     Path(path).write_text(header + yaml.safe_dump(card.to_dict(), sort_keys=False))
 
 
-def node_set(card: Card, run_dir: str | Path):
-    """The processes of a run (see nodeset.py); shared by eco-run and the launch file."""
-    from eco_bringup.nodeset import node_set as _node_set
-    return _node_set(card, Path(run_dir))
-
-
 __all__ = ['Card', 'CardError', 'load_card', 'parse_card', 'resolve', 'dump_card',
-           'node_set', 'apply_overrides', 'PLANNERS', 'RUN_KINDS']
+           'apply_overrides', 'PLANNERS', 'RUN_KINDS']

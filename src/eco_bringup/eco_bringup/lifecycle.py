@@ -1,6 +1,6 @@
 """The test lifecycle as a pure state machine fed with vehicle samples.
 
-It finds t0 (first s >= 0), applies the end condition (s >= exit point, or the time
+It finds t0 (the crossing of s = 0, eco_common.crossing), applies the end condition (s >= exit point, or the time
 limit), and checks every odometry sample (control rate) for a red-light violation: a
 crossing of s = stop_line while the signal, at the interpolated crossing time, is not
 green. The signal used for that check is the ground truth (the SPaT the vehicle receives
@@ -9,6 +9,9 @@ may be late, lossy or noisy on purpose).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
+from eco_common.crossing import crossing_between, reached
+from eco_common.trajectory import OdomSample
 
 from eco_bringup.card import Card
 
@@ -22,27 +25,13 @@ class SignalTruth:
     """
 
     def __init__(self, spat_params: dict, start_time: float):
-        from spat_sim.actuation import ExtensionConfig
-        from spat_sim.generator import GeneratorConfig, SpatGenerator
-        from spat_sim.signal_plan import SignalPlan
-
-        p = spat_params
-        plan = SignalPlan(red_s=p['red_s'], yellow_s=p['yellow_s'], green_s=p['green_s'],
-                          red_offset_s=p.get('red_offset', 0.0),
-                          intersection_id=p.get('intersection_id', 1),
-                          group_id=p.get('group_id', 1), stop_line=p['stop_line'])
-        extension = ExtensionConfig(
-            mode=p['trigger_mode'], red_extension_s=p['red_extension_s'],
-            max_extension_s=p.get('max_extension_s', 6.0),
-            trigger_distance_m=p['trigger_distance_m'], trigger_time_s=p['trigger_time_s'],
-            repeat=p.get('extension_repeat', False))
-        config = GeneratorConfig(anchor_mode=p['anchor'], cycle_start=p['cycle_start'])
-        self.generator = SpatGenerator(plan, extension, config, start_time)
+        from spat_sim.factory import make_generator
+        # the very flat parameters spat_sim_node is started with (node_params(card)['spat'])
+        self.generator = make_generator(spat_params, start_time)
 
     def observe(self, t: float, s: float, v: float) -> None:
-        from spat_sim.anchor import OdomSample
         self.generator.on_odom(OdomSample(t, s, v))
-        self.generator.document(t)  # fires a time-triggered extension that is due
+        self.generator.advance(t)  # fires a time-triggered extension that is due
 
     def state_at(self, t: float) -> str:
         return self.generator.timeline.phase_at(t).state
@@ -84,6 +73,7 @@ class Lifecycle:
     crossing_time: float | None = None
     crossing_state: str = ''
     crossing_margin_s: float | None = None  # after green onset (< 0: before it)
+    crossing_speed: float = float('nan')
     violation: Violation | None = None
     ended: bool = False
     last_t: float | None = None
@@ -94,22 +84,24 @@ class Lifecycle:
 
     @classmethod
     def from_card(cls, card: Card, start_time: float) -> Lifecycle:
-        from eco_bringup.nodeset import spat_params
+        from eco_bringup.node_params import SPAT, node_params
         return cls(card.scenario.stop_line, card.exit_point,
-                   SignalTruth(spat_params(card), start_time), card.run.limits.end_on_exit)
+                   SignalTruth(node_params(card)[SPAT], start_time),
+                   card.run.limits.end_on_exit)
 
     def on_state(self, t: float, s: float, v: float) -> None:
         """One odometry sample (ROS time, position, speed)."""
         self.samples += 1
-        if self.t0 is None and s >= 0.0:
+        if self.t0 is None and reached(s, 0.0):
             self.t0 = self._interpolate_time(0.0, t, s, v)
         self.truth.observe(t, s, v)
         if self.crossing_time is None and self.last_s is not None \
-                and self.last_s < self.stop_line <= s:
+                and not reached(self.last_s, self.stop_line) and reached(s, self.stop_line):
             when = self._interpolate_time(self.stop_line, t, s, v)
             self.crossing_time = when
             self.crossing_state = self.truth.state_at(when)
             self.crossing_margin_s = self.truth.green_margin(when)
+            self.crossing_speed = v
             if self.crossing_state != 'green':
                 self.violation = Violation(when, self.crossing_state, v,
                                            self.crossing_margin_s)
@@ -119,8 +111,8 @@ class Lifecycle:
             self.ended = True
 
     def _interpolate_time(self, target: float, t: float, s: float, v: float) -> float:
-        if self.last_s is None or self.last_t is None or not self.last_s < target <= s:
+        if self.last_s is None or self.last_t is None or reached(self.last_s, target) \
+                or not reached(s, target):
             return t
-        from spat_sim.anchor import OdomSample, crossing_time
-        return crossing_time(OdomSample(self.last_t, self.last_s, self.last_v),
-                             OdomSample(t, s, v), target)
+        return crossing_between(OdomSample(self.last_t, self.last_s, self.last_v),
+                                OdomSample(t, s, v), target)

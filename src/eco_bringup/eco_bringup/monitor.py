@@ -1,7 +1,18 @@
-"""The small rclpy node inside eco-run that watches the graph during a test.
+"""eco-monitor: the process that judges a test, for eco-run and for the launch file alike.
 
-It only listens: odometry feeds the lifecycle (t0, violation check at control rate, end
-condition), the other topics feed readiness, the ECU checks and the progress line.
+One monitor process is part of every node set (nodeset.node_set). It only listens:
+odometry feeds the lifecycle (t0, red-light check on every sample, exit point, time
+limit), the other topics feed readiness, the ECU and tracker checks and the progress.
+What it decides it tells the runner (eco-run, or ros2 launch with eco_test.launch.py) as
+event lines on stdout, `ECO_MONITOR {json}`:
+  ready     every stage-0 node is up and the recorder records the graph: start stage 1
+  testing   the ECU is ACTIVE: the test runs
+  progress  twice a second: stage, position, speed, signal, plan, ECU state
+  ending    a fault or crash: waiting for the vehicle to stand still (at most 10 s), so
+            the bag shows the safe stop
+  end       the outcome; also written to <run_dir>/monitor.json; the exit code is its Exit
+The runner starts and stops the processes. It reports a crash with SIGUSR1 and asks for
+an interrupt with SIGINT/SIGTERM.
 """
 from __future__ import annotations
 
@@ -14,6 +25,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from eco_bringup.lifecycle import Lifecycle
+from eco_bringup.outcome import dbw_reason, ecu_timeouts, tracker_note
 from eco_common import topics
 
 
@@ -127,3 +139,303 @@ class RunMonitor(Node):
         if event is None:
             return ('?', None)
         return (event.state, event.likely_end - now)
+
+
+# ---- the judge ------------------------------------------------------------------------
+EVENT_PREFIX = 'ECO_MONITOR '
+MONITOR_FILE = 'monitor.json'
+# What the recorder must be recording before the vehicle (the ECU sim) starts.
+RECORDED_BEFORE_START = ('/vehicle/odom', '/spat', '/dbw/status', '/planning/status',
+                         '/planning/trajectory', '/control/status')
+# After a fault or a crash: keep the graph running until the vehicle has stood still this
+# long, or at most ENDING_MAX_S, so the bag shows the safe stop (issue 13).
+STANDSTILL_S = 1.0
+STANDSTILL_SPEED = 0.05      # m/s
+ENDING_MAX_S = 10.0
+# A fault shows on several topics within a few status periods; the cause is judged on
+# all of them after this long, not on whichever message arrived first.
+SETTLE_S = 0.3
+PROGRESS_PERIOD_S = 0.5
+GRAPH_PERIOD_S = 0.25        # graph queries cost CPU the tracker needs at engagement
+
+
+def parse_event(line: str) -> dict | None:
+    """The event of one stdout line of the monitor, or None for other lines."""
+    import json
+    at = line.find(EVENT_PREFIX)
+    if at < 0:
+        return None
+    try:
+        event = json.loads(line[at + len(EVENT_PREFIX):])
+    except ValueError:
+        return None
+    return event if isinstance(event, dict) and 'event' in event else None
+
+
+def emit(event: str, **fields) -> None:
+    import json
+    try:
+        print(EVENT_PREFIX + json.dumps({'event': event, **fields}, default=str), flush=True)
+    except OSError:
+        pass  # stdout on a full disk: the outcome still goes to monitor.json or stderr
+
+
+def not_ready(monitor: RunMonitor, specs) -> list[str]:
+    """What is still missing: ROS nodes in the graph, the recorder's subscriptions."""
+    nodes = monitor.graph_nodes()
+    missing = [s.name for s in specs if s.ready_check.kind == 'ros_node'
+               and s.ready_check.value not in nodes]
+    recorder = next((s.ready_check.value for s in specs if s.name == 'recorder'), None)
+    if recorder and recorder in nodes:
+        late = [t for t in RECORDED_BEFORE_START
+                if recorder not in monitor.subscriber_nodes(t)]
+        if late:
+            missing.append(f'recorder (not yet recording {", ".join(late)})')
+    return missing
+
+
+def plan_text(seen: Observed) -> str:
+    if not seen.planning_count:
+        return 'waiting'
+    p = seen.planning
+    solve = p.get('solve_ms', '')
+    text = f"{p.get('status', '?')} {p.get('case', '')}".strip()
+    if solve:
+        text += f' {float(solve):.0f} ms'
+    if p.get('fallback') == 'true':
+        text += ' FALLBACK'
+    return text[:32]
+
+
+class Standstill:
+    """Has the vehicle stood still for `hold_s`? (fed with (time, speed) samples)"""
+
+    def __init__(self, hold_s: float = STANDSTILL_S, speed: float = STANDSTILL_SPEED):
+        self.hold_s, self.speed = hold_s, speed
+        self.since: float | None = None
+
+    def update(self, t: float, v: float | None) -> bool:
+        if v is None or abs(v) > self.speed:
+            self.since = None
+            return False
+        if self.since is None:
+            self.since = t
+        return t - self.since >= self.hold_s
+
+
+class Judge:
+    """Stages starting -> engaging -> testing -> (ending) -> end, on a RunMonitor."""
+
+    def __init__(self, card, run_dir, specs, monitor: RunMonitor, clock=None):
+        import time
+        self.card, self.run_dir, self.monitor = card, run_dir, monitor
+        self.clock = clock or time.monotonic
+        self.specs = [s for s in specs if s.start_stage == 0 and s.name != 'monitor']
+        self.stage = 'starting'
+        self.t_start = self.clock()
+        self.test_start: float | None = None
+        self.baseline_timeouts: dict[str, int] = {}
+        self.outcome = None               # the judged Outcome, once known
+        self.pending = None               # (first seen, provisional Outcome) while settling
+        self.ending_since: float | None = None
+        self.standstill = Standstill()
+        self.timings: dict[str, float] = {}
+        self.crash_reported = False
+        self.interrupted = False
+        self._last_graph = self._last_progress = -1e9
+
+    # -- inputs from signal handlers ----------------------------------------------------
+    def report_crash(self) -> None:
+        self.crash_reported = True
+
+    def interrupt(self) -> None:
+        self.interrupted = True
+
+    # -- one pass ------------------------------------------------------------------------
+    def step(self) -> bool:
+        """Advance; True when the monitor is done (outcome final, ending over)."""
+        from eco_bringup.outcome import Exit, Outcome
+        now = self.clock()
+        seen = self.monitor.seen
+        limits = self.card.run.limits
+        if self.interrupted and self.outcome is None:
+            self.outcome = Outcome(Exit.INTERRUPTED, f'interrupted during {self.stage}')
+            return True
+        if self.crash_reported and self.outcome is None:
+            self.outcome = Outcome(Exit.NODE_CRASH, 'node crash (reported by the runner)')
+        if self.outcome is None:
+            found = self._check(now, seen, limits)
+            if found is not None:
+                self._settle(now, found)
+        if now - self._last_progress >= PROGRESS_PERIOD_S:
+            self._last_progress = now
+            phase, to_change = self.monitor.spat_phase()
+            emit('progress', stage=self.stage, elapsed=round(now - self.t_start, 2),
+                 s=seen.s, v=seen.v, stop_line=self.card.scenario.stop_line, phase=phase,
+                 to_change=to_change, plan=plan_text(seen), ecu=seen.dbw_state)
+        if self.outcome is None:
+            return False
+        if self.interrupted:
+            return True
+        return self._ending(now, seen)
+
+    def _check(self, now, seen, limits):
+        from eco_bringup.outcome import Exit, Outcome, judge_checks
+        if self.stage in ('starting', 'engaging'):
+            if now - self._last_graph < GRAPH_PERIOD_S:
+                return None
+            self._last_graph = now
+        if self.stage == 'starting':
+            missing = not_ready(self.monitor, self.specs)
+            if not missing:
+                self.stage = 'engaging'
+                self.timings['nodes_up_s'] = round(now - self.t_start, 2)
+                emit('ready', after_s=round(now - self.t_start, 2))
+                return None
+            if seen.dbw_state == 'FAULT':
+                return Outcome(Exit.ECU_FAULT, 'ECU FAULT during start-up: '
+                               + dbw_reason(seen.dbw))
+            if now - self.t_start > limits.ready_s:
+                return Outcome(Exit.TIMEOUT, f'start-up timeout after {limits.ready_s:.0f} s: '
+                               'waiting for ' + ', '.join(missing))
+            return None
+        if self.stage == 'engaging':
+            was_active = any(state == 'ACTIVE' for _, state in seen.dbw_states)
+            if was_active and seen.dbw_state not in ('ACTIVE', ''):
+                return Outcome(Exit.ECU_FAULT, 'ECU disengaged right after the tracker '
+                               'engaged it: ' + dbw_reason(seen.dbw) + tracker_note(seen))
+            if seen.dbw_state == 'ACTIVE':
+                self.stage = 'testing'
+                self.test_start = now
+                self.timings['ready_s'] = round(now - self.t_start, 2)
+                self.baseline_timeouts = ecu_timeouts(seen.dbw)
+                emit('testing', after_s=round(now - self.t_start, 2))
+                return None
+            if seen.dbw_state == 'FAULT':
+                return Outcome(Exit.ECU_FAULT, 'ECU FAULT during start-up: '
+                               + dbw_reason(seen.dbw))
+            if now - self.t_start > limits.ready_s:
+                what = f'ECU state {seen.dbw_state}, never ACTIVE (the tracker enables it)' \
+                    if seen.dbw_state else 'ecu (no ECU state on /dbw/status yet)'
+                return Outcome(Exit.TIMEOUT, f'start-up timeout after {limits.ready_s:.0f} s: '
+                               f'waiting for {what}')
+            return None
+        return judge_checks(self.card, self.monitor.lifecycle, seen, self.baseline_timeouts,
+                           now - self.test_start)
+
+    def _settle(self, now, found):
+        from eco_bringup.outcome import Exit
+        if found.code in (Exit.PASS, Exit.RED_LIGHT, Exit.TIMEOUT):
+            self.outcome = found  # facts of the odometry or the clock: no race to settle
+            return
+        if self.pending is None:
+            self.pending = now
+            return
+        if now - self.pending >= SETTLE_S:
+            # every status has had time to arrive: the cause by priority, not arrival order
+            self.outcome = found
+
+    def _ending(self, now, seen) -> bool:
+        from eco_bringup.outcome import Exit
+        if self.outcome.code in (Exit.PASS, Exit.TIMEOUT) and not self.crash_reported:
+            return True
+        if not seen.odom_count:
+            return True  # the vehicle never reported: there is no stop to wait for
+        if self.ending_since is None:
+            self.ending_since = now
+            emit('ending', cause=self.outcome.cause, max_s=ENDING_MAX_S)
+        stopped = self.standstill.update(now, seen.v if seen.odom_count else None)
+        if stopped:
+            self.timings['standstill_after_s'] = round(now - self.ending_since, 2)
+            return True
+        if now - self.ending_since >= ENDING_MAX_S:
+            self.timings['standstill_after_s'] = None
+            return True
+        return False
+
+    def result(self) -> dict:
+        lc = self.monitor.lifecycle
+        if self.test_start is not None:
+            self.timings['test_s'] = round(self.clock() - self.test_start, 2)
+        return {'exit_code': int(self.outcome.code), 'outcome': self.outcome.code.name,
+                'cause': self.outcome.cause, 'stage': self.stage, 't0': lc.t0,
+                'stop_line_crossing_time': lc.crossing_time,
+                'stop_line_crossing_state': lc.crossing_state,
+                'stop_line_crossing_after_green_onset_s': lc.crossing_margin_s,
+                'timings_s': self.timings, 'dbw_status_at_end': dict(self.monitor.seen.dbw),
+                'final_speed': self.monitor.seen.v}
+
+
+def write_result(run_dir, result: dict) -> None:
+    """monitor.json, atomically; on stderr when the disk refuses it."""
+    import json
+    import sys
+    from pathlib import Path
+
+    from eval_recorder.mcap_bag import atomic_write_text
+    text = json.dumps(result, indent=2, default=str)
+    try:
+        atomic_write_text(Path(run_dir) / MONITOR_FILE, text)
+    except OSError as err:
+        print(f'eco-monitor: cannot write {MONITOR_FILE} ({err.strerror}); result:\n{text}',
+              file=sys.stderr)
+
+
+def main(args=None) -> int:
+    import argparse
+    import os
+    import signal
+    import sys
+    import time
+    from pathlib import Path
+
+    import rclpy
+    from eco_common.shutdown import ShutdownGuard
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from eco_bringup.card import CardError, load_card
+    from eco_bringup.nodeset import node_set
+    from eco_bringup.outcome import Exit
+
+    parser = argparse.ArgumentParser(prog='eco-monitor', description=__doc__.split('\n')[0])
+    parser.add_argument('--run-dir', required=True,
+                        help='run directory holding the resolved card.yaml')
+    ns, _ros_args = parser.parse_known_args(sys.argv[1:] if args is None else args)
+    run_dir = Path(ns.run_dir)
+    try:
+        card = load_card(run_dir / 'card.yaml')
+        specs = node_set(card, run_dir, write=False)
+    except CardError as err:
+        print(f'eco-monitor: {err}', file=sys.stderr)
+        return int(Exit.BAD_CARD)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    # SIGINT/SIGTERM: end now (interrupted); later ones are ignored. SIGUSR1: a crash.
+    guard = ShutdownGuard('eco-monitor', deadline_s=5.0, raise_first=False).install()
+    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
+    monitor = RunMonitor(Lifecycle.from_card(card, time.time()))  # ROS time is wall time
+    judge = Judge(card, run_dir, specs, monitor)
+    signal.signal(signal.SIGUSR1, lambda *_: judge.report_crash())
+    executor = SingleThreadedExecutor()
+    executor.add_node(monitor)
+    try:
+        while True:
+            executor.spin_once(timeout_sec=0.02)
+            if guard.requested:
+                judge.interrupt()
+            if judge.step():
+                break
+    finally:
+        result = judge.result() if judge.outcome is not None else {
+            'exit_code': int(Exit.ERROR), 'outcome': 'ERROR', 'cause': 'monitor failed'}
+        write_result(run_dir, result)
+        emit('end', **result)
+        executor.shutdown()
+        monitor.destroy_node()
+        rclpy.try_shutdown()
+        guard.done()
+    return int(result['exit_code'])
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,15 +1,19 @@
 """eco-run CARD: one bench run through the full graph, from card to report.
 
-Lifecycle: validate and resolve the card, create the run directory, start the node set
-(recorder first), wait until every node is up and the ECU is ACTIVE, watch the test
-(t0, red-light check at control rate, exit point or time limit) with a live progress
-line, stop the processes in order (recorder last, so the MCAP is finalised), check the
-bag, run eco-eval and print the table. The exit code names the first cause of failure
-(see outcome.Exit).
+Lifecycle: validate and resolve the card and map it onto every node (errors before
+anything is created), check the free space, create the run directory, start the node set
+(recorder first, eco-monitor beside it), start the ECU sim when the monitor says the
+graph is ready, follow the monitor's verdict (t0, red-light check on every odometry
+sample, exit point or time limit; after a fault or a crash it waits for the safe stop),
+stop the processes in order (recorder last, so the MCAP is finalised), check the bag
+(recovering it when the recorder died), run eco-eval and print the table. The exit code
+names the cause of failure (see outcome.Exit). `finish_run` is shared with the launch
+file, so both leave the same files.
 """
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import os
 import shutil
@@ -20,14 +24,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from eco_bringup.card import Card, CardError, dump_card, load_card, node_set, resolve
+from eco_bringup.card import Card, CardError, dump_card, load_card, resolve
+from eco_bringup.nodeset import node_set
 from eco_bringup.outcome import Exit, Outcome
 
 REQUIRED_TOPICS = ('/vehicle/odom', '/spat', '/planning/trajectory', '/control/status',
                    '/dbw/status')
-# What the recorder must be recording before the vehicle (the ECU sim) starts.
-RECORDED_BEFORE_START = ('/vehicle/odom', '/spat', '/dbw/status', '/planning/status',
-                         '/planning/trajectory', '/control/status')
 
 
 def network_refusal(interface: str, env, allow_network: bool) -> str | None:
@@ -58,150 +60,159 @@ class RunResult:
     dbw: dict = field(default_factory=dict)
     stop_codes: dict = field(default_factory=dict)
 
+    def apply_monitor(self, monitor: dict) -> None:
+        """The lifecycle facts the monitor judged (monitor.json)."""
+        self.t0 = monitor.get('t0')
+        self.crossing_time = monitor.get('stop_line_crossing_time')
+        self.crossing_state = monitor.get('stop_line_crossing_state') or ''
+        self.crossing_margin_s = monitor.get('stop_line_crossing_after_green_onset_s')
+        self.dbw = dict(monitor.get('dbw_status_at_end') or {})
+
 
 class Interrupt:
-    """First Ctrl-C/SIGTERM: stop in order. The handler only sets a flag."""
+    """Ctrl-C/SIGTERM: the first stops in order, later ones are ignored (bounded)."""
 
     def __init__(self):
-        self.count = 0
+        from eco_common.shutdown import ShutdownGuard
+        # the bound: the monitor's end, the ordered stop of every process, eco-eval
+        self.guard = ShutdownGuard('eco-run', deadline_s=0, raise_first=False)
 
     def __call__(self, signum, frame):
-        self.count += 1
-        if self.count >= 3:
-            # A third Ctrl-C means the user really wants out; children are still signalled
-            # by the supervisor's finally-block as far as it gets.
-            raise KeyboardInterrupt
+        self.guard(signum, frame)
+
+    @property
+    def count(self) -> int:
+        return self.guard.count
 
     @property
     def requested(self) -> bool:
-        return self.count > 0
+        return self.guard.requested
 
 
-def _not_ready(monitor, specs) -> list[str]:
-    """What is still missing: ROS nodes in the graph, the recorder's subscriptions."""
-    nodes = monitor.graph_nodes()
-    missing = [s.name for s in specs if s.ready_check.kind == 'ros_node'
-               and s.ready_check.value not in nodes]
-    recorder = next((s.ready_check.value for s in specs if s.name == 'recorder'), None)
-    if recorder and recorder in nodes:
-        # The recorder subscribes to topics as it discovers them.
-        late = [t for t in RECORDED_BEFORE_START
-                if recorder not in monitor.subscriber_nodes(t)]
-        if late:
-            missing.append(f'recorder (not yet recording {", ".join(late)})')
-    return missing
+class EventTail:
+    """The monitor's events, read from its log file as it grows."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self._pos = 0
+        self._partial = ''
+
+    def poll(self) -> list[dict]:
+        from eco_bringup.monitor import parse_event
+        try:
+            with open(self.path, 'rb') as fh:
+                fh.seek(self._pos)
+                data = fh.read()
+        except OSError:
+            return []
+        self._pos += len(data)
+        text = self._partial + data.decode(errors='replace')
+        lines = text.split('\n')
+        self._partial = lines.pop()
+        return [e for e in map(parse_event, lines) if e is not None]
+
+
+def read_monitor_result(run_dir: Path) -> dict:
+    from eco_bringup.monitor import MONITOR_FILE
+    try:
+        return json.loads((run_dir / MONITOR_FILE).read_text())
+    except (OSError, ValueError):
+        return {}
+
+
+def outcome_from(monitor: dict, crash, interrupted: bool, monitor_code: int | None) -> Outcome:
+    """The run's outcome: a crash the runner saw, else the monitor's verdict."""
+    if crash is not None:
+        return Outcome(Exit.NODE_CRASH, f'node crash: {crash.describe()}')
+    if monitor.get('outcome') in Exit.__members__:
+        return Outcome(Exit[monitor['outcome']], monitor.get('cause', ''))
+    if interrupted:
+        return Outcome(Exit.INTERRUPTED, 'interrupted')
+    return Outcome(Exit.ERROR, f'the monitor ended without a verdict (exit {monitor_code}); '
+                   'see logs/monitor.log')
+
+
+# After the monitor was told of a crash or an interrupt: how long it may take to end.
+MONITOR_GRACE_S = 15.0
 
 
 def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-
-    from eco_bringup.lifecycle import Lifecycle
-    from eco_bringup.monitor import RunMonitor
+    from eco_bringup.monitor import ENDING_MAX_S
+    from eco_bringup.nodeset import MONITOR
     from eco_bringup.progress import ProgressLine, progress_text
     from eco_bringup.supervisor import Supervisor
 
     specs = node_set(card, run_dir)
     result = RunResult(Outcome(Exit.ERROR, 'not started'), run_dir)
     limits = card.run.limits
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-    lifecycle = Lifecycle.from_card(card, time.time())  # ROS time is wall time here
-    monitor = RunMonitor(lifecycle)
-    executor = SingleThreadedExecutor()
-    executor.add_node(monitor)
     sup = Supervisor(run_dir / 'logs')
     t_start = time.monotonic()
+    crash = None
+    told_at: float | None = None
     stage = 'starting'
-    test_start = None
-    baseline_timeouts: dict[str, int] = {}
-    outcome: Outcome | None = None
-    last_ui = last_cpu = last_graph = 0.0
     try:
         with ProgressLine() as ui:
             first = [s for s in specs if s.start_stage == 0]
             later = [s for s in specs if s.start_stage > 0]
             for spec in first:
                 sup.start(spec)
+            monitor = next(c for c in sup.children if c.spec.name == MONITOR)
+            events = EventTail(monitor.log_path)
             ui.note(f'started {", ".join(s.name for s in first)}; logs in {run_dir / "logs"}')
-            while outcome is None:
-                executor.spin_once(timeout_sec=0.02)
+            while True:
+                time.sleep(0.05)
                 now = time.monotonic()
-                if interrupt.requested:
-                    outcome = Outcome(Exit.INTERRUPTED, f'interrupted during {stage}')
-                    break
-                crash = sup.crashed()
-                if crash:
-                    outcome = Outcome(Exit.NODE_CRASH, f'node crash: {crash.describe()}')
-                    break
-                seen = monitor.seen
-                # Graph queries cost CPU that the tracker needs right at engagement (2 cores):
-                # readiness is checked at 4 Hz, the test checks on every pass.
-                check_graph = now - last_graph >= 0.25
-                if check_graph:
-                    last_graph = now
-                if stage in ('starting', 'engaging') and not check_graph:
-                    pass
-                elif stage == 'starting':
-                    missing = _not_ready(monitor, first)
-                    if not missing:
+                for event in events.poll():
+                    kind = event['event']
+                    if kind == 'ready' and stage == 'starting':
                         for spec in later:
                             sup.start(spec)
-                        ui.note(f'{", ".join(s.name for s in first)} up after '
-                                f'{now - t_start:.1f} s; started '
-                                f'{", ".join(s.name for s in later)}')
                         stage = 'engaging'
-                    elif seen.dbw_state == 'FAULT':
-                        outcome = Outcome(Exit.ECU_FAULT, 'ECU FAULT during start-up: '
-                                          + _dbw_reason(seen.dbw))
-                    elif now - t_start > limits.ready_s:
-                        outcome = Outcome(Exit.TIMEOUT, f'start-up timeout after '
-                                          f'{limits.ready_s:.0f} s: waiting for '
-                                          + ', '.join(missing))
-                elif stage == 'engaging':
-                    missing = [] if seen.dbw_state else \
-                        ['ecu (no ECU state on /dbw/status yet)']
-                    was_active = any(state == 'ACTIVE' for _, state in seen.dbw_states)
-                    if was_active and seen.dbw_state not in ('ACTIVE', ''):
-                        outcome = Outcome(Exit.ECU_FAULT, 'ECU disengaged right after the '
-                                          'tracker engaged it: ' + _dbw_reason(seen.dbw)
-                                          + _tracker_note(seen))
-                    elif not missing and seen.dbw_state == 'ACTIVE':
+                        ui.note(f'{", ".join(s.name for s in first if s.name != MONITOR)} up '
+                                f'after {event.get("after_s", 0):.1f} s; started '
+                                f'{", ".join(s.name for s in later)}')
+                    elif kind == 'testing':
                         stage = 'testing'
-                        test_start = now
-                        result.timings['ready_s'] = round(now - t_start, 2)
-                        baseline_timeouts = ecu_timeouts(seen.dbw)
-                        ui.note(f'all nodes up, ECU ACTIVE after {now - t_start:.1f} s')
-                    elif seen.dbw_state == 'FAULT':
-                        outcome = Outcome(Exit.ECU_FAULT, 'ECU FAULT during start-up: '
-                                          + _dbw_reason(seen.dbw))
-                    elif now - t_start > limits.ready_s:
-                        what = ', '.join(missing) if missing else \
-                            f'ECU state {seen.dbw_state}, never ACTIVE (the tracker enables it)'
-                        outcome = Outcome(Exit.TIMEOUT, f'start-up timeout after '
-                                          f'{limits.ready_s:.0f} s: waiting for {what}')
-                elif stage == 'testing':
-                    outcome = _test_checks(card, lifecycle, seen, baseline_timeouts,
-                                           now - test_start)
-                if now - last_cpu > 1.0:
-                    last_cpu = now
-                    sup.sample_cpu()  # a /proc scan: once a second is plenty
-                if now - last_ui > 0.125:
-                    last_ui = now
-                    phase, to_change = monitor.spat_phase()
-                    plan = _plan_text(seen)
-                    ui.update(progress_text(stage, now - t_start, seen.s, card.scenario.stop_line,
-                                            phase, to_change, seen.v, plan,
-                                            seen.dbw_state))
-            if test_start is not None:
-                result.timings['test_s'] = round(time.monotonic() - test_start, 2)
+                        ui.note(f'all nodes up, ECU ACTIVE after {event.get("after_s", 0):.1f} s')
+                    elif kind == 'ending':
+                        ui.note(f'{event.get("cause", "")}; waiting for the vehicle to stand '
+                                f'still (at most {event.get("max_s", ENDING_MAX_S):.0f} s)')
+                    elif kind == 'progress':
+                        ui.update(progress_text(
+                            event.get('stage', stage), event.get('elapsed', 0.0), event.get('s'),
+                            card.scenario.stop_line, event.get('phase', '?'),
+                            event.get('to_change'), event.get('v') or 0.0,
+                            event.get('plan', ''), event.get('ecu', '')))
+                if monitor.proc.poll() is not None:
+                    monitor.stopping = True
+                    break
+                if interrupt.requested and told_at is None:
+                    sup.signal(monitor, signal.SIGINT)
+                    told_at = now
+                ended = sup.crashed()
+                if ended is not None and crash is None:
+                    crash = ended
+                    next(c for c in sup.children if c.spec.name == ended.name).stopping = True
+                    ui.note(f'[red]node crash: {ended.name}; the monitor waits for the safe stop')
+                    sup.signal(monitor, signal.SIGUSR1)
+                    told_at = now if told_at is None else told_at
+                if told_at is not None and now - told_at > MONITOR_GRACE_S:
+                    result.notes.append('the monitor did not end in time; stopped it')
+                    break
+                if now - t_start > limits.ready_s + limits.time_s + ENDING_MAX_S + 30:
+                    result.notes.append('the monitor gave no verdict in time; stopped it')
+                    break
+                if now % 1.0 < 0.05:
+                    sup.sample_cpu()  # a /proc scan: about once a second is plenty
+            monitor_result = read_monitor_result(run_dir)
+            outcome = outcome_from(monitor_result, crash, interrupt.requested,
+                                   monitor.proc.poll())
+            result.timings.update(monitor_result.get('timings_s') or {})
             ui.note(('[green]' if outcome.code == Exit.PASS else '[red]') + outcome.cause)
             sup.sample_cpu()
             result.cpu_s = {k: round(v, 2) for k, v in sup.sample_cpu().items()}
             own = os.times()
-            result.cpu_s['eco-run'] = round(own.user + own.system, 2)  # monitor + supervisor
-            result.dbw = dict(monitor.seen.dbw)
+            result.cpu_s['eco-run'] = round(own.user + own.system, 2)
             t_stop = time.monotonic()
             result.stop_codes = sup.stop_all(
                 limits.stop_s, on_stop=lambda name: ui.note(f'stopping {name}'))
@@ -210,93 +221,9 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
         for child in sup.children:  # anything the orderly stop did not reach
             if child.proc.poll() is None:
                 sup.stop_one(child, 2.0)
-        executor.shutdown()
-        monitor.destroy_node()
-        rclpy.try_shutdown()
     result.outcome = outcome
-    result.t0 = lifecycle.t0
-    result.crossing_time = lifecycle.crossing_time
-    result.crossing_state = lifecycle.crossing_state
-    result.crossing_margin_s = lifecycle.crossing_margin_s
+    result.apply_monitor(monitor_result)
     return result
-
-
-# The ECU's own count of command timeouts (SYSTEM_RPT), as the bridge relays it. The
-# bridge's report_timeouts (VEHICLE_STATE gaps seen by the bridge) are reported, not judged.
-ECU_TIMEOUT_KEYS = ('timeouts',)
-
-
-def ecu_timeouts(dbw: dict) -> dict[str, int]:
-    out = {}
-    for key in ECU_TIMEOUT_KEYS:
-        try:
-            out[key] = int(dbw[key])
-        except (KeyError, ValueError):
-            continue
-    return out
-
-
-def _tracker_note(seen) -> str:
-    mode = seen.control.get('mode')
-    if not mode:
-        return ''
-    error = seen.control.get('error')
-    return f' (tracker mode {mode}' + (f': {error}' if error else '') + ')'
-
-
-def _plan_text(seen) -> str:
-    if not seen.planning_count:
-        return 'waiting'
-    p = seen.planning
-    solve = p.get('solve_ms', '')
-    text = f"{p.get('status', '?')} {p.get('case', '')}".strip()
-    if solve:
-        text += f' {float(solve):.0f} ms'
-    if p.get('fallback') == 'true':
-        text += ' FALLBACK'
-    return text[:32]
-
-
-def _dbw_reason(dbw: dict) -> str:
-    reason = dbw.get('reason') or dbw.get('message') or 'no reason given'
-    text = f'state {dbw.get("state", "?")}, reason {reason}'
-    if dbw.get('timeouts', '0') != '0':
-        text += f', ECU command timeouts {dbw["timeouts"]}'
-    return text
-
-
-def _test_checks(card, lifecycle, seen, baseline_timeouts, elapsed) -> Outcome | None:
-    if lifecycle.violation is not None:
-        return Outcome(Exit.RED_LIGHT, lifecycle.violation.describe(lifecycle.t0))
-    if seen.dbw_state == 'FAULT':
-        return Outcome(Exit.ECU_FAULT, 'ECU FAULT: ' + _dbw_reason(seen.dbw))
-    if seen.dbw_state and seen.dbw_state != 'ACTIVE':
-        return Outcome(Exit.ECU_FAULT, 'ECU disengaged during the test: '
-                       + _dbw_reason(seen.dbw) + _tracker_note(seen))
-    if seen.control.get('mode') in ('EMERGENCY_STOP', 'FAULT'):
-        reason = seen.control.get('error') or seen.control.get('message') or 'no reason given'
-        return Outcome(Exit.TRACKER_EMERGENCY, f'tracker {seen.control["mode"]}: {reason}')
-    now_timeouts = ecu_timeouts(seen.dbw)
-    grown = {k: v - baseline_timeouts.get(k, 0) for k, v in now_timeouts.items()
-             if v > baseline_timeouts.get(k, 0)}
-    if grown:
-        return Outcome(Exit.ECU_FAULT, 'ECU command timeouts during the test: '
-                       + ', '.join(f'{k} +{v}' for k, v in grown.items()))
-    if lifecycle.ended:
-        margin = lifecycle.crossing_margin_s
-        when = f' {margin:.2f} s after its onset' if margin is not None else ''
-        return Outcome(Exit.PASS, f'passed the exit point s = {lifecycle.exit_point:.0f} m '
-                       f'after {elapsed:.1f} s; stop line crossed on '
-                       f'{lifecycle.crossing_state}{when}')
-    if elapsed > card.run.limits.time_s:
-        if not card.run.limits.end_on_exit:
-            return Outcome(Exit.PASS, f'time limit {card.run.limits.time_s:.0f} s reached '
-                           '(end_on_exit is false)')
-        where = f's = {lifecycle.last_s:.1f} m' if lifecycle.last_s is not None else \
-            'no odometry'
-        return Outcome(Exit.TIMEOUT, f'time limit {card.run.limits.time_s:.0f} s expired at '
-                       f'{where} (exit point {lifecycle.exit_point:.0f} m)')
-    return None
 
 
 def evaluate(card: Card, run_dir: Path, timeout_s: float = 600.0) -> tuple[Outcome | None, str]:
@@ -326,7 +253,11 @@ def evaluate(card: Card, run_dir: Path, timeout_s: float = 600.0) -> tuple[Outco
     return None, proc.stdout
 
 
-def write_summary(result: RunResult, card: Card) -> None:
+def write_summary(result: RunResult, card: Card) -> bool:
+    """eco-run.json, atomically; on stderr when the disk refuses it. True if written."""
+    from eval_recorder.mcap_bag import atomic_write_text
+
+    from eco_bringup.outcome import RUN_SUMMARY
     summary = {
         'card': card.name, 'exit_code': int(result.outcome.code),
         'outcome': result.outcome.code.name, 'cause': result.outcome.cause,
@@ -336,18 +267,127 @@ def write_summary(result: RunResult, card: Card) -> None:
         'timings_s': result.timings, 'cpu_s': result.cpu_s, 'dbw_status_at_end': result.dbw,
         'stop_exit_codes': result.stop_codes, 'notes': result.notes,
     }
-    (result.run_dir / 'eco-run.json').write_text(json.dumps(summary, indent=2, default=str))
+    text = json.dumps(summary, indent=2, default=str)
+    try:
+        atomic_write_text(result.run_dir / RUN_SUMMARY, text)
+        return True
+    except OSError as err:
+        print(f'eco-run: cannot write {RUN_SUMMARY}: {describe_os_error(err)}; the summary '
+              f'follows on stderr\n{text}', file=sys.stderr)
+        return False
 
 
-def print_report(run_dir: Path) -> None:
+def describe_os_error(err: OSError) -> str:
+    from eval_recorder.recording import describe_os_error as describe
+    return describe(err, 'in the run directory')
+
+
+# What one second of a full-graph run puts on disk, with a margin: the MCAP (zstd chunks),
+# can.log and the logs; measured on the default card (docs/BENCHMARKS.md, issue 14).
+RUN_BYTES_PER_S = 400_000
+RUN_BYTES_FIXED = 2_000_000  # card, parameters, report, plots
+
+
+def expected_run_bytes(card: Card) -> int:
+    """Disk space a run of this card may need: its time limits at the measured rate."""
+    limits = card.run.limits
+    per_s = RUN_BYTES_PER_S if card.recorder.compression != 'none' else 4 * RUN_BYTES_PER_S
+    return int(RUN_BYTES_FIXED + per_s * (limits.time_s + limits.ready_s))
+
+
+def space_problem(card: Card, run_dir: Path) -> str | None:
+    """ENOSPC before the start: the free space below what the card's run may need."""
+    parent = run_dir
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    try:
+        free = shutil.disk_usage(parent).free
+    except OSError:
+        return None
+    need = expected_run_bytes(card)
+    if free >= need:
+        return None
+    return (f'ENOSPC (not enough free space): {parent} has {free / 1e6:.1f} MB free, a run of '
+            f'card {card.name} may need {need / 1e6:.1f} MB (limits.time_s + ready_s = '
+            f'{card.run.limits.time_s + card.run.limits.ready_s:.0f} s at '
+            f'{RUN_BYTES_PER_S / 1e3:.0f} kB/s). Free space, choose another --output-dir, '
+            'or pass --skip-space-check to run anyway')
+
+
+def check_bag(run_dir: Path, outcome: Outcome, result: RunResult) -> str:
+    """Recover a bag the recorder did not finish; note what the file holds; its problem."""
+    from eval_recorder.bag_recover import RecoverError, is_complete, recover_bag
+
+    from eco_bringup.bagcheck import check_mcap, find_bag
+    bag = find_bag(run_dir)
+    if bag is None:
+        return 'no run.mcap in the run directory (see logs/recorder.log)'
+    if not is_complete(bag):
+        code = result.stop_codes.get('recorder')
+        why = f'the recorder ended with code {code}' if code else 'the recorder did not finish it'
+        try:
+            for done in recover_bag(run_dir):
+                if done.original is not None:
+                    result.notes.append(f'{why}; eco-bag recover: {done.describe()}')
+        except (RecoverError, OSError) as err:
+            result.notes.append(f'{why}; eco-bag recover failed: {err}')
+    info = check_mcap(bag, REQUIRED_TOPICS if outcome.passed else ())
+    result.notes.append(f'{bag.name}: {info.messages} messages on {len(info.topics)} topics')
+    return f'{bag.name}: ' + '; '.join(info.problems) if info.problems else ''
+
+
+def finish_run(card: Card, run_dir: Path, result: RunResult, run_eval: bool = True,
+               say=print) -> Outcome:
+    """After the processes stopped: bag check/recovery, eco-eval, eco-run.json.
+
+    The same for eco-run and the launch file, so both leave the same files. Returns the
+    final outcome (a pass becomes NO_REPORT when the bag or the report is missing).
+    """
+    from eval_recorder.recording import WRITE_FAILED_EXIT
+    outcome = result.outcome
+    recorder_code = result.stop_codes.get('recorder')
+    recorder_log = run_dir / 'logs' / 'recorder.log'
+    from eco_bringup.supervisor import tail
+    if recorder_code == WRITE_FAILED_EXIT or 'ENOSPC' in tail(recorder_log, 40):
+        failure = next((line.strip() for line in tail(recorder_log, 40).splitlines()
+                        if 'recording failed' in line or 'FAILED' in line), '')
+        result.notes.append(f'recorder: {failure or f"exit {recorder_code}"}')
+        if outcome.passed or 'ENOSPC' in failure:
+            outcome = Outcome(Exit.DISK_FULL if 'ENOSPC' in failure else Exit.NO_REPORT,
+                              f'the recording failed: {failure}' if failure else
+                              f'the recorder exited with code {recorder_code}')
+    bag_problem = check_bag(run_dir, outcome, result)
+    if bag_problem:
+        result.notes.append(bag_problem)
+        if outcome.passed:
+            outcome = Outcome(Exit.NO_REPORT, f'invalid bag: {bag_problem}')
+    if outcome.code == Exit.INTERRUPTED:
+        say(f'eco-run: {outcome.cause}; processes stopped in order; '
+            f'{"bag finalised" if not bag_problem else bag_problem}. '
+            f'Evaluate later with: eco-eval {run_dir}')
+    elif card.evaluation.enabled and run_eval and not bag_problem \
+            and outcome.code != Exit.DISK_FULL:
+        failure, _ = evaluate(card, run_dir)
+        if failure is not None:
+            result.notes.append(failure.cause)
+            if outcome.passed:
+                outcome = failure
+        else:
+            print_report(run_dir, say)
+    result.outcome = outcome
+    if not write_summary(result, card) and outcome.passed:
+        result.outcome = outcome = Outcome(Exit.DISK_FULL, 'cannot write eco-run.json '
+                                           '(ENOSPC?); the summary is on stderr')
+    return outcome
+
+
+def print_report(run_dir: Path, say=print) -> None:
     md = run_dir / 'report.md'
     if md.is_file():
-        print(md.read_text().rstrip())
+        say(md.read_text().rstrip())
     pngs = sorted(run_dir.glob('*.png'))
     if pngs:
-        print('plots:')
-        for png in pngs:
-            print(f'  {png}')
+        say('plots:\n' + '\n'.join(f'  {png}' for png in pngs))
 
 
 def parse_args(args):
@@ -368,6 +408,9 @@ def parse_args(args):
     parser.add_argument('--dry-run', action='store_true',
                         help='also print the command line of every process, start nothing')
     parser.add_argument('--schema', action='store_true', help='print the card schema')
+    parser.add_argument('--skip-space-check', action='store_true',
+                        help='start even when the free space is below what the card may need '
+                             '(for full-disk fault tests)')
     return parser.parse_args(args)
 
 
@@ -391,27 +434,23 @@ def main(args=None) -> int:
         overrides.append(f'output.run_dir={opts.run_dir}')
     try:
         card = resolve(load_card(opts.card, overrides))
+        run_dir = Path(card.output.run_dir)
+        # Every node's parameters are checked here, before anything is created.
+        specs = node_set(card, run_dir, write=False)
     except CardError as err:
+        if not err.source:
+            err = CardError(err.problems, opts.card)
         print(f'eco-run: {err}', file=sys.stderr)
         return Exit.BAD_CARD
     except ValueError as err:  # TransportError and friends
         print(f'eco-run: {err}', file=sys.stderr)
         return Exit.BAD_CARD
-    run_dir = Path(card.output.run_dir)
     if opts.check or opts.dry_run:
         import yaml
         print(yaml.safe_dump(card.to_dict(), sort_keys=False).rstrip())
         if opts.dry_run:
-            import tempfile
-            with tempfile.TemporaryDirectory() as tmp:
-                try:
-                    specs = node_set(card, Path(tmp))
-                except CardError as err:
-                    print(f'eco-run: {err}', file=sys.stderr)
-                    return Exit.BAD_CARD
-                for spec in specs:
-                    print(f'# {spec.name} (stop order {spec.stop_order})\n  '
-                          + ' '.join(spec.argv).replace(tmp, str(run_dir)))
+            for spec in specs:
+                print(f'# {spec.name} (stop order {spec.stop_order})\n  ' + ' '.join(spec.argv))
         return 0
     refusal = network_refusal(card.can.interface, os.environ, opts.allow_network)
     if refusal:
@@ -421,8 +460,17 @@ def main(args=None) -> int:
         print(f'eco-run: run directory {run_dir} exists and is not empty; a run never '
               'overwrites another', file=sys.stderr)
         return Exit.BAD_CARD
-    run_dir.mkdir(parents=True, exist_ok=True)
-    dump_card(card, run_dir / 'card.yaml')
+    problem = None if opts.skip_space_check else space_problem(card, run_dir)
+    if problem:
+        print(f'eco-run: {problem}', file=sys.stderr)
+        return Exit.DISK_FULL
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        dump_card(card, run_dir / 'card.yaml')
+    except OSError as err:
+        print(f'eco-run: cannot create the run directory {run_dir}: {describe_os_error(err)}',
+              file=sys.stderr)
+        return Exit.DISK_FULL if err.errno == errno.ENOSPC else Exit.ERROR
     print(f'eco-run: card {card.name}, planner {card.planner.plugin}, CAN '
           f'{card.can.interface}:{card.can.channel}, run directory {run_dir}')
     interrupt = Interrupt()
@@ -431,47 +479,17 @@ def main(args=None) -> int:
     try:
         try:
             result = supervise(card, run_dir, interrupt)
-        except CardError as err:
-            print(f'eco-run: {err}', file=sys.stderr)
-            return Exit.BAD_CARD
+        except OSError as err:
+            print(f'eco-run: {describe_os_error(err)}', file=sys.stderr)
+            return Exit.DISK_FULL if err.errno == errno.ENOSPC else Exit.ERROR
         except RuntimeError as err:
             print(f'eco-run: {err}', file=sys.stderr)
             return Exit.ERROR
-        except KeyboardInterrupt:  # the third Ctrl-C: children were stopped without order
-            print(f'eco-run: abandoned the ordered stop; the bag in {run_dir} may not be '
-                  'finalised (eco-eval --allow-truncated reads what is there)', file=sys.stderr)
-            return Exit.INTERRUPTED
+        result.timings['total_s'] = round(time.monotonic() - t_start, 2)
+        outcome = finish_run(card, run_dir, result, run_eval=not opts.no_eval)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-    outcome = result.outcome
-    from eco_bringup.bagcheck import check_mcap, find_bag
-    bag = find_bag(run_dir)
-    if bag is None:
-        bag_problem = 'no run.mcap in the run directory (see logs/recorder.log)'
-    else:
-        info = check_mcap(bag, REQUIRED_TOPICS if outcome.passed else ())
-        bag_problem = f'{bag.name}: ' + '; '.join(info.problems) if info.problems else ''
-        result.notes.append(f'{bag.name}: {info.messages} messages on {len(info.topics)} topics')
-    if bag_problem:
-        result.notes.append(bag_problem)
-        if outcome.passed:
-            outcome = Outcome(Exit.NO_REPORT, f'invalid bag: {bag_problem}')
-    if outcome.code == Exit.INTERRUPTED:
-        print(f'eco-run: {outcome.cause}; processes stopped in order; '
-              f'{"bag finalised" if not bag_problem else bag_problem}. '
-              f'Evaluate later with: eco-eval {run_dir}')
-    elif card.evaluation.enabled and not opts.no_eval and not bag_problem:
-        failure, _ = evaluate(card, run_dir)
-        if failure is not None:
-            result.notes.append(failure.cause)
-            if outcome.passed:
-                outcome = failure
-        else:
-            print_report(run_dir)
-    result.outcome = outcome
-    result.timings['total_s'] = round(time.monotonic() - t_start, 2)
-    write_summary(result, card)
     for note in result.notes:
         print(f'  note: {note}')
     verdict = 'PASS' if outcome.passed else f'FAIL ({outcome.code.name})'

@@ -196,16 +196,27 @@ def describe(cls, path: str = '') -> list[FieldDoc]:
     return rows
 
 
-def set_path(data: dict, dotted: str, value) -> None:
-    """Set `a.b.c` in a nested dict, creating mappings as needed (for overrides)."""
+def set_path(data: dict, dotted: str, value, schema=None) -> None:
+    """Set `a.b.c` in a nested dict, creating mappings as needed (for overrides).
+
+    With `schema` (the root dataclass, e.g. Card), a free parameter table takes the rest of
+    the path as one parameter name: `planner.params.continuity.enabled` sets the parameter
+    'continuity.enabled' of planner.params. This is the only set_path of the bench.
+    """
     keys = dotted.split('.')
     cur = data
-    for key in keys[:-1]:
+    tp = schema
+    for i, key in enumerate(keys[:-1]):
+        sub = typing.get_type_hints(tp).get(key) if tp is not None else None
         nxt = cur.get(key)
         if nxt is None:
             nxt = cur[key] = {}
         if not isinstance(nxt, dict):
             raise CardError([f'{dotted}: cannot set below {key}, which is not a mapping'])
+        if sub is not None and typing.get_origin(sub) is dict:
+            nxt['.'.join(keys[i + 1:])] = value
+            return
+        tp = sub if _is_dataclass_type(sub) else None
         cur = nxt
     cur[keys[-1]] = value
 

@@ -27,9 +27,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
+from dbw_can_bridge.protocol import THROTTLE_CMD, VEHICLE_STATE
 
-THROTTLE_CMD = 0x1A0
-VEHICLE_STATE = 0x1B2
+from eco_bringup.outcome import read_run_summary
+
 MATCH_TOLERANCE_S = 0.004  # a state stamp and its frame in the CAN log are < 1 frame apart
 
 CONTROLLING = ('HOLD_ENTRY_SPEED', 'TRACKING', 'STOPPED_HOLD')
@@ -76,24 +77,16 @@ def can_frames(can_log: Path) -> dict[int, np.ndarray]:
     return {k: np.sort(np.asarray(v)) for k, v in times.items()}
 
 
-def _kv(msg) -> dict[str, str]:
-    out = {}
-    for status in msg.status:
-        for kv in status.values:
-            out[kv.key] = kv.value
-    return out
-
-
-def _stamp(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-
-
 def bag_status(bag: Path) -> dict[str, list[tuple[float, dict]]]:
+    from eco_common.time_util import to_sec
     from mcap_ros2.reader import read_ros2_messages
+
+    from eco_bringup.monitor import diagnostics_to_dict
     wanted = ('/control/status', '/planning/status', '/dbw/status')
     out: dict[str, list] = {t: [] for t in wanted}
     for m in read_ros2_messages(str(bag), topics=list(wanted)):
-        out[m.channel.topic].append((_stamp(m.ros_msg), _kv(m.ros_msg)))
+        out[m.channel.topic].append((to_sec(m.ros_msg.header.stamp),
+                                     diagnostics_to_dict(m.ros_msg)))
     return out
 
 
@@ -168,7 +161,7 @@ def analyse(run_dir: Path, control_period_s: float | None = None) -> SoakFigures
         fig.ecu_timeouts = int(_float(last.get('timeouts'), -1)) - int(_float(first.get(
             'timeouts'), 0))
         fig.bridge_report_timeouts = int(_float(last.get('report_timeouts'), -1))
-    summary = _read_json(run_dir / 'eco-run.json')
+    summary = read_run_summary(run_dir)
     timings = summary.get('timings_s', {})
     # The processes live from start-up to the end of the ordered stop.
     lifetime = sum(timings.get(k, 0.0) for k in ('ready_s', 'test_s', 'stop_s')) or \
@@ -200,13 +193,6 @@ def _param(run_dir: Path, node: str, name: str, default: float) -> float:
 
 def _control_period(run_dir: Path) -> float:
     return 1.0 / _param(run_dir, 'tracker', 'control_rate_hz', 50.0)
-
-
-def _read_json(path: Path) -> dict:
-    try:
-        return json.loads(path.read_text())
-    except (OSError, ValueError):
-        return {}
 
 
 def render(fig: SoakFigures) -> str:

@@ -124,10 +124,6 @@ class Supervisor:
         self.children.append(child)
         return child
 
-    def start_all(self, specs: list[ProcessSpec]) -> None:
-        for spec in specs:
-            self.start(spec)
-
     def crashed(self) -> Crash | None:
         """The first child that ended on its own (any exit while the run is live is a crash)."""
         for child in self.children:
@@ -143,6 +139,10 @@ class Supervisor:
             if child.proc.poll() is None:
                 child.cpu_s = _group_cpu_seconds(child.proc.pid)
         return {c.spec.name: c.cpu_s for c in self.children}
+
+    def signal(self, child: Child, sig: int) -> None:
+        """Send `sig` to the child's process group (no-op once it has ended)."""
+        self._signal(child, sig)
 
     @staticmethod
     def _signal(child: Child, sig: int) -> None:

@@ -1,44 +1,25 @@
 """ros2 launch eco_bringup eco_test.launch.py card:=CARD [set:="key=value ..."] [run_dir:=DIR]
 
-Starts the node set of a test card (the same command lines eco-run uses: both come from
-eco_bringup.card.node_set) on a full ROS 2 install. Unlike eco-run it does not supervise
-the test: it starts the graph, and when any process ends (or on Ctrl-C) launch shuts all
-down; the recorder finalises run.mcap on SIGINT. Evaluate with `eco-eval RUN_DIR`.
-launch/launch_ros are imported inside the functions, so this file imports without them.
+Runs one whole test of a card, as eco-run does, on a full ROS 2 install: the same node
+set (eco_bringup.nodeset.node_set, eco-monitor included), the ECU sim started when the
+monitor finds the graph ready, the monitor's verdict (exit point, time limit, red-light
+check, the safe stop after a fault), the ordered stop with the recorder last, then the
+bag check and eco-eval (eco_bringup.run_cli.finish_run). `ros2 launch` ends by itself and
+exits 0 when the test passed, non-zero otherwise; the exact eco-run exit code and cause
+are in <run_dir>/eco-run.json. A card error is reported before anything is created.
+launch is imported inside the functions, so this file imports without it.
 """
-
-STAGE_DELAY_S = 8.0
 
 
 def _setup(context):
-    from eco_bringup.launch_support import prepare, split_overrides
-    from launch.actions import (
-        EmitEvent,
-        ExecuteProcess,
-        LogInfo,
-        RegisterEventHandler,
-        TimerAction,
-    )
-    from launch.event_handlers import OnProcessExit
-    from launch.events import Shutdown
+    from eco_bringup.launch_support import LaunchRun, split_overrides
+    from launch.actions import LogInfo
     from launch.substitutions import LaunchConfiguration
 
     card = LaunchConfiguration('card').perform(context)
     overrides = split_overrides(LaunchConfiguration('set').perform(context))
-    run_dir, specs = prepare(card, overrides, LaunchConfiguration('run_dir').perform(context))
-    actions = [LogInfo(msg=f'eco_test: card {card}, run directory {run_dir}')]
-    for spec in specs:
-        process = ExecuteProcess(cmd=list(spec.argv), name=spec.name,
-                                 additional_env=dict(spec.env), output='screen',
-                                 sigterm_timeout='10', sigkill_timeout='15')
-        # eco-run starts stage 1 (the ECU sim, the vehicle) once the rest is up and
-        # discovered; launch has no readiness check, so it waits a fixed time instead.
-        actions.append(process if spec.start_stage == 0 else
-                       TimerAction(period=STAGE_DELAY_S, actions=[process]))
-        actions.append(RegisterEventHandler(OnProcessExit(
-            target_action=process,
-            on_exit=[EmitEvent(event=Shutdown(reason=f'{spec.name} exited'))])))
-    return actions
+    run = LaunchRun.create(card, overrides, LaunchConfiguration('run_dir').perform(context))
+    return [LogInfo(msg=f'eco_test: card {card}, run directory {run.run_dir}'), *run.actions()]
 
 
 def generate_launch_description():

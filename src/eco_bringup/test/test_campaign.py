@@ -120,7 +120,7 @@ def test_interrupted_campaign_resumes_and_skips_completed_runs(tmp_path):
         return runner(*args)
 
     with pytest.raises(CampaignInterrupted):
-        execute(defn, runs, camp, state, False, True, log=lambda m: None,
+        execute(runs, camp, state, False, True, log=lambda m: None,
                 runner=counting_runner)
     saved = json.loads((camp / 'state.json').read_text())
     assert [saved['runs'][r.id]['status'] for r in runs[:3]] == ['done', 'done', 'running']
@@ -128,7 +128,7 @@ def test_interrupted_campaign_resumes_and_skips_completed_runs(tmp_path):
     # interrupted one runs again in a fresh directory, its first directory kept aside.
     code_file.write_text('0')
     state = CampaignState.open(camp / 'state.json', defn.name, fingerprint(runs))
-    execute(defn, runs, camp, state, False, True, log=lambda m: None, runner=runner)
+    execute(runs, camp, state, False, True, log=lambda m: None, runner=runner)
     ran = journal.read_text().split()
     assert ran.count(runs[0].id) == 1 and ran.count(runs[2].id) == 2
     assert len(ran) == 9
@@ -136,7 +136,7 @@ def test_interrupted_campaign_resumes_and_skips_completed_runs(tmp_path):
     failures = write_campaign_report(defn, runs, state, camp)
     assert failures == []
     table = (camp / 'summary.md').read_text()
-    assert '| test | planner | U(J) | U(J^B) | U(J*) | RMSE | G | status |' in table
+    assert '| test | planner | seed | U(J) | U(J^B) | U(J*) | RMSE | G | status |' in table
     assert table.count('| done |') == 8
     assert (camp / 'compare_indicator.png').stat().st_size > 1000
     # A changed definition is refused, not mixed in.
@@ -160,13 +160,13 @@ def test_failed_runs_are_reported_and_retried(tmp_path):
     camp = tmp_path / 'c'
     camp.mkdir()
     state = CampaignState.open(camp / 'state.json', defn.name, fingerprint(runs))
-    execute(defn, runs, camp, state, False, True, log=lambda m: None, runner=runner)
+    execute(runs, camp, state, False, True, log=lambda m: None, runner=runner)
     failures = write_campaign_report(defn, runs, state, camp)
     assert len(failures) == 2 and 'exit 6' in failures[0]
     code_file.write_text('0')
-    execute(defn, runs, camp, state, False, False, log=lambda m: None, runner=runner)
+    execute(runs, camp, state, False, False, log=lambda m: None, runner=runner)
     assert journal.read_text().split().count(runs[0].id) == 1  # --no-retry keeps them
-    execute(defn, runs, camp, state, False, True, log=lambda m: None, runner=runner)
+    execute(runs, camp, state, False, True, log=lambda m: None, runner=runner)
     assert write_campaign_report(defn, runs, state, camp) == ['t1-optimization (report has no R)',
                                                              't1-analytical (report has no R)']
 

@@ -37,8 +37,10 @@ def test_default_card_is_the_reference_experiment():
 
 
 def test_every_shipped_card_validates():
-    for path in CARDS.glob('*.yaml'):
-        load_card(path)
+    shipped = sorted(p.name for p in CARDS.glob('*.yaml'))
+    assert {'default.yaml', 'soak.yaml'} <= set(shipped), shipped  # the glob found them
+    for name in shipped:
+        load_card(CARDS / name)
 
 
 def test_minimal_card_gets_every_default():

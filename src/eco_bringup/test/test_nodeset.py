@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 import yaml
-from eco_bringup.card import CardError, load_card, node_set, parse_card, resolve
+from eco_bringup.card import CardError, load_card, parse_card, resolve
 from eco_bringup.launch_support import prepare
+from eco_bringup.nodeset import node_set
 
 PKG = Path(__file__).resolve().parents[1]
 DEFAULT = PKG / 'config' / 'cards' / 'default.yaml'
@@ -27,7 +28,7 @@ def _ros_params(spec) -> dict:
 def test_order_names_and_recorder_last(tmp_path):
     _, specs = _specs(tmp_path)
     names = [s.name for s in specs]
-    assert names == ['recorder', 'ecu', 'bridge', 'spat', 'planner', 'tracker']
+    assert names == ['recorder', 'ecu', 'bridge', 'spat', 'planner', 'tracker', 'monitor']
     # The vehicle (ECU sim) starts only once every ROS node is up and discovered.
     assert [s.name for s in specs if s.start_stage == 1] == ['ecu']
     by_stop = [s.name for s in sorted(specs, key=lambda s: s.stop_order)]
@@ -36,7 +37,7 @@ def test_order_names_and_recorder_last(tmp_path):
         assert spec.env['ECO_CAN_INTERFACE'] == 'udp_multicast'
         assert spec.env['ECO_CAN_CHANNEL'] == '239.74.163.2'
         assert spec.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
-        if spec.name != 'ecu':
+        if spec.name not in ('ecu', 'monitor'):
             assert spec.argv[1:3] == ('--ros-args', '--params-file')
             assert spec.argv[-2:] == ('-r', f'__node:={spec.ready_check.value[1:]}')
 
@@ -72,9 +73,27 @@ def test_disturbances_reach_the_ecu_config(tmp_path):
 
 
 def test_planner_plugin_and_its_parameters(tmp_path):
-    _, specs = _specs(tmp_path, ['planner.plugin=analytical'])
+    _, specs = _specs(tmp_path, ['planner.plugin=analytical',
+                                 'planner.plugin_params.horizon=45.0',
+                                 'planner.params.continuity.enabled=false',
+                                 'planner.params.spat_timeout=0.7'])
     planner = _ros_params(next(s for s in specs if s.name == 'planner'))
     assert planner['planner'] == 'analytical'
+    assert planner['analytical']['horizon'] == 45.0      # plugin_params -> <plugin>.<name>
+    assert planner['continuity']['enabled'] is False     # a dotted node parameter
+    assert planner['spat_timeout'] == 0.7
+    assert planner['optimization']['horizon_steps'] == 360  # other defaults are kept
+
+
+def test_a_plugin_parameter_typo_is_one_error_with_a_suggestion(tmp_path):
+    with pytest.raises(CardError) as err:
+        _specs(tmp_path, ['planner.plugin_params.deadlin_ms=5'])
+    assert len(err.value.problems) == 1, err.value.problems
+    problem = err.value.problems[0]
+    assert problem.startswith('planner.plugin_params.deadlin_ms: not a parameter of '
+                              'eco_planner_node')
+    assert 'optimization.deadline_ms' in problem
+    assert not (tmp_path / 'run').exists()  # found before anything is created
 
 
 def test_unknown_node_parameter_is_refused_with_its_path(tmp_path):

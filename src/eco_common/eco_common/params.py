@@ -119,3 +119,28 @@ def declare_all(node, specs: Iterable[ParamSpec], prefix: str = '') -> dict[str,
 
     node.add_on_set_parameters_callback(on_set)
     return values
+
+
+def resolve_values(specs: Iterable[ParamSpec], values: dict[str, Any] | None = None,
+                   prefix: str = '') -> dict[str, Any]:
+    """The ROS-free analogue of declare_all: spec defaults overlaid with `values`.
+
+    `values` holds full names (prefix + name); the result is keyed by spec name. An unknown
+    name or an invalid value raises ParameterError naming each problem, as a node would
+    refuse them at start-up. The lockstep simulator builds its cores through this.
+    """
+    specs = list(specs)
+    given = dict(values or {})
+    out: dict[str, Any] = {}
+    problems: list[str] = []
+    for spec in specs:
+        full = prefix + spec.name
+        value = given.pop(full, spec.default)
+        reason = spec.problem(value)
+        if reason:
+            problems.append(f'{full}: {reason}')
+        out[spec.name] = value
+    problems.extend(f'{name}: not a declared parameter' for name in sorted(given))
+    if problems:
+        raise ParameterError('invalid parameters: ' + '; '.join(problems))
+    return out

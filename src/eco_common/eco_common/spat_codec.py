@@ -10,18 +10,19 @@ import json
 import math
 from dataclasses import dataclass
 
+from eco_common.errors import FieldError
+
 SCHEMA = 'eco_spat/1'
 STATES = ('red', 'yellow', 'green', 'dark', 'flashing_red', 'flashing_yellow')
 GO_STATES = frozenset({'green'})  # protected and permissive green are both 'green'
+# A two-cycle document is ~1 KiB; 64 KiB leaves room for many groups and long horizons
+# while a 10 MB document (issue 13: it doubled the tracker's command gap) is refused
+# before any parsing. Consumers take their limit from a `spat_max_bytes` parameter.
+MAX_DOCUMENT_BYTES = 64 * 1024
 
 
-class SpatError(ValueError):
+class SpatError(FieldError):
     """A SPaT document failed validation."""
-
-    def __init__(self, field: str, reason: str):
-        super().__init__(f'{field}: {reason}')
-        self.field = field
-        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -182,10 +183,31 @@ def _reject_constant(name: str):
     raise SpatError('document', f'{name} is not allowed in SPaT')
 
 
-def decode(text: str | bytes) -> SpatDocument:
-    """Parse and validate a JSON SPaT document."""
+def document_size(text: str | bytes, limit: int) -> int:
+    """The UTF-8 size of the text in bytes, or a value > limit once it surely exceeds it.
+
+    A str of n characters takes n to 4n bytes, so a long one is refused by its length
+    alone and only a short one is encoded to count.
+    """
+    if isinstance(text, str):
+        if len(text) > limit:
+            return len(text)
+        return len(text.encode('utf-8', 'surrogatepass')) if len(text) * 4 > limit \
+            else len(text)
+    return len(text)
+
+
+def decode(text: str | bytes, max_bytes: int = MAX_DOCUMENT_BYTES) -> SpatDocument:
+    """Parse and validate a JSON SPaT document of at most `max_bytes` bytes (UTF-8).
+
+    The size is checked first, on the raw text, so an oversized document costs no parsing.
+    """
     if not isinstance(text, (str, bytes, bytearray)):
         raise SpatError('document', f'must be JSON text, got {type(text).__name__}')
+    size = document_size(text, max_bytes)
+    if size > max_bytes:
+        raise SpatError('document', f'too large: at least {size} bytes, the limit is '
+                        f'{max_bytes} (spat_max_bytes)')
     try:
         obj = json.loads(text, parse_constant=_reject_constant)
     except SpatError:

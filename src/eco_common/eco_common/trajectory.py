@@ -1,9 +1,24 @@
-"""The typed plan that planners produce and trackers and evaluators consume."""
+"""The typed plan that planners produce and trackers and evaluators consume, and the
+odometry sample that the bridge produces and the SPaT generator and supervisor consume."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class OdomSample:
+    """One odometry measurement: ROS time t (s), s along the approach (m), v (m/s), a (m/s²)."""
+    t: float
+    s: float
+    v: float
+    a: float = 0.0
+
+    @property
+    def valid(self) -> bool:
+        return math.isfinite(self.t) and math.isfinite(self.s) and math.isfinite(self.v)
 
 
 @dataclass(frozen=True)

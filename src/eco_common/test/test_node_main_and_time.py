@@ -1,7 +1,9 @@
+import math
 import subprocess
 import sys
 import textwrap
 
+from builtin_interfaces.msg import Time
 from eco_common.time_util import to_duration_msg, to_sec, to_time_msg
 from eco_common.topics import ODOM, RELIABLE, SENSOR, SPAT, TOPICS, qos_for
 
@@ -9,8 +11,16 @@ from eco_common.topics import ODOM, RELIABLE, SENSOR, SPAT, TOPICS, qos_for
 def test_time_round_trip_is_exact_to_the_nanosecond():
     for seconds in (0.0, 1.5, 12.345678901, 1797269673.189406):
         msg = to_time_msg(seconds)
-        assert abs(to_sec(msg) - seconds) < 1e-6
+        # the message holds the nearest whole nanosecond, exactly
+        assert msg.sec * 1_000_000_000 + msg.nanosec == round(seconds * 1e9)
         assert 0 <= msg.nanosec < 1_000_000_000
+        # back to float: off by that rounding (< 0.5 ns) and the float's own resolution
+        assert abs(to_sec(msg) - seconds) <= 0.5e-9 + math.ulp(seconds)
+    # where a float resolves nanoseconds (below ~11 days of ROS time here) the round trip
+    # message -> seconds -> message is the identity
+    for ns in (0, 1, 999_999_999, 1_000_000_001, 12_345_678_901, 10**15 - 1):
+        msg = Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+        assert to_time_msg(to_sec(msg)) == msg, ns
     assert to_sec(to_duration_msg(0.1)) == 0.1
 
 

@@ -39,6 +39,8 @@ eco_tracker_node:
     comfort_brake_decel: 3.0
     overshoot_tolerance_m: 0.5
     signal_group_id: 0
+    spat_max_bytes: 65536           # bytes; a larger /spat document is rejected unparsed
+    spat_fault_hold: 2.0            # s; SPaT trust fault (2nd publisher, inconsistency) shown
     # Pedal mapping
     pedal_map: model
     vehicle: default
@@ -63,3 +65,5 @@ eco_tracker_node:
     system_cmd_period_s: 0.1
     enable_retry_s: 1.0
     auto_enable: true
+    dbw_profile: eco_dbw            # eco_dbw (bench), pacmod3, ... (the card's vehicle.dbw_profile)
+    auth_key_file: ''               # '': commands not authenticated; else the key shared with the ECU

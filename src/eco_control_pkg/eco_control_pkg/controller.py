@@ -127,7 +127,6 @@ class LongitudinalController:
         self._emergency_reason = ''
         self._stopped_hold = False
         self._last_now: float | None = None
-        self._a_cmd = 0.0
         for i in range(len(self._pipe)):
             self._pipe[i] = 0.0
 
@@ -212,7 +211,7 @@ class LongitudinalController:
         cfg, g, st = self.config, self.config.gains, self.config.stop
         ref_now = plan.sample(now)
         ref = plan.sample(now + cfg.delay_compensation_s)
-        s_hat, v_hat = self._predict(state, dt)
+        s_hat, v_hat = self._predict(state)
 
         going = ref.v > st.go_ref_speed or ref.a > st.go_ref_accel
         ref_stopped = ref.v < st.stop_ref_speed and ref_now.v < st.stop_ref_speed
@@ -254,7 +253,7 @@ class LongitudinalController:
 
     # -- helpers -------------------------------------------------------------------------
 
-    def _predict(self, state: EgoState, dt: float) -> tuple[float, float]:
+    def _predict(self, state: EgoState) -> tuple[float, float]:
         """State τ ahead, integrating the commands issued in the last τ (still in the pipe)."""
         s, v = state.s, max(state.v, 0.0)
         step = self.config.control_period_s
@@ -278,7 +277,6 @@ class LongitudinalController:
         self._integral = _clamp(self._integral + e_s * dt, -limit, limit)
 
     def _commit(self, a_cmd: float):
-        self._a_cmd = a_cmd
         if self._pipe.maxlen:
             self._pipe.append(a_cmd)
 

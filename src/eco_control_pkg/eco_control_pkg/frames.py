@@ -1,21 +1,20 @@
-"""The tracker's outgoing CAN frames: codec encoding with one rolling counter per frame ID.
+"""The tracker's outgoing CAN frames: the DBW profile's commander behind one small API.
 
-Every frame of an ID carries the previous counter + 1 (the ECU rejects repeats and
-skips), so a frame is only counted once it has actually been handed to the bus: a send
-that fails must not consume a counter value.
+The profile (dbw_can_bridge.profiles) decides the frames: eco_dbw sends THROTTLE_CMD,
+BRAKE_CMD and SYSTEM_CMD with rolling freshness counters (a frame is only counted once it
+has been handed to the bus: a send that fails must not consume a counter value); pacmod3
+sends ACCEL_CMD and BRAKE_CMD (pedal fractions, ENABLE as the enable request) and
+GLOBAL_CMD to clear faults.
 """
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import can
-from dbw_can_bridge.codec import DbwCodec, RollingCounter
+from dbw_can_bridge.codec import DbwCodec, Decoded
+from dbw_can_bridge.profile_api import CommandIntent, DbwProfile
+from dbw_can_bridge.profiles import load_profile
 from dbw_can_bridge.protocol import Request
-
-PEDAL_MAX_PCT = 100.0
-ECHO_MEMORY = 8
-DECEL_MAX = 8.0
 
 
 @dataclass(frozen=True)
@@ -25,49 +24,39 @@ class PedalFrames:
 
 
 class CommandFrames:
-    """Builds THROTTLE_CMD, BRAKE_CMD and SYSTEM_CMD; `commit_*` after a successful send."""
+    """Builds the profile's command frames; `commit` after a successful send."""
 
-    def __init__(self, codec: DbwCodec):
-        self.codec = codec
-        self.counters = {name: RollingCounter() for name in
-                         ('THROTTLE_CMD', 'BRAKE_CMD', 'SYSTEM_CMD')}
-        # Transports such as UDP multicast loop our frames back, late under load: a frame is
-        # ours when its bytes (counter and CRC included) equal one of the last 8 we sent on
-        # that ID; fewer than the 16 counter values, so a later sender is never mistaken.
-        self._recent = {self.codec.frame_id(name): deque(maxlen=ECHO_MEMORY)
-                        for name in self.counters}
+    def __init__(self, codec: DbwCodec | None = None, profile: DbwProfile | None = None):
+        self.profile = profile if profile is not None else load_profile()
+        self.codec = codec if codec is not None else self.profile.codec()
+        self.commander = self.profile.commander(self.codec)
 
+    def frames(self, intent: CommandIntent) -> list[can.Message]:
+        return self.commander.frames(intent)
+
+    # eco_dbw's per-frame builders (tests and tools that speak the bench profile)
     def pedals(self, throttle_pct: float, brake_decel: float, enable: bool,
                clear: bool = False) -> PedalFrames:
-        # The shaper never exceeds these, but a frame must never fail to encode mid-drive.
-        throttle_pct = min(max(throttle_pct, 0.0), PEDAL_MAX_PCT)
-        brake_decel = min(max(brake_decel, 0.0), DECEL_MAX)
-        throttle = self.codec.encode(
-            'THROTTLE_CMD', {'PEDAL_CMD': throttle_pct, 'ENABLE': int(enable),
-                             'CLEAR': int(clear)}, self.counters['THROTTLE_CMD'].value)
-        brake = self.codec.encode(
-            'BRAKE_CMD', {'DECEL_CMD': brake_decel, 'ENABLE': int(enable),
-                          'CLEAR': int(clear)}, self.counters['BRAKE_CMD'].value)
-        return PedalFrames(throttle, brake)
+        return PedalFrames(*self.commander.pedals(throttle_pct, brake_decel, enable, clear))
 
     def system(self, request: Request, clear: bool = False) -> can.Message:
-        return self.codec.encode('SYSTEM_CMD', {'REQUEST': int(request), 'CLEAR': int(clear)},
-                                 self.counters['SYSTEM_CMD'].value)
+        return self.commander.system(request, clear)
+
+    @property
+    def counters(self):
+        return self.commander.counters
 
     def commit(self, msg: can.Message) -> None:
         """The frame went out: the next one of its ID carries the next counter."""
-        name = self.codec.frame_name(msg.arbitration_id)
-        self.counters[name].next()
-        self._recent[msg.arbitration_id].append(bytes(msg.data))
+        self.commander.commit(msg)
 
     def is_own_echo(self, msg: can.Message) -> bool:
-        recent = self._recent.get(msg.arbitration_id)
-        return recent is not None and bytes(msg.data) in recent
+        return self.commander.is_own_echo(msg)
 
-    def observe_foreign(self, name: str, counter: int) -> None:
+    def observe_foreign(self, frame: Decoded | str, counter: int | None = None) -> None:
         """Another sender used one of our IDs (the bridge's enable service shares
         SYSTEM_CMD): continue its sequence so the ECU sees one unbroken counter. The caller
         filters our own echoes out first (`is_own_echo`)."""
-        if name in self.counters:
-            self.counters[name].continue_after(counter)
-
+        if isinstance(frame, str):  # (name, counter), the earlier signature
+            frame = Decoded(frame, self.codec.frame_id(frame), {}, counter)
+        self.commander.observe_foreign(frame)

@@ -4,12 +4,8 @@ Threads: the rclpy executor runs the subscriptions and the control timer; a pyth
 Notifier thread decodes the ECU's reports (and, with state_source 'can', the vehicle
 state). Every control step runs under one lock, from whichever thread triggers it.
 
-Command timing: with command_on_state, a step runs as soon as a fresh vehicle state
-arrives (at most every min_command_interval_s), so each command is computed from a state
-that is only transport-latency old; the timer steps only when no state-triggered step
-happened for command_fallback_periods control periods (every period once the state stream
-has stopped), so the ECU keeps getting commands (timeout 100 ms) whatever the state does.
-Without it, the timer steps at the control rate from the latest state.
+Command timing is eco_control_pkg.schedule.CommandSchedule (shared with the lockstep
+simulator): a step right after each fresh vehicle state, the timer filling gaps.
 """
 from __future__ import annotations
 
@@ -19,7 +15,7 @@ import threading
 import time
 
 import can
-from dbw_can_bridge.codec import CounterCheck, DbwCodec, Decoded
+from dbw_can_bridge.codec import AuthKeyError, CounterCheck, Decoded
 from dbw_can_bridge.transport import TransportError, open_bus, resolve_transport
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eco_common.node_main import run_node
@@ -31,29 +27,29 @@ from eco_common.time_util import to_sec, to_time_msg
 from eco_common.trajectory import EgoState
 from geometry_msgs.msg import AccelStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
-from dbw_can_bridge import protocol
 from eco_common import topics
 from eco_control_pkg.controller import ControlOutput, Mode
-from eco_control_pkg.frames import CommandFrames
-from eco_control_pkg.handshake import EnableHandshake
 from eco_control_pkg.parameters import (
     NODE_NAME,
     SPECS,
     controller_config,
-    make_controller,
+    make_tracker_core,
+    profile_values,
 )
-from eco_control_pkg.tracker import CanStateEstimate, TrackerCore
+from eco_control_pkg.schedule import CommandSchedule, ScheduleConfig
+from eco_control_pkg.tracker import CanStateEstimate
 
 STATUS_KEYS = ('mode', 's_ref', 'v_ref', 'a_ref', 's', 'v', 'e_s', 'e_v', 'a_cmd',
                'throttle_pct', 'brake_decel', 'plan_age_ms', 'state_age_ms', 'odom_stamp',
-               'error', 'ecu', 'trigger', 'send_errors', 'max_command_gap_ms', 'rejected_inputs')
+               'error', 'ecu', 'trigger', 'send_errors', 'max_command_gap_ms', 'rejected_inputs',
+               'spat_trust')
 _LIVE_PARAMS = frozenset(s.name for s in SPECS if not s.read_only)
-_STATE_IDS = frozenset((protocol.VEHICLE_STATE, protocol.ODOMETRY))
 
 
 class EcoTrackerNode(Node):
@@ -62,24 +58,25 @@ class EcoTrackerNode(Node):
         # The control path shares the interpreter with plan conversion and CAN decoding:
         # a short switch interval bounds how long it waits for the GIL (default 5 ms).
         sys.setswitchinterval(0.001)
-        self.values = declare_all(self, SPECS)
+        # control_rate_hz is capped at the DBW profile's command rate (parameters.profile_values)
+        try:
+            self.values = profile_values(declare_all(self, SPECS))
+        except LookupError as err:  # an unknown dbw_profile: the message lists the known ones
+            raise ParameterError(f'invalid parameters: dbw_profile: {err}') from err
         v = self.values
         if len(v['grade_profile_s']) != len(v['grade_profile_pct']):
             raise ParameterError('invalid parameters: grade_profile_s and grade_profile_pct '
                                  'must have the same length')
+        self.period = 1.0 / v['control_rate_hz']
         try:
-            controller = make_controller(v)
+            self.core = make_tracker_core(v)
+        except AuthKeyError as err:
+            raise ParameterError(f'invalid parameters: auth_key_file: {err}') from err
         except (OSError, ValueError) as err:
             raise ParameterError(f'invalid parameters: pedal map: {err}') from err
-        self.period = 1.0 / v['control_rate_hz']
-        self.codec = DbwCodec()
-        self.core = TrackerCore(
-            controller, CommandFrames(self.codec),
-            EnableHandshake(auto_enable=v['auto_enable'],
-                            system_period_s=v['system_cmd_period_s'],
-                            enable_retry_s=v['enable_retry_s'],
-                            heartbeat=v['system_heartbeat']),
-            signal_group_id=v['signal_group_id'] or None)
+        self.codec = self.core.frames.codec
+        self.profile = self.core.frames.profile
+        self.schedule = CommandSchedule(ScheduleConfig.from_values(v))
         try:
             self.transport = resolve_transport(v['can_interface'], v['can_channel'])
             self.bus = open_bus(self.transport)
@@ -90,10 +87,9 @@ class EcoTrackerNode(Node):
         self._closed = False
         self._failure = ''
         self._last_step_mono = -1.0
-        self._last_state_mono = -1.0
         self._odom_stamp = float('nan')
         self._accel = 0.0
-        self._estimate = CanStateEstimate()
+        self._estimate = CanStateEstimate(self.profile)
         self._report_check = CounterCheck(resync_after_s=0.5)
         self.send_errors = 0
         self.max_command_gap_s = 0.0
@@ -109,7 +105,8 @@ class EcoTrackerNode(Node):
         self._plan_thread.start()
         self.create_subscription(JointTrajectory, topics.TRAJECTORY, self._on_trajectory_raw,
                                  topics.qos_for(topics.TRAJECTORY), raw=True)
-        self.create_subscription(String, topics.SPAT, self._on_spat, topics.qos_for(topics.SPAT))
+        self.spat_sub = self.create_subscription(String, topics.SPAT, self._on_spat,
+                                                 topics.qos_for(topics.SPAT))
         self._state_from_can = v['state_source'] == 'can'
         if not self._state_from_can:
             self.create_subscription(Odometry, topics.ODOM, self._on_odom,
@@ -118,13 +115,17 @@ class EcoTrackerNode(Node):
                                      topics.qos_for(topics.ACCEL))
         self.add_post_set_parameters_callback(self._on_params_set)
         # Only what the tracker reads wakes the receive thread (kernel filters on SocketCAN).
-        wanted = [protocol.SYSTEM_RPT, protocol.SYSTEM_CMD]
-        if self._state_from_can:
-            wanted += sorted(_STATE_IDS)
+        wanted = [self.codec.frame_id(name) for name in self.profile.report_frames
+                  if self._state_from_can or name not in self._estimate.frames]
+        if 'SYSTEM_CMD' in self.codec.frame_names:  # shared with the bridge's /dbw/enable
+            wanted.append(self.codec.frame_id('SYSTEM_CMD'))
         self.bus.set_filters([{'can_id': i, 'can_mask': 0x7FF, 'extended': False}
                               for i in wanted])
         self.notifier = can.Notifier(self.bus, [self._on_can], timeout=0.1)
-        self.timer = self.create_timer(self.period, self._on_timer)
+        # The command cadence is wall time whatever use_sim_time says: the ECU drops out
+        # after 100 ms without a command. Plans and states are read on the ROS clock.
+        self.timer = self.create_timer(self.period, self._on_timer,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
         # Each plan message makes and drops ~10^5 objects, so full collections run every few
         # seconds; traversing every start-up object (rclpy, cantools, numpy) made them take
         # ~50 ms, longer under load: frozen, they are skipped and the pauses stay short.
@@ -163,15 +164,21 @@ class EcoTrackerNode(Node):
             with self._lock:
                 self.core.on_plan(plan)
 
-    def _on_spat(self, msg: String):
+    def _on_spat(self, msg: String, info: dict):
+        now = self._now()
+        publishers = self.spat_sub.get_publisher_count()
         try:
-            doc = decode_spat(msg.data)
+            doc = decode_spat(msg.data, self.values['spat_max_bytes'])
         except SpatError as err:
-            self.rejected_inputs += 1
-            self.get_logger().warning(f'SPaT rejected: {err}', throttle_duration_sec=5.0)
-            return
+            doc, reason = None, str(err)
         with self._lock:
-            self.core.on_spat(doc)
+            self.core.on_spat_publishers(publishers, now)
+            if doc is not None:
+                verdict = self.core.on_spat(doc, now, info.get('publication_sequence_number'))
+                reason = verdict.reason
+        if reason:
+            self.rejected_inputs += 1
+            self.get_logger().warning(f'SPaT rejected: {reason}', throttle_duration_sec=5.0)
 
     def _on_accel(self, msg: AccelStamped):
         self._accel = msg.accel.linear.x
@@ -186,7 +193,7 @@ class EcoTrackerNode(Node):
         self._state_arrived('state')
 
     def _on_can(self, msg: can.Message):
-        if msg.arbitration_id == protocol.SYSTEM_CMD and self.core.frames.is_own_echo(msg):
+        if self.core.frames.is_own_echo(msg):
             return
         now = self._now()
         frame = self.codec.decode(msg, self._report_check, now)
@@ -194,35 +201,24 @@ class EcoTrackerNode(Node):
             return
         fresh_state = None
         with self._lock:
-            if self._state_from_can and msg.arbitration_id in _STATE_IDS:
+            if self._state_from_can:  # the estimate reads every report (pacmod3: enable)
                 fresh_state = self._estimate.on_frame(frame, now)
                 if fresh_state is not None:
                     self.core.on_state(fresh_state)
                     self._odom_stamp = fresh_state.stamp
-            else:
+            if frame.name not in self._estimate.frames:
                 self.core.on_report(frame, now)
         if fresh_state is not None:
             self._state_arrived('can_state')
 
     def _state_arrived(self, trigger: str):
         mono = time.monotonic()
-        self._last_state_mono = mono
-        if not self.values['command_on_state']:
-            return
-        if mono - self._last_step_mono >= self.values['min_command_interval_s']:
+        if self.schedule.on_state(mono):
             self._step(trigger)
 
     def _on_timer(self):
-        mono = time.monotonic()
-        since = mono - self._last_step_mono
-        if not self.values['command_on_state']:
+        if self.schedule.on_timer(time.monotonic()):
             self._step('timer')
-        elif mono - self._last_state_mono > 1.5 * self.period:
-            # No state stream to ride on: the timer alone keeps the command rate.
-            if since >= 0.75 * self.period:
-                self._step('timer')
-        elif since >= self.values['command_fallback_periods'] * self.period:
-            self._step('timer')  # a state arrival is late: fill the gap
 
     def _on_params_set(self, params):
         changed = {p.name: p.value for p in params if p.name in _LIVE_PARAMS}
@@ -231,6 +227,7 @@ class EcoTrackerNode(Node):
         with self._lock:
             self.values.update(changed)
             self.core.controller.reconfigure(controller_config(self.values))
+            self.schedule.config = ScheduleConfig.from_values(self.values)
 
     # -- control step --------------------------------------------------------------------
 
@@ -248,6 +245,7 @@ class EcoTrackerNode(Node):
                         f'(trigger {trigger}); the process was not scheduled',
                         throttle_duration_sec=1.0)
             self._last_step_mono = mono
+            self.schedule.stepped(mono)
             now = self._now()
             if self._failure:
                 out = ControlOutput(Mode.FAULT, 0.0, 0.0, 0.0, error=self._failure)
@@ -265,7 +263,10 @@ class EcoTrackerNode(Node):
             self._publish_status(now, out, trigger)
 
     def _send(self, frames):
-        for msg in frames:
+        gap = self.profile.frame_separation_s  # pacmod3: 500 us between frames
+        for i, msg in enumerate(frames):
+            if gap and i:
+                time.sleep(gap)
             try:
                 self.bus.send(msg)
             except can.CanError:
@@ -302,6 +303,7 @@ class EcoTrackerNode(Node):
         kv['send_errors'].value = str(self.send_errors)
         kv['max_command_gap_ms'].value = f'{self.max_command_gap_s * 1e3:.1f}'
         kv['rejected_inputs'].value = str(self.rejected_inputs)
+        kv['spat_trust'].value = self.core.spat_trust.fault(now) or 'ok'
         self.status_pub.publish(msg)
 
     # -- shutdown ------------------------------------------------------------------------

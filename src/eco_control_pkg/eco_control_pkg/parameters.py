@@ -11,6 +11,8 @@ from typing import Any
 
 import yaml
 from eco_common.params import ParamSpec
+from eco_common.spat_codec import MAX_DOCUMENT_BYTES
+from eco_common.spat_trust import DEFAULT_CLEAR_AFTER_S
 
 from eco_control_pkg.controller import ControllerConfig, StopConfig, TrackerGains
 from eco_control_pkg.pedal_map import GradeProfile, PedalLimits
@@ -81,6 +83,12 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('overshoot_tolerance_m', 0.5, 'predicted stop beyond the line by more than this '
               'on red is an ERROR (m)', 0.0, 10.0),
     ParamSpec('signal_group_id', 0, 'SPaT signal group of the approach (0: the first)', 0, 255, read_only=True),
+    ParamSpec('spat_max_bytes', MAX_DOCUMENT_BYTES, 'a /spat document larger than this '
+              '(bytes, UTF-8) is rejected before parsing', 1024, 16 * 1024 * 1024,
+              read_only=True),
+    ParamSpec('spat_fault_hold', DEFAULT_CLEAR_AFTER_S, 'a SPaT trust fault (a second '
+              'publisher, an inconsistent document) holds this long after its last evidence '
+              '(s); shown in /control/status spat_trust', 0.1, 60.0, read_only=True),
     # pedal mapping
     ParamSpec('pedal_map', 'model', 'acceleration to pedals: inverse vehicle model or '
               'calibrated CSV maps', choices=('model', 'calibrated'), read_only=True),
@@ -118,6 +126,12 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('system_cmd_period_s', 0.1, 'SYSTEM_CMD period (s)', 0.02, 0.2, read_only=True),
     ParamSpec('enable_retry_s', 1.0, 'time between enable attempts while READY (s)', 0.1, 10.0, read_only=True),
     ParamSpec('auto_enable', True, 'run the enable handshake on start-up', read_only=True),
+    ParamSpec('dbw_profile', 'eco_dbw', "the vehicle's DBW profile (entry-point group "
+              'eco_bench.dbw_profiles: eco_dbw, pacmod3, ...); it sets the command frames, '
+              'their rate (control_rate_hz is capped at it) and the report frames',
+              read_only=True),
+    ParamSpec('auth_key_file', '', "shared key file of authenticated commands (eco_dbw MAC, "
+              "the ECU's auth_key_file); '': off", read_only=True),
 )
 
 SPEC_BY_NAME = {s.name: s for s in SPECS}
@@ -218,3 +232,42 @@ def make_pedal_map(values: dict[str, Any]):
 def make_controller(values: dict[str, Any]):
     from eco_control_pkg.controller import LongitudinalController
     return LongitudinalController(controller_config(values), make_pedal_map(values))
+
+
+def make_tracker_core(values: dict[str, Any], codec=None):
+    """The TrackerCore eco_tracker_node runs, from its (validated) parameter values.
+
+    The node and the lockstep simulator both build the tracker here, so the controller,
+    command frames, handshake and signal group cannot differ between them.
+    """
+    from dbw_can_bridge.codec import load_auth_key
+    from dbw_can_bridge.profiles import load_profile
+
+    from eco_control_pkg.frames import CommandFrames
+    from eco_control_pkg.handshake import EnableHandshake
+    from eco_control_pkg.tracker import TrackerCore
+
+    profile = load_profile(values['dbw_profile'])
+    if codec is None:
+        key = load_auth_key(values['auth_key_file']) if values['auth_key_file'] else None
+        codec = profile.codec(key)
+    return TrackerCore(
+        make_controller(profile_values(values)), CommandFrames(codec, profile),
+        EnableHandshake(auto_enable=values['auto_enable'],
+                        system_period_s=values['system_cmd_period_s'],
+                        enable_retry_s=values['enable_retry_s'],
+                        heartbeat=values['system_heartbeat']),
+        signal_group_id=values['signal_group_id'] or None,
+        spat_fault_hold=values['spat_fault_hold'])
+
+
+def profile_values(values: dict[str, Any]) -> dict[str, Any]:
+    """The values with control_rate_hz capped at the DBW profile's command rate (pacmod3:
+    30 Hz, faster frames may not all be processed); the node's timer and the lockstep
+    simulator's clock use the same capped rate."""
+    from dbw_can_bridge.profiles import load_profile
+
+    rate = 1.0 / load_profile(values['dbw_profile']).command_period_s
+    if values['control_rate_hz'] <= rate + 1e-9:
+        return values
+    return {**values, 'control_rate_hz': rate}

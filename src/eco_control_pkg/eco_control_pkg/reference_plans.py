@@ -1,4 +1,7 @@
-"""Reference plans for closed-loop checks, in times relative to t0 (the crossing of s = 0).
+"""Synthetic reference plans for closed-loop checks, in times relative to t0 (s = 0).
+
+Built from eco_common only: the tracker does not import the planner. The real planners'
+scenario-1 plans are made in eco_bringup.tracker_bench, which may import every package.
 
 Synthetic profiles are built from cosine speed transitions (continuous acceleration,
 bounded jerk), so they are exactly what a smooth planner produces and their distances
@@ -42,13 +45,6 @@ def synthetic_eco_plan(horizon: float = 60.0) -> Trajectory:
     return speed_profile([(6.0, v1), (18.8, v1), (10.0, 8.0), (4.0, 10.0)], 5.0, horizon)
 
 
-def red_stop_plan(horizon: float = 60.0) -> Trajectory:
-    """Stop-and-go on red: 5 → 10 m/s (60 m), cruise 5 s (50 m), stop in 50 m exactly at
-    the stop line at 23 s, wait for green at 34.8 s, go."""
-    return speed_profile([(8.0, 10.0), (5.0, 10.0), (10.0, 0.0), (RED_S - 23.0, 0.0),
-                          (10.0, 10.0)], 5.0, horizon)
-
-
 def extend_at_constant_speed(plan: Trajectory, until: float, dt: float = DT) -> Trajectory:
     """The plan continued at its final speed up to `until` (Trajectory.sample clamps s at
     the end of a plan, which would read as a stop there)."""
@@ -62,24 +58,3 @@ def extend_at_constant_speed(plan: Trajectory, until: float, dt: float = DT) -> 
         np.concatenate((plan.v, np.full_like(extra, v_end))),
         np.concatenate((plan.a, np.zeros_like(extra))), plan.stamp, plan.planner,
         **plan.meta)
-
-
-def scenario1_planner_plan(planner: str = 'optimization', horizon: float = 60.0) -> Trajectory:
-    """The named planner's nominal scenario-1 plan from t0 = 0: the vehicle at s = 0 with
-    5 m/s as the 34.8 s red begins (METHOD.md reference experiment), no extension."""
-    from eco_common.trajectory import EgoState
-    from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
-    from eco_planner_pkg.registry import load_planner
-    from spat_sim.offline import OfflineSpat
-    from spat_sim.signal_plan import SignalPlan
-
-    doc = OfflineSpat(SignalPlan(), anchor=0.0).document_at(0.0)
-    # The optimization planner swaps in its analytical fallback when a solve overruns its
-    # real-time deadline (a cold first solve, a loaded machine): offline, the reference
-    # must be the optimizer's own plan every time.
-    params = {**PlannerLimits().as_dict(), 'deadline_ms': 10000.0}
-    plan = load_planner(planner, params).plan(EgoState(0.0, ENTRY_SPEED, 0.0, 0.0),
-                                              SignalView(doc), 0.0)
-    if plan.meta.get('fallback'):
-        raise RuntimeError(f'{planner} planner fell back: {plan.meta.get("status")}')
-    return extend_at_constant_speed(plan, horizon)

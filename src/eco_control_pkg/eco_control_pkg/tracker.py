@@ -11,7 +11,9 @@ from dataclasses import dataclass
 
 import can
 from dbw_can_bridge.codec import Decoded
-from dbw_can_bridge.protocol import SPEED_INVALID, EcuState, Reason
+from dbw_can_bridge.profile_api import CommandIntent, DbwProfile
+from dbw_can_bridge.profiles import load_profile
+from eco_common.spat_trust import DEFAULT_CLEAR_AFTER_S, RedMemory, SpatTrust, Verdict
 from eco_common.trajectory import EgoState, Trajectory
 
 from eco_control_pkg.controller import ControlOutput, LongitudinalController, Mode
@@ -39,44 +41,47 @@ class TickResult:
 
 
 class CanStateEstimate:
-    """Vehicle state straight from VEHICLE_STATE (10 ms) and ODOMETRY (20 ms) frames.
+    """Vehicle state straight from the DBW profile's report frames (state_source 'can').
 
-    The position between two ODOMETRY frames is extrapolated with the latest speed, so a
-    state can be formed at the rate of the faster frame.
+    The profile's interpreter forms it (eco_dbw: ODOMETRY extrapolated by VEHICLE_STATE's
+    speed; pacmod3: VEHICLE_SPEED_RPT integrated from the engage point), exactly as the
+    bridge does for /vehicle/odom.
     """
 
-    def __init__(self):
-        self._distance: tuple[float, float] | None = None  # (s, received at)
+    def __init__(self, profile: DbwProfile | None = None, start_s: float = -10.0):
+        self.interpreter = (profile or load_profile()).interpreter(start_s)
         self.state: EgoState | None = None
 
+    @property
+    def frames(self) -> tuple[str, ...]:
+        return self.interpreter.motion_frames
+
     def on_frame(self, frame: Decoded, now: float) -> EgoState | None:
-        sig = frame.signals
-        if frame.name == 'ODOMETRY':
-            self._distance = (float(sig['DISTANCE']), now)
-            return None
-        if frame.name != 'VEHICLE_STATE' or self._distance is None:
-            return None
-        speed = float(sig['SPEED'])
-        if speed <= SPEED_INVALID + 1e-6:
-            return None  # the sensor says invalid: keep the old state, which then goes stale
-        s0, t0 = self._distance
-        self.state = EgoState(s=s0 + max(speed, 0.0) * (now - t0), v=speed,
-                              a=float(sig['ACCEL']), stamp=now)
+        sample = self.interpreter.on_frame(frame, now, now)
+        if sample is None:
+            return None  # not a speed frame, or an invalid speed: the old state goes stale
+        self.state = EgoState(s=sample.s, v=sample.v, a=sample.a, stamp=now)
         return self.state
 
 
 class TrackerCore:
     def __init__(self, controller: LongitudinalController, frames: CommandFrames,
-                 handshake: EnableHandshake, signal_group_id: int | None = None):
+                 handshake: EnableHandshake, signal_group_id: int | None = None,
+                 spat_fault_hold: float = DEFAULT_CLEAR_AFTER_S):
         self.controller = controller
         self.frames = frames
         self.handshake = handshake
         self.signal_group_id = signal_group_id
         self.state: EgoState | None = None
         self.plan: Trajectory | None = None
-        self.spat = None  # eco_common.spat_codec.SpatDocument
+        self.spat = None  # eco_common.spat_codec.SpatDocument: the last one the trust accepted
+        # The stop-line guard's own view of the signal: its own trust, and every red an
+        # accepted document announced (no later document turns it green before min_end).
+        self.spat_trust = SpatTrust(spat_fault_hold)
+        self.reds = RedMemory()
         self.feedback = EcuFeedback()
         self._was_active = False
+        self.interpreter = frames.profile.interpreter()  # the ECU status from its reports
 
     # -- inputs --------------------------------------------------------------------------
 
@@ -87,23 +92,36 @@ class TrackerCore:
         if self.plan is None or plan.stamp >= self.plan.stamp:
             self.plan = plan  # a late, older plan never replaces a newer one
 
-    def on_spat(self, doc) -> None:
-        self.spat = doc
+    def on_spat(self, doc, now: float | None = None, sequence: int | None = None) -> Verdict:
+        """A decoded document (`now` default: its stamp). Returns the trust's verdict."""
+        verdict = self.spat_trust.on_document(doc, doc.stamp if now is None else now, sequence)
+        if verdict.accepted:
+            self.spat = doc
+            self.reds.add(doc)
+        return verdict
+
+    def on_spat_publishers(self, count: int, now: float) -> None:
+        self.spat_trust.on_publishers(count, now)
 
     def on_report(self, frame: Decoded, now: float) -> None:
-        sig = frame.signals
-        if frame.name == 'SYSTEM_RPT':
-            self.handshake.on_system_report(EcuState(int(sig['STATE'])),
-                                            _reason(int(sig['REASON'])), now)
-            self.feedback.rx_bad_crc = int(sig.get('RX_BAD_CRC', 0))
-            self.feedback.rx_bad_counter = int(sig.get('RX_BAD_COUNTER', 0))
-            self.feedback.timeouts = int(sig.get('TIMEOUTS', 0))
+        """A decoded frame from the bus: the profile's reports, or a command of another
+        sender on one of our IDs (the bridge's /dbw/enable shares eco_dbw's SYSTEM_CMD)."""
+        if frame.name in self.interpreter.status_frames:
+            self.interpreter.on_frame(frame, now, now)
+            status = self.interpreter.status()
+            self.handshake.on_system_report(status.state, status.reason, now)
+            self.feedback.rx_bad_crc = status.counts.get('rx_bad_crc', 0)
+            self.feedback.rx_bad_counter = status.counts.get('rx_bad_counter', 0)
+            self.feedback.timeouts = status.counts.get('timeouts', 0)
         elif frame.name == 'SYSTEM_CMD':
-            self.frames.observe_foreign(frame.name, frame.counter)
+            self.frames.observe_foreign(frame)
+        else:
+            self.interpreter.on_frame(frame, now, now)  # per-system reports (override bits)
 
     # -- control step --------------------------------------------------------------------
 
     def red_phase(self, now: float) -> RedPhase | None:
+        """The red in force: the latest accepted document's, or a remembered one."""
         if self.spat is None:
             return None
         try:
@@ -111,9 +129,11 @@ class TrackerCore:
         except KeyError:
             return None
         event = group.event_at(now)
-        if event is None or event.state != 'red':
-            return None
-        return RedPhase(until=event.end())
+        until = event.end() if event is not None and event.state == 'red' else None
+        remembered = self.reds.red_until(self.spat.intersection_id, group.id, now)
+        if remembered is not None:
+            until = remembered if until is None else max(until, remembered)
+        return None if until is None else RedPhase(until=until)
 
     def tick(self, now: float) -> TickResult:
         hs = self.handshake
@@ -127,11 +147,13 @@ class TrackerCore:
         else:
             out = self._idle_output(now, _PHASE_MODE[hs.phase])
             detail = hs.detail
-        pedal = self.frames.pedals(out.throttle_pct, out.brake_decel, hs.pedals_enabled)
-        frames = [pedal.throttle, pedal.brake]
-        system = hs.system_command(now, may_enable=self._state_fresh(now))
-        if system is not None:
-            frames.append(self.frames.system(system.request, system.clear))
+        fresh = self._state_fresh(now)
+        system = hs.system_command(now, may_enable=fresh)
+        frames = self.frames.frames(CommandIntent(
+            out.throttle_pct, out.brake_decel, hs.pedals_enabled,
+            engaging=hs.phase is Phase.ENGAGING and fresh,
+            request=system.request if system is not None else None,
+            clear=system.clear if system is not None else False))
         return TickResult(frames, out, detail)
 
     def _state_fresh(self, now: float) -> bool:
@@ -139,11 +161,10 @@ class TrackerCore:
         return st is not None and now - st.stamp <= self.controller.config.safety.state_timeout_s
 
     def shutdown_frames(self) -> list[can.Message]:
-        """Neutral pedals with ENABLE=0, then SYSTEM_CMD DISABLE."""
+        """Neutral pedals with ENABLE=0, then the profile's disable (eco_dbw SYSTEM_CMD)."""
         self.handshake.shutdown()
-        pedal = self.frames.pedals(0.0, 0.0, enable=False)
         system = self.handshake.system_command(math.inf)
-        return [pedal.throttle, pedal.brake, self.frames.system(system.request)]
+        return self.frames.frames(CommandIntent(0.0, 0.0, False, request=system.request))
 
     def _idle_output(self, now: float, mode: Mode) -> ControlOutput:
         st = self.state
@@ -158,9 +179,3 @@ class TrackerCore:
         return ControlOutput(mode=mode, a_cmd=0.0, throttle_pct=0.0, brake_decel=0.0,
                              error=error, **kw)
 
-
-def _reason(raw: int) -> Reason:
-    try:
-        return Reason(raw)
-    except ValueError:
-        return Reason.NONE

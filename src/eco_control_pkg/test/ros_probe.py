@@ -6,10 +6,12 @@ With `enable` (the tracker then runs with auto_enable false) it calls the bridge
 /dbw/enable service once the tracker subscribes to /planning/trajectory and reports
 ENGAGING, so the vehicle only starts once this probe is connected (DDS discovery can take
 seconds on a loaded machine). It watches /control/status; from the first status with
-s >= 0 (t0) it publishes the
-optimization planner's nominal scenario-1 plan on /planning/trajectory every 0.1 s, cut to
-start at the publication time, as the rolling-horizon planner would. After `duration`
-seconds it prints one JSON summary line of what the tracker reported.
+s >= 0 (t0) it publishes a scenario-1 eco plan (reference_plans.synthetic_eco_plan: a
+smooth slow-down that reaches the stop line as the 34.8 s red ends, the shape of the
+optimization planner's plan) on /planning/trajectory every 0.1 s, cut to start at the
+publication time, as the rolling-horizon planner would. The tracker package does not
+import the planner; the real planners' plans are tracked in eco_bringup's tests. After
+`duration` seconds it prints one JSON summary line of what the tracker reported.
 """
 from __future__ import annotations
 
@@ -22,7 +24,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from eco_common.plan_msg import trajectory_to_msg
 from eco_common.time_util import to_sec
 from eco_common.trajectory import Trajectory
-from eco_control_pkg.reference_plans import scenario1_planner_plan
+from eco_control_pkg.reference_plans import synthetic_eco_plan
 from rclpy.node import Node
 from std_srvs.srv import SetBool
 from trajectory_msgs.msg import JointTrajectory
@@ -37,10 +39,9 @@ class Probe(Node):
         self.enable_client = self.create_client(SetBool, topics.DBW_ENABLE_SERVICE) \
             if enable else None
         self.enable_future = None
-        self.relative_plan = scenario1_planner_plan('optimization')
+        self.relative_plan = synthetic_eco_plan()
         self.plan: Trajectory | None = None
         self.rows: list[dict] = []
-        self.levels: list[int] = []
         self.pub = self.create_publisher(JointTrajectory, topics.TRAJECTORY,
                                          topics.qos_for(topics.TRAJECTORY))
         self.create_subscription(DiagnosticArray, topics.CONTROL_STATUS, self._on_status,
@@ -80,7 +81,7 @@ class Probe(Node):
             return
         cut = self.plan.window(now, self.plan.end_time)
         self.pub.publish(trajectory_to_msg(Trajectory.from_arrays(
-            cut.t, cut.s, cut.v, cut.a, now, 'optimization')))
+            cut.t, cut.s, cut.v, cut.a, now, cut.planner)))
 
     def summary(self) -> dict:
         rows = self.rows

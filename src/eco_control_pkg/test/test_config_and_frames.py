@@ -42,7 +42,7 @@ def test_command_frames_carry_consecutive_counters_that_the_ecu_check_accepts():
             decoded = CODEC.decode(msg, check, now=i * 0.02)
             assert isinstance(decoded, Decoded), decoded
             frames.commit(msg)
-        assert decoded.counter == i % 16
+        assert decoded.counter == i  # the 16-bit freshness value: no wrap at 16
     assert CODEC.decode(frames.pedals(0, 0, False).throttle).signals['ENABLE'] == 0
 
 

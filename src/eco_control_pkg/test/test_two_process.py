@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import subprocess
 import sys
 import threading
@@ -189,3 +190,83 @@ def test_tracker_node_follows_plans_on_bridge_odometry_and_reports_its_status(is
     assert final[5:7] == (0, 0), context  # no CRC / counter rejection
     assert 'FAULT' not in summary['modes'], context  # the ECU never left ACTIVE while driving
     assert final[1] == 'DISABLE_CMD', context  # shutdown disabled it
+
+
+# --- PACMod 3 profile across processes (issue 15): the tracker node and the ECU sim
+# emulating PACMod close the loop; SIGKILL of the tracker makes the ECU disengage on its
+# command timeout; a driver override makes the tracker yield.
+
+PACMOD = ['-p', 'dbw_profile:=pacmod3', '-p', 'state_source:=can']
+
+
+def _start(net, env, override_at=None):
+    ecu_args = ['-m', 'dbw_can_bridge.ecu_sim', '--dbw-profile', 'pacmod3']
+    if override_at is not None:
+        ecu_args += ['--override-at', str(override_at)]
+    ecu = net.popen(prioritised(net.python(*ecu_args)), env=env, stdout=subprocess.PIPE,
+                    stderr=subprocess.STDOUT, text=True)
+    ecu_out = LineReader(ecu.stdout)
+    time.sleep(1.0)
+    tracker = net.popen(prioritised(
+        [sys.executable, '-m', 'eco_control_pkg.node', '--ros-args', '--params-file',
+         str(default_yaml_path()), *PACMOD]),
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return ecu, ecu_out, tracker, LineReader(tracker.stdout)
+
+
+def _wait_active(ecu_out, tracker, tracker_out, timeout=20.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if any(st[0] == 'ACTIVE' for st in ecu_out.statuses()):
+            return len(ecu_out.statuses())
+        assert tracker.poll() is None, '\n'.join(tracker_out.lines)
+        time.sleep(0.2)
+    pytest.fail('never ACTIVE:\n' + '\n'.join(ecu_out.lines[-5:] + tracker_out.lines))
+
+
+@pytest.mark.multiprocess
+@pytest.mark.slow
+def test_pacmod_tracker_drives_then_sigkill_disengages_on_the_command_timeout(isolated_net):
+    env = transport_env(isolated_net)
+    ecu, ecu_out, tracker, tracker_out = _start(isolated_net, env)
+    try:
+        since = _wait_active(ecu_out, tracker, tracker_out)
+        time.sleep(10.0)
+        during = ecu_out.statuses()[since:]
+        tracker.send_signal(signal.SIGKILL)
+        tracker.wait(5)
+        time.sleep(2.5)
+    finally:
+        isolated_net.stop(tracker)
+        isolated_net.stop(ecu)
+    ecu_out.join()
+    log = '\n'.join(ecu_out.lines[-6:] + tracker_out.lines[-6:])
+    assert len(during) >= 8 and all(st[0] == 'ACTIVE' for st in during), log
+    assert all(st[-1] == 0 for st in during), log  # no timeouts while driving
+    final = ecu_out.statuses()[-1]
+    assert (final[0], final[1], final[-1]) == ('READY', 'TIMEOUT', 1), log
+
+
+@pytest.mark.multiprocess
+@pytest.mark.slow
+def test_pacmod_driver_override_makes_the_tracker_yield(isolated_net):
+    env = transport_env(isolated_net)
+    ecu, ecu_out, tracker, tracker_out = _start(isolated_net, env, override_at=12.0)
+    try:
+        _wait_active(ecu_out, tracker, tracker_out)
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and not any(
+                st[1] == 'OVERRIDE' for st in ecu_out.statuses()):
+            time.sleep(0.2)
+        time.sleep(2.0)
+        assert tracker.poll() is None, '\n'.join(tracker_out.lines)
+    finally:
+        isolated_net.stop(tracker)
+        isolated_net.stop(ecu)
+    ecu_out.join()
+    log = '\n'.join(ecu_out.lines[-6:] + tracker_out.lines[-6:])
+    final = ecu_out.statuses()[-1]
+    assert (final[0], final[1]) == ('MANUAL', 'OVERRIDE'), log
+    # the tracker never re-enabled: no ACTIVE after the override
+    states = [st[0] for st in ecu_out.statuses()]
+    assert 'ACTIVE' not in states[states.index('MANUAL', states.index('ACTIVE')):], log

@@ -6,6 +6,8 @@ eco_planner_node:
     replan_period: 0.1           # δ (s)
     dt: 0.1                      # Δt (s)
     spat_timeout: 1.0            # s; older SPaT (by stamp) -> stop at the line
+    spat_max_bytes: 65536        # bytes; a larger /spat document is rejected unparsed
+    spat_fault_hold: 2.0         # s; SPaT trust fault (2nd publisher, inconsistency) -> stop
     ego_timeout: 0.5             # s; older ego state -> no plan, ERROR
     signal_group: -1             # -1: first group of the document
     conservative: false          # true: red until max_end, green until min_end
@@ -31,7 +33,7 @@ eco_planner_node:
       free_arrival_margin: 1.0
       w_speed: 0.05
       w_jerk: 1.0e-6
-      cost_scale: 1.0e4
+      cost_scale: 1.0e+4       # the exponent sign: YAML 1.1 (PyYAML) reads 1.0e4 as a string
       arrival_speed_tolerance: 100.0
       w_arrival_speed: 0.1
       mu0: 0.0

@@ -29,7 +29,6 @@ STOP = 'stop'
 STOP_THEN_PROCEED = 'stop_then_proceed'
 HOLD = 'hold'
 PASSED = 'passed'
-CASES = (CRUISE, CUBIC, STOP, STOP_THEN_PROCEED, HOLD, PASSED)
 
 _T_C_SEARCH = 180.0  # s beyond t_e searched for the critical time
 # a vehicle within this distance past the stop line has not crossed yet: solver round-off

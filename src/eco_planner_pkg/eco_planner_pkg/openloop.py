@@ -8,6 +8,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+from eco_common.crossing import crossing_time
 from eco_common.trajectory import EgoState, Trajectory
 
 from eco_planner_pkg.plugin_api import GO, STATE_RULES, PlannerLimits, PlannerPlugin, SignalView
@@ -30,24 +31,8 @@ class OpenLoopRun:
         return tuple(np.asarray(x) for x in (self.t, self.s, self.v, self.a))
 
     def crossing_time(self, stop_line: float) -> float | None:
-        return crossing_time(np.asarray(self.t), np.asarray(self.s), stop_line)
-
-
-def crossing_time(t: np.ndarray, s: np.ndarray, stop_line: float) -> float | None:
-    """Time at which s first exceeds the stop line (None if it never does).
-
-    Interpolated between the samples around the crossing; when the earlier sample stands
-    on the line (a stop there, then a departure somewhere in the next step) the departure
-    time is unknown to the samples and the later sample's time is returned.
-    """
-    beyond = np.nonzero(s > stop_line + 1e-6)[0]
-    if len(beyond) == 0 or beyond[0] == 0:
-        return None
-    i = int(beyond[0])
-    if s[i - 1] >= stop_line - 1e-6:
-        return float(t[i])
-    frac = (stop_line - s[i - 1]) / max(s[i] - s[i - 1], 1e-12)
-    return float(t[i - 1] + frac * (t[i] - t[i - 1]))
+        return crossing_time(np.asarray(self.t), np.asarray(self.s), stop_line,
+                             np.asarray(self.v))
 
 
 def run_open_loop(planner: PlannerPlugin, view_at: Callable[[float, EgoState], SignalView],

@@ -35,8 +35,9 @@ def _num(x, fmt: str) -> str:
     return format(x, fmt) if math.isfinite(x) else ''
 
 
-def report_to_msg(report: PlannerReport, stamp: float) -> DiagnosticArray:
-    values = {
+def report_values(report: PlannerReport) -> dict[str, str]:
+    """The KeyValues of /planning/status, as text (the node and the lockstep record these)."""
+    return {
         'plugin': report.plugin,
         'solve_ms': _num(report.solve_ms, '.3f'),
         'status': report.status,
@@ -47,6 +48,10 @@ def report_to_msg(report: PlannerReport, stamp: float) -> DiagnosticArray:
         'spat_revision': str(report.spat_revision),
         'spat_age_ms': _num(report.spat_age_ms, '.1f'),
     }
+
+
+def report_to_msg(report: PlannerReport, stamp: float) -> DiagnosticArray:
+    values = report_values(report)
     msg = DiagnosticArray()
     msg.header.stamp = to_time_msg(stamp)
     msg.status = [DiagnosticStatus(

@@ -49,6 +49,9 @@ class Probe:
                               topics.qos_for(topics.TRAJECTORY))
         n.create_subscription(DiagnosticArray, topics.PLANNING_STATUS, self.status.append,
                               topics.qos_for(topics.PLANNING_STATUS))
+        # one signal plan for the probe's life: a source that moved its schedule without a
+        # revision bump would be rejected by the planner's SPaT trust
+        self.t0 = self.now()
 
     def now(self) -> float:
         return self.node.get_clock().now().nanoseconds * 1e-9
@@ -67,7 +70,7 @@ class Probe:
 
     def send_spat(self, age=0.0, text=None, t0=None):
         now = self.now()
-        doc = reference_spat(t0=now if t0 is None else t0, stamp=now - age)
+        doc = reference_spat(t0=self.t0 if t0 is None else t0, stamp=now - age)
         self.spat.publish(String(data=text if text is not None else encode(doc)))
 
 

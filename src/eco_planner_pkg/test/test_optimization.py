@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
+from eco_common.crossing import crossing_time
 from eco_common.trajectory import EgoState
 from eco_planner_pkg.ocp import IpoptBackend, _input_function, _target_vector
-from eco_planner_pkg.openloop import bound_problems, crossing_time
+from eco_planner_pkg.openloop import bound_problems
 from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
 from eco_planner_pkg.plugins.optimization import OptimizationPlanner, targets_for
 from eco_planner_pkg.registry import load_planner
@@ -95,8 +96,10 @@ def test_replan_right_after_a_red_extension(planner):
         ego = plan.sample(now)
     plan = planner.plan(ego, SignalView(restamped(ext, now)), now)
     assert not plan.meta['fallback'], plan.meta['status']
-    assert plan.meta['t_arrival'] >= 40.8 - 1e-9
-    assert crossing_time(plan.t, plan.s, LIM.stop_line) >= 40.8 - 1e-9
+    # the solver lands on the line to ~1e-8 m (eco_common.crossing: reached to 1 µm), so
+    # the interpolated crossing is within 1e-6 s of the red's end, never before it by more
+    assert plan.meta['t_arrival'] >= 40.8 - 1e-6
+    assert crossing_time(plan.t, plan.s, LIM.stop_line) >= 40.8 - 1e-6
     assert bound_problems(plan.t, plan.s, plan.v, plan.a, LIM) == []
 
 

@@ -6,9 +6,10 @@ it; an optimization plan that is not a fallback was solved within its deadline.
 """
 import numpy as np
 import pytest
+from eco_common.crossing import crossing_time
 from eco_common.spat_codec import STATES, SignalEvent, SignalGroup, SpatDocument
 from eco_common.trajectory import EgoState
-from eco_planner_pkg.openloop import bound_problems, crossing_problem, crossing_time
+from eco_planner_pkg.openloop import bound_problems, crossing_problem
 from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
 from eco_planner_pkg.registry import load_planner
 from hypothesis import HealthCheck, given, settings
@@ -71,7 +72,7 @@ def test_every_call_gives_a_valid_plan_or_a_flagged_fallback(name, case, ego, fr
                               check_jerk=name != 'analytical')
     assert problems == []
     if ego.s < LIM.stop_line:
-        t_cross = crossing_time(traj.t, traj.s, LIM.stop_line)
+        t_cross = crossing_time(traj.t, traj.s, LIM.stop_line, traj.v)
         # the benchmark driver may enter on a yellow it cannot stop for (dilemma zone)
         allow_yellow = name == 'stop_and_go'
         assert crossing_problem(t_cross, view, allow_yellow) is None

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
+from eco_common.crossing import crossing_time
 from eco_common.trajectory import EgoState
-from eco_planner_pkg.openloop import bound_problems, crossing_time
+from eco_planner_pkg.openloop import bound_problems
 from eco_planner_pkg.plugin_api import PlannerLimits
 from eco_planner_pkg.plugins.stop_and_go import simulate_benchmark
 from eco_planner_pkg.scenarios import reference_spat, restamped

@@ -140,11 +140,16 @@ def read_raw(path: Path, allow_truncated: bool = False) -> tuple[list[RawMessage
             messages.sort(key=lambda m: m.log_time_ns)
             return messages, metadata, False
     if not allow_truncated:
-        raise RunLoadError(
-            f'{path}: truncated MCAP ({reason}): the recorder did not finish the file '
-            '(killed?). Closed chunks are still readable: pass --allow-truncated to '
-            'evaluate them.')
+        raise RunLoadError(truncated_message(path, reason))
     return _read_linear(path) + (True,)
+
+
+def truncated_message(path: Path, reason: str) -> str:
+    """What to do about a file the recorder did not finish: the one command to run."""
+    return (f'{path}: truncated MCAP ({reason}): the recorder did not finish the file '
+            f'(killed, or the disk filled up). Run `eco-bag recover {Path(path).parent}` '
+            'to rewrite it as an indexed file (the original is kept), or pass '
+            '--allow-truncated to evaluate the complete chunks as they are.')
 
 
 def _raw(schema, channel, message: Message) -> RawMessage:

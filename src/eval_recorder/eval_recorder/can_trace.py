@@ -47,7 +47,15 @@ class CanTrace:
             self.error = f'{type(err).__name__}: {err}'
 
     def close(self):
+        """Stop the thread, flush and close can.log, release the bus; never raises OSError.
+
+        A write failure (e.g. ENOSPC) is kept in `error`.
+        """
         self._stop.set()
         self._thread.join(2.0)
-        self._writer.stop()
-        self._bus.shutdown()
+        try:
+            self._writer.stop()
+        except (OSError, ValueError) as err:
+            self.error = self.error or f'{type(err).__name__}: {err}'
+        finally:
+            self._bus.shutdown()

@@ -1,6 +1,7 @@
 """One run's evaluation: window, J, J^B, stitched plan, RMSE and R/G, as a RunReport."""
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -13,16 +14,42 @@ from eval_recorder.bag_reader import RunData, spat_revisions
 KINDS = ('auto', 'robustness', 'resilience', 'both')
 DEFAULT_STOP_LINE = 160.0
 DEFAULT_EXIT_DISTANCE = 30.0
+# J^B is simulated this far past the window's end, so that a benchmark standing at an end
+# point on the stop line is seen leaving it (its wait at the red is inside the window).
+BENCHMARK_OVERRUN_M = 1.0
+
+
+@dataclass(frozen=True)
+class Convention:
+    """A named evaluation convention (METHOD.md, "Evaluation conventions"): the weights and
+    the end of the distance window. None: the card's value (else the METHOD.md default)."""
+    name: str
+    w1: float | None
+    w2: float | None
+    end: str                 # 'exit': stop line + exit distance; 'stop_line'
+    description: str
+
+
+CONVENTIONS = {
+    'bench': Convention('bench', None, None, 'exit',
+                        'U = −w1·T_pass − w2·E with the card weights (default 1, 1), from the '
+                        'zone entry to stop line + exit distance'),
+    'paper': Convention('paper', 0.0, 1.0, 'stop_line',
+                        'energy-only U = −E (w1 = 0, w2 = 1), from the zone entry to the stop '
+                        'line: the reading of the reference paper\'s magnitudes of U'),
+}
+DEFAULT_CONVENTION = 'bench'
 
 
 @dataclass(frozen=True)
 class EvalOptions:
-    w1: float | None = None                 # None: card evaluation.w1, else 1
+    w1: float | None = None                 # None: the convention's, else card, else 1
     w2: float | None = None
     fuel: FuelModel | None = None            # None: METHOD.md coefficients
-    end_s: float | None = None               # None: card stop_line + exit_distance, else 190
+    end_s: float | None = None               # None: the convention's end point
     kind: str = 'auto'
     baseline: RunData | None = None          # J^B from this run's executed trajectory
+    convention: str = DEFAULT_CONVENTION     # a key of CONVENTIONS
 
 
 @dataclass
@@ -31,6 +58,7 @@ class RunReport:
     kind: str
     kind_reason: str
     config: M.EvalConfig
+    convention: str          # the CONVENTIONS key, plus the explicit options on top of it
     executed: M.TrajectoryMetrics
     benchmark: M.TrajectoryMetrics
     benchmark_source: str
@@ -41,6 +69,7 @@ class RunReport:
     n_plans: int
     notes: list[str] = field(default_factory=list)
     planner_status: dict = field(default_factory=dict)
+    consistency: M.PlanConsistency | None = None
     # kept for the plots, not serialised
     executed_traj: Trajectory | None = None
     benchmark_traj: Trajectory | None = None
@@ -57,19 +86,35 @@ def _card_value(card: dict | None, *path, default=None):
     return node
 
 
+def convention_label(options: EvalOptions) -> str:
+    """The convention's name, with the explicit options that change it."""
+    extra = [f'{k} = {v:g}' for k, v in (('w1', options.w1), ('w2', options.w2),
+                                        ('end_s', options.end_s)) if v is not None]
+    return options.convention + (f' with {", ".join(extra)}' if extra else '')
+
+
 def resolve_config(run: RunData, options: EvalOptions) -> tuple[M.EvalConfig, list[str]]:
+    if options.convention not in CONVENTIONS:
+        raise M.EvaluationError(f'unknown convention {options.convention!r} (known: '
+                                f'{", ".join(CONVENTIONS)})')
+    conv = CONVENTIONS[options.convention]
     notes = []
     card = run.card
-    w1 = options.w1 if options.w1 is not None else _card_value(card, 'evaluation', 'w1')
-    w2 = options.w2 if options.w2 is not None else _card_value(card, 'evaluation', 'w2')
+
+    def weight(option, preset, key):
+        if option is not None:
+            return option
+        return preset if preset is not None else _card_value(card, 'evaluation', key)
+    w1 = weight(options.w1, conv.w1, 'w1')
+    w2 = weight(options.w2, conv.w2, 'w2')
     if w1 is None or w2 is None:
         notes.append('weights: METHOD.md defaults (no card value)')
     weights = UtilityWeights(float(1.0 if w1 is None else w1), float(1.0 if w2 is None else w2))
     end_s = options.end_s
     if end_s is None:
-        stop_line = _card_value(card, 'scenario', 'stop_line', default=DEFAULT_STOP_LINE)
+        stop_line = float(_card_value(card, 'scenario', 'stop_line', default=DEFAULT_STOP_LINE))
         exit_d = _card_value(card, 'scenario', 'exit_distance', default=DEFAULT_EXIT_DISTANCE)
-        end_s = float(stop_line) + float(exit_d)
+        end_s = stop_line if conv.end == 'stop_line' else stop_line + float(exit_d)
     return M.EvalConfig(weights=weights, fuel=options.fuel or FuelModel(), s_end=float(end_s)), notes
 
 
@@ -123,13 +168,16 @@ def regenerate_benchmark(run: RunData, cfg: M.EvalConfig, t0: float, v0: float) 
     card = run.card
     stop_line = float(_card_value(card, 'scenario', 'stop_line', default=DEFAULT_STOP_LINE))
     planner_params = _card_value(card, 'planner', 'params', default={}) or {}
-    kwargs = {'stop_line': stop_line, 'exit_s': max(cfg.s_end, stop_line + 1e-3)}
+    # Simulated past the end point: ending it *at* an end point on the stop line would end
+    # it on arrival there and drop its wait at the red (the --end-s 160 bug).
+    end_s = max(cfg.s_end, stop_line) + BENCHMARK_OVERRUN_M
+    kwargs = {'stop_line': stop_line, 'exit_s': end_s}
     for key in ('v_exp', 'v_max', 'a_min', 'a_max', 'j_min', 'j_max'):
         if key in planner_params:
             kwargs[key] = float(planner_params[key])
     limits = PlannerLimits(**kwargs)
     start = EgoState(s=cfg.s_start, v=max(v0, 0.0), a=0.0, stamp=t0)
-    return simulate_benchmark(run.spat, start, cfg.s_end, limits)
+    return simulate_benchmark(run.spat, start, end_s, limits)
 
 
 def evaluate_run(run: RunData, options: EvalOptions | None = None) -> RunReport:
@@ -177,12 +225,26 @@ def evaluate_run(run: RunData, options: EvalOptions | None = None) -> RunReport:
     else:
         indicators = [M.indicator(n, exec_metrics.utility, bench_metrics.utility,
                                   stitched.utility) for n in names]
+    consistency = M.plan_consistency(executed, run.plans, t0, _revision_lookup(run.spat))
     if math.isnan(stitched.delta_median):
         notes.append('δ unknown (fewer than two plans)')
-    return RunReport(run.source, '/'.join(names), reason, cfg, exec_metrics, bench_metrics,
+    return RunReport(run.source, '/'.join(names), reason, cfg, convention_label(options),
+                     exec_metrics, bench_metrics,
                      source, stitched, tracking, indicators,
                      spat_revisions(run.spat, t0, t_end), len(run.plans), notes,
                      planner_status=summarize_planner_status(run.planning_status),
+                     consistency=consistency,
                      executed_traj=executed, benchmark_traj=bench_traj, plans=run.plans,
                      spat=run.spat)
 
+
+
+def _revision_lookup(spat: list):
+    """revision_at(t): the revision of the latest SPaT document received at or before t."""
+    times = [when for when, _doc in spat]
+    revisions = [doc.revision for _when, doc in spat]
+
+    def revision_at(t: float):
+        k = bisect.bisect_right(times, t) - 1
+        return revisions[k] if k >= 0 else None
+    return revision_at

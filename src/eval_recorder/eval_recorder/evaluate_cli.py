@@ -16,7 +16,7 @@ from eco_common.fuel import FuelModel
 
 from eval_recorder import report as rep
 from eval_recorder.bag_reader import RunLoadError, load_run
-from eval_recorder.evaluate import KINDS, EvalOptions, evaluate_run
+from eval_recorder.evaluate import CONVENTIONS, DEFAULT_CONVENTION, KINDS, EvalOptions, evaluate_run
 from eval_recorder.metrics import EvaluationError
 
 
@@ -34,8 +34,12 @@ def _fuel(text: str) -> FuelModel:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='eco-eval', description=__doc__.split('\n')[0])
     p.add_argument('runs', nargs='+', help='run directories or .mcap files')
-    p.add_argument('--w1', type=float, help='weight of T_pass (default: card, else 1)')
-    p.add_argument('--w2', type=float, help='weight of the fuel E (default: card, else 1)')
+    p.add_argument('--convention', choices=sorted(CONVENTIONS), default=DEFAULT_CONVENTION,
+                   help='evaluation convention (METHOD.md): ' + '; '.join(
+                       f'{c.name}: {c.description}' for c in CONVENTIONS.values())
+                   + f' (default {DEFAULT_CONVENTION}); --w1/--w2/--end-s override it')
+    p.add_argument('--w1', type=float, help='weight of T_pass (default: convention, card, 1)')
+    p.add_argument('--w2', type=float, help='weight of the fuel E (default: convention, card, 1)')
     p.add_argument('--fuel-coeffs', type=_fuel, metavar='A,B,G,T,E',
                    help='alpha,beta,gamma,theta,eta (default: METHOD.md, Shi et al. 2022)')
     p.add_argument('--end-s', type=float,
@@ -64,7 +68,7 @@ def main(args=None) -> int:
         print(f'eco-eval: baseline: {err}', file=sys.stderr)
         return 1
     options = EvalOptions(w1=ns.w1, w2=ns.w2, fuel=ns.fuel_coeffs, end_s=ns.end_s,
-                          kind=ns.kind, baseline=baseline)
+                          kind=ns.kind, baseline=baseline, convention=ns.convention)
     reports = []
     failed = 0
     out_root = Path(ns.out) if ns.out else None
@@ -84,14 +88,14 @@ def main(args=None) -> int:
             from eval_recorder.plots import write_plots
             written += write_plots(result, out_dir)
         reports.append(result)
-        print(f'{run_path}: ' + ', '.join(
-            f'{i.name} = {i.value:.4f}' if i.value is not None else f'{i.name} undefined'
-            for i in result.indicators) + f' -> {out_dir}')
+        print(f'{run_path}: ' + ', '.join(i.text() for i in result.indicators)
+              + f' -> {out_dir}')
     if len(reports) > 1:
         rep.write_combined(reports, out_root or Path('.'))
     if reports:
         print()
         print(rep.markdown_table(reports), end='')
+        print(rep.conventions_note(reports), end='')
     print(f'eco-eval: {len(reports)} run(s) evaluated, {failed} failed, '
           f'{time.perf_counter() - started:.2f} s')
     return 1 if failed else 0

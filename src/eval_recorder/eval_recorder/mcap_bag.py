@@ -6,8 +6,10 @@ What makes the files acceptable to Jazzy's `ros2 bag info/play`, Foxglove and ro
 - channel metadata 'offered_qos_profiles' (Jazzy's YAML) and 'topic_type_hash' (RIHS01);
 - a 'rosbag2' metadata record with 'serialized_metadata' (version 9) and 'ROS_DISTRO'
   at the end of each file: without it rosbag2 parses the QoS strings as version 8;
-- a metadata.yaml (version 9) beside the files, listing the closed files, replaced
-  atomically (temp file + os.replace) so a reader never sees half a file.
+- a metadata.yaml (version 9) beside the files, replaced atomically (temp file +
+  os.replace) so a reader never sees half a file. While recording it stays true: it lists
+  the closed files and the open one with the messages of its complete chunks (what a
+  SIGKILL cannot take away), rewritten at most once per `metadata_interval_s`.
 
 Durability: the mcap Writer writes to a sink that hands every write straight to the
 kernel (no user-space buffer), and a chunk is written only when it is closed. A SIGKILL
@@ -54,6 +56,7 @@ class BagOptions:
     max_bag_size_bytes: int = 0          # 0: never split by size
     max_bag_duration_s: float = 0.0      # 0: never split by duration
     flush_interval_s: float = 1.0        # close the open chunk at least this often (0: only by size)
+    metadata_interval_s: float = 1.0     # rewrite metadata.yaml at most this often while recording
 
     def __post_init__(self):
         if self.compression not in COMPRESSIONS:
@@ -70,6 +73,10 @@ class FileStats:
     start_ns: int | None = None
     end_ns: int | None = None
     topic_counts: dict[str, int] = field(default_factory=dict)
+
+    def copy(self) -> FileStats:
+        return FileStats(self.path, self.message_count, self.start_ns, self.end_ns,
+                         dict(self.topic_counts))
 
     def add(self, topic: str, log_time: int):
         self.message_count += 1
@@ -101,19 +108,38 @@ class _KernelSink:
 
     def close(self, sync: bool = True):
         if self._fd >= 0:
-            if sync:
-                os.fsync(self._fd)
-            os.close(self._fd)
-            self._fd = -1
+            fd, self._fd = self._fd, -1
+            try:
+                if sync:
+                    os.fsync(fd)
+            finally:
+                os.close(fd)
 
 
-def atomic_write_text(path: Path, text: str):
+def atomic_write_text(path: Path, text: str, sync: bool = True):
+    """Replace `path` with `text` so that a reader sees the old or the new file, never half.
+
+    On failure (e.g. ENOSPC) the temporary file is removed and the old file stays.
+    """
     tmp = path.with_name(f'.{path.name}.tmp')
-    with open(tmp, 'w') as handle:
-        handle.write(text)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, 'w') as handle:
+            handle.write(text)
+            handle.flush()
+            if sync:
+                os.fsync(handle.fileno())
+        os.replace(tmp, path)
+    except OSError:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise
+
+
+def _yaml_dump(doc) -> str:
+    dumper = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+    return yaml.dump(doc, Dumper=dumper, sort_keys=False)
 
 
 def _duration(ns: int) -> dict:
@@ -146,6 +172,9 @@ class BagWriter:
         self._current: FileStats | None = None
         self._file_started_ns: int | None = None
         self._last_flush = time.monotonic()
+        self._durable: FileStats | None = None  # the open file's messages in written chunks
+        self._durable_written: FileStats | None = None
+        self._last_metadata = 0.0
         self._closed = False
         self.directory.mkdir(parents=True, exist_ok=True)
         self._open_file()
@@ -192,21 +221,41 @@ class BagWriter:
         if self._split_due(log_time_ns):
             self._rotate()
         self._sequences[topic] += 1
+        before = self._sink.tell()
         self._writer.add_message(self._channel_ids[topic], log_time_ns, data,
                                  publish_time_ns, self._sequences[topic] & 0xFFFFFFFF)
         if self._file_started_ns is None:
             self._file_started_ns = log_time_ns
         self._current.add(topic, log_time_ns)
+        if self._sink.tell() != before:  # a chunk (ending with this message) was written
+            self._durable = self._current.copy()
+
+    @property
+    def durable_message_count(self) -> int:
+        """Messages a SIGKILL now would not lose: closed files and complete chunks."""
+        current = self._durable.message_count if self._durable else 0
+        return current + sum(f.message_count for f in self._closed_files)
 
     def flush_if_due(self) -> bool:
-        """Close the open chunk when it is older than flush_interval_s; True if done."""
+        """Close the open chunk when it is older than flush_interval_s; True if done.
+
+        Also brings metadata.yaml up to date with the complete chunks (at most once per
+        metadata_interval_s).
+        """
+        if self._closed:
+            return False
         interval = self.options.flush_interval_s
         now = time.monotonic()
-        if interval > 0 and now - self._last_flush >= interval and not self._closed:
+        flushed = False
+        if interval > 0 and now - self._last_flush >= interval:
             self._writer.flush()
+            self._durable = self._current.copy()
             self._last_flush = now
-            return True
-        return False
+            flushed = True
+        if self._durable is not self._durable_written and \
+                now - self._last_metadata >= self.options.metadata_interval_s:
+            self._write_metadata_yaml(sync=False)
+        return flushed
 
     def close(self) -> None:
         if self._closed:
@@ -214,6 +263,15 @@ class BagWriter:
         self._close_file()
         self._closed = True
         self._write_metadata_yaml()
+
+    def abandon(self) -> None:
+        """After a write failure: release the file as it is (`eco-bag recover` repairs it)."""
+        self._closed = True
+        if self._sink is not None:
+            try:
+                self._sink.close(sync=False)
+            except OSError:
+                pass
 
     # -- files ------------------------------------------------------------------------
     def _file_name(self, index: int) -> str:
@@ -230,6 +288,7 @@ class BagWriter:
                               use_summary_offsets=True, enable_crcs=True)
         self._writer.start(profile=PROFILE, library=LIBRARY)
         self._current = FileStats(name)
+        self._durable = None
         self._file_started_ns = None
         self._schema_ids: dict[str, int] = {}
         self._channel_ids = {}
@@ -254,14 +313,13 @@ class BagWriter:
 
     def _close_file(self):
         stats = self._current
-        self._writer.add_metadata('rosbag2', {
-            'serialized_metadata': yaml.safe_dump(self._bag_metadata([stats], in_file=True),
-                                                  sort_keys=False),
-            'ROS_DISTRO': ROS_DISTRO})
+        self._writer.add_metadata('rosbag2', rosbag2_record(
+            list(self._topics.values()), stats, self._custom_data))
         self._writer.finish()
         self._sink.close(sync=True)
         self._closed_files.append(stats)
         self._current = None
+        self._durable = None
 
     def _rotate(self):
         self._close_file()
@@ -279,16 +337,35 @@ class BagWriter:
                 and log_time_ns - self._file_started_ns >= max_dur * 1e9)
 
     # -- metadata ---------------------------------------------------------------------
-    def _bag_metadata(self, files: list[FileStats], in_file: bool = False) -> dict:
-        starts = [f.start_ns for f in files if f.start_ns is not None]
-        ends = [f.end_ns for f in files if f.end_ns is not None]
-        start = min(starts) if starts else 0
-        end = max(ends) if ends else start
-        counts: dict[str, int] = {}
-        for f in files:
-            for topic, n in f.topic_counts.items():
-                counts[topic] = counts.get(topic, 0) + n
-        topics = [{
+    def _write_metadata_yaml(self, sync: bool = True):
+        files = list(self._closed_files)
+        if self._current is not None:
+            # the open file, with what its complete chunks hold (0 messages before the first)
+            files.append(self._durable.copy() if self._durable else FileStats(self._current.path))
+        self._durable_written = self._durable
+        self._last_metadata = time.monotonic()
+        write_metadata_yaml(self.directory, list(self._topics.values()), files,
+                            self._custom_data, sync)
+
+
+def bag_metadata(topics: list[TopicInfo], files: list[FileStats],
+                 custom_data: dict[str, str] | None = None) -> dict:
+    """rosbag2's bag information (metadata.yaml / the 'rosbag2' record), version 9."""
+    starts = [f.start_ns for f in files if f.start_ns is not None]
+    ends = [f.end_ns for f in files if f.end_ns is not None]
+    start = min(starts) if starts else 0
+    end = max(ends) if ends else start
+    counts: dict[str, int] = {}
+    for f in files:
+        for topic, n in f.topic_counts.items():
+            counts[topic] = counts.get(topic, 0) + n
+    return {
+        'version': 9,
+        'storage_identifier': 'mcap',
+        'duration': _duration(end - start),
+        'starting_time': _start(start),
+        'message_count': sum(f.message_count for f in files),
+        'topics_with_message_count': [{
             'topic_metadata': {
                 'name': info.name,
                 'type': info.type_name,
@@ -297,29 +374,30 @@ class BagWriter:
                 'type_description_hash': info.type_hash,
             },
             'message_count': counts.get(info.name, 0),
-        } for info in self._topics.values()]
-        meta = {
-            'version': 9,
-            'storage_identifier': 'mcap',
-            'duration': _duration(end - start),
-            'starting_time': _start(start),
-            'message_count': sum(f.message_count for f in files),
-            'topics_with_message_count': topics,
-            # rosbag2's own (file-level) compression is not used: MCAP chunks are compressed.
-            'compression_format': '',
-            'compression_mode': '',
-            'relative_file_paths': [f.path for f in files],
-            'files': [{
-                'path': f.path,
-                'starting_time': _start(f.start_ns or 0),
-                'duration': _duration((f.end_ns or 0) - (f.start_ns or 0)),
-                'message_count': f.message_count,
-            } for f in files],
-            'custom_data': dict(self._custom_data) or None,
-            'ros_distro': ROS_DISTRO,
-        }
-        return meta
+        } for info in topics],
+        # rosbag2's own (file-level) compression is not used: MCAP chunks are compressed.
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': [f.path for f in files],
+        'files': [{
+            'path': f.path,
+            'starting_time': _start(f.start_ns or 0),
+            'duration': _duration((f.end_ns or 0) - (f.start_ns or 0)),
+            'message_count': f.message_count,
+        } for f in files],
+        'custom_data': dict(custom_data or {}) or None,
+        'ros_distro': ROS_DISTRO,
+    }
 
-    def _write_metadata_yaml(self):
-        doc = {'rosbag2_bagfile_information': self._bag_metadata(self._closed_files)}
-        atomic_write_text(self.directory / METADATA_FILE, yaml.safe_dump(doc, sort_keys=False))
+
+def rosbag2_record(topics: list[TopicInfo], stats: FileStats,
+                   custom_data: dict[str, str] | None = None) -> dict[str, str]:
+    """The 'rosbag2' metadata record that ends each file (rosbag2 reads the QoS version)."""
+    return {'serialized_metadata': _yaml_dump(bag_metadata(topics, [stats], custom_data)),
+            'ROS_DISTRO': ROS_DISTRO}
+
+
+def write_metadata_yaml(directory: Path, topics: list[TopicInfo], files: list[FileStats],
+                        custom_data: dict[str, str] | None = None, sync: bool = True) -> None:
+    doc = {'rosbag2_bagfile_information': bag_metadata(topics, files, custom_data)}
+    atomic_write_text(Path(directory) / METADATA_FILE, _yaml_dump(doc), sync)

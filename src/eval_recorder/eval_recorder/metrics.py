@@ -8,6 +8,8 @@
 - R or G = (U(J) − U(J^B)) / (Σ U(J*_t(t, t+δ]) − U(J^B)).
 - RMSE: at every executed sample in the window, against the plan in force then (the
   latest plan with stamp ≤ τ).
+- Conditioning: an indicator whose denominator is small against U is flagged (METHOD.md,
+  "Conditioning"); plan consistency: how well plans predict the executed position ahead.
 """
 from __future__ import annotations
 
@@ -15,8 +17,21 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from eco_common.crossing import crossing_time
 from eco_common.fuel import FuelModel, UtilityWeights
 from eco_common.trajectory import Trajectory
+
+# How R and G read, stated in every report (METHOD.md).
+DIRECTION = '1 = the promised gain was kept; higher = better'
+# Conditioning rule of METHOD.md: a single run's indicator is ill-conditioned when its
+# denominator |Σ U(J*) − U(J^B)| is below this share of |U(J^B)| ...
+CONDITION_SHARE = 0.02
+# ... and a cell of repeats when the mean denominator is below this many repeat standard
+# deviations of U(J).
+CONDITION_STD_FACTOR = 5.0
+# Plan consistency: how far ahead a plan's position is compared with the executed one.
+CONSISTENCY_HORIZON_S = 5.0
+SAME_TIME_S = 1e-6        # two samples closer in time than this are one instant
 
 
 class EvaluationError(ValueError):
@@ -91,30 +106,46 @@ class Tracking:
 class Indicator:
     name: str                 # 'R' or 'G'
     value: float | None
-    reason: str = ''
+    reason: str = ''          # why the value is undefined
+    ill_conditioned: str = ''  # why the value is not to be trusted (METHOD.md), else ''
+
+    def text(self, digits: int = 4) -> str:
+        """The indicator as every report shows it: never a bare number when flagged."""
+        if self.value is None:
+            return f'{self.name} undefined'
+        shown = f'{self.name} = {self.value:.{digits}f}'
+        return f'{shown} (ill-conditioned: {self.ill_conditioned})' if self.ill_conditioned \
+            else shown
 
 
-def crossing_time(t: np.ndarray, s: np.ndarray, target: float) -> float | None:
-    """First time s reaches `target`, linearly interpolated; None when it never does."""
-    if len(t) == 0:
-        return None
-    if s[0] >= target:
-        return float(t[0])
-    above = np.nonzero(s >= target)[0]
-    if len(above) == 0:
-        return None
-    i = int(above[0])
-    s0, s1 = s[i - 1], s[i]
-    frac = (target - s0) / (s1 - s0) if s1 != s0 else 1.0
-    return float(t[i - 1] + frac * (t[i] - t[i - 1]))
+@dataclass(frozen=True)
+class PlanConsistency:
+    """Plans made after t0, with no SPaT revision change until `horizon_s` later: the error
+    of their position prediction horizon_s ahead against the executed position."""
+    horizon_s: float
+    n: int
+    p95_m: float
+    max_m: float
+    worst_stamp: float      # planning time of the worst prediction (nan if none)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
 
 
 def cut_by_distance(traj: Trajectory, s_from: float, s_to: float) -> tuple[Trajectory, bool] | None:
-    """The part of `traj` between s_from and s_to; (part, reached_s_to) or None if empty."""
-    t_a = crossing_time(traj.t, traj.s, s_from)
+    """The part of `traj` between s_from and s_to; (part, reached_s_to) or None if empty.
+
+    Samples repeating the time before them to SAME_TIME_S (a window's end point, rounding)
+    are dropped for the
+    crossings: two samples on a line at one instant are not a stop on it."""
+    t, s = traj.t, traj.s
+    if len(t) > 1 and np.any(np.diff(t) <= SAME_TIME_S):
+        keep = np.r_[True, np.diff(t) > SAME_TIME_S]
+        t, s = t[keep], s[keep]
+    t_a = crossing_time(t, s, s_from)
     if t_a is None:
         return None
-    t_b = crossing_time(traj.t, traj.s, s_to)
+    t_b = crossing_time(t, s, s_to)
     complete = t_b is not None
     if t_b is None:
         t_b = traj.end_time
@@ -212,9 +243,43 @@ def tracking_errors(executed: Trajectory, plans: list[Trajectory], t_from: float
                     float(np.sqrt(np.mean(e_v ** 2))), float(np.max(np.abs(e_s))))
 
 
+def conditioning(u_benchmark: float, u_stitched: float) -> str:
+    """The single-run rule of METHOD.md: '' when well conditioned, else the reason."""
+    denominator = abs(u_stitched - u_benchmark)
+    share = denominator / abs(u_benchmark) if u_benchmark else math.inf
+    if share >= CONDITION_SHARE:
+        return ''
+    return (f'denominator |Σ U(J*) − U(J^B)| = {denominator:.3g} is {100 * share:.2g} % of '
+            f'|U(J^B)|, below {100 * CONDITION_SHARE:g} %: a 0.1 % jitter of U moves the '
+            f'indicator by {0.001 / share if share else math.inf:.2g}')
+
+
 def indicator(name: str, u_executed: float, u_benchmark: float, u_stitched: float) -> Indicator:
     denominator = u_stitched - u_benchmark
     if not math.isfinite(denominator) or abs(denominator) < 1e-9:
         return Indicator(name, None, 'the plans promise no gain over the benchmark '
                                      f'(Σ U(J*) − U(J^B) = {denominator:.3g})')
-    return Indicator(name, (u_executed - u_benchmark) / denominator)
+    return Indicator(name, (u_executed - u_benchmark) / denominator,
+                     ill_conditioned=conditioning(u_benchmark, u_stitched))
+
+
+def plan_consistency(executed: Trajectory, plans: list[Trajectory], t0: float,
+                     revision_at, horizon_s: float = CONSISTENCY_HORIZON_S) -> PlanConsistency:
+    """|s*_t(t + h) − s(t + h)| for every plan made at t ≥ t0 whose horizon and the executed
+    record reach t + h and under which the SPaT revision in force did not change until
+    t + h (`revision_at(time)` gives it); p95 and max over those plans."""
+    errors, stamps = [], []
+    t_last = float(executed.t[-1])
+    for plan in plans:
+        ahead = plan.stamp + horizon_s
+        if plan.stamp < t0 or ahead > t_last or ahead > plan.end_time:
+            continue
+        if revision_at(plan.stamp) != revision_at(ahead):
+            continue
+        errors.append(abs(float(plan.sample(ahead).s) - float(executed.sample(ahead).s)))
+        stamps.append(plan.stamp)
+    if not errors:
+        return PlanConsistency(horizon_s, 0, math.nan, math.nan, math.nan)
+    err = np.asarray(errors)
+    return PlanConsistency(horizon_s, len(err), float(np.percentile(err, 95)),
+                           float(err.max()), float(stamps[int(err.argmax())]))

@@ -2,7 +2,8 @@
 
 - plan_vs_actual.png: s(t) and v(t), executed vs every plan's first-δ segment and J^B;
 - time_space.png: s(t) with the signal phases at the stop line (from the SPaT in force
-  at each time) and each plan's full horizon;
+  at each time) and the full horizon of each plan made from t0 on (earlier plans were made
+  under provisional SPaT and would be read against phases that were not yet in force);
 - tracking_error.png: e_s and e_v against the plan in force.
 Times are relative to t0.
 """
@@ -98,8 +99,9 @@ def plot_time_space(r: RunReport, path: Path):
     t0 = r.executed.t_start
     ex = r.executed_traj
     fig, ax = plt.subplots(figsize=(9, 5.5))
-    plan_t, plan_s = _joined(r.plans, 't', 's')
-    ax.plot(plan_t - t0, plan_s, color='tab:orange', lw=0.5, alpha=0.35, label='plan horizons')
+    plan_t, plan_s = _joined([p for p in r.plans if p.stamp >= t0], 't', 's')
+    ax.plot(plan_t - t0, plan_s, color='tab:orange', lw=0.5, alpha=0.35,
+            label='plan horizons (plans made from t0 on)')
     ax.plot(ex.t - t0, ex.s, color='tab:blue', lw=1.8, label='executed J')
     stop_line = r.spat[-1][1].stop_line if r.spat else None
     if stop_line is not None:

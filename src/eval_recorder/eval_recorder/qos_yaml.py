@@ -3,10 +3,22 @@
 Jazzy writes policies as lower-case names ('keep_last', 'reliable', ...) and durations
 as {sec, nsec}, with RMW_DURATION_INFINITE as {sec: 9223372036, nsec: 854775807}. The
 channel metadata holds the list as a YAML string; metadata.yaml holds it as a list.
+Reading also accepts the pre-Jazzy integer form (history: 1), as rosbag2 does.
+
+For playback (`playback_profile`) the rules are those of `ros2 bag play`: discovery does
+not carry the history, so every recorded offer says `history: unknown, depth: 0`; the
+publisher gets keep-last PLAYBACK_DEPTH, the offered reliability and durability (so /spat
+stays transient-local), and deadline / lifespan / liveliness only where one was set
+(infinite is rclpy's 'unspecified').
 """
 from __future__ import annotations
 
 import yaml
+
+
+class QosYamlError(ValueError):
+    """A QoS profile entry (recorded offer or override file) that cannot be used."""
+
 
 QOS_KEYS = ('history', 'depth', 'reliability', 'durability', 'deadline', 'lifespan',
             'liveliness', 'liveliness_lease_duration', 'avoid_ros_namespace_conventions')
@@ -59,14 +71,63 @@ def dump_profiles(profiles: list[dict]) -> str:
 def load_profiles(text: str) -> list[dict]:
     if not text:
         return []
-    loaded = yaml.safe_load(text)
+    try:
+        loaded = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise QosYamlError(f'offered_qos_profiles is not valid YAML ({err})') from None
     if not isinstance(loaded, list):
-        raise ValueError('offered_qos_profiles is not a YAML sequence')
+        raise QosYamlError('offered_qos_profiles is not a YAML sequence')
     return loaded
 
 
-def dict_to_profile(entry: dict):
-    """One offered_qos_profiles entry back to an rclpy QoSProfile (for replay)."""
+# rmw_qos_profile_default.depth: the history rosbag2 gives a playback publisher, since
+# discovery does not carry the original history (recorded as 'unknown', depth 0).
+PLAYBACK_DEPTH = 10
+_DURATION_KEYS = ('deadline', 'lifespan', 'liveliness_lease_duration')
+# The policies that decide whether a publisher and a subscription match (history and
+# lifespan do not): offers that differ in one of them cannot be merged into one offer.
+_COMPATIBILITY = ('reliability', 'durability', 'deadline', 'liveliness',
+                  'liveliness_lease_duration')
+
+
+def _policy(enum, key: str, value, where: str):
+    """A policy from its Jazzy name ('best_effort') or its pre-Jazzy integer (2)."""
+    if isinstance(value, bool):
+        raise QosYamlError(f'{where}: {key} must be a policy name, not {value!r}')
+    try:
+        policy = enum(value) if isinstance(value, int) else enum[str(value).upper()]
+    except (KeyError, ValueError):
+        names = ', '.join(m.name.lower() for m in enum)
+        raise QosYamlError(f'{where}: {key} {value!r} is not one of {names}') from None
+    # 'unknown' is what discovery reports when it cannot tell: let the middleware choose.
+    return enum.SYSTEM_DEFAULT if policy.name == 'UNKNOWN' else policy
+
+
+def _duration_ns(value, key: str, where: str) -> int:
+    """{sec, nsec} in nanoseconds; infinity (and 'unset', 0) is 0, rclpy's 'unspecified'."""
+    if not isinstance(value, dict) or set(value) - {'sec', 'nsec'} or 'sec' not in value \
+            or 'nsec' not in value:
+        raise QosYamlError(f'{where}: {key} must be {{sec: S, nsec: N}}, got {value!r}')
+    try:
+        sec, nsec = int(value['sec']), int(value['nsec'])
+    except (TypeError, ValueError):
+        raise QosYamlError(f'{where}: {key} must hold integers, got {value!r}') from None
+    if sec < 0 or nsec < 0:
+        raise QosYamlError(f'{where}: {key} may not be negative')
+    if (sec, nsec) in _LEGACY_INFINITE:
+        return 0
+    ns = sec * 1_000_000_000 + nsec
+    return 0 if ns >= INFINITE_NS else ns
+
+
+def dict_to_profile(entry: dict, where: str = 'QoS profile'):
+    """One offered_qos_profiles (or override) entry as an rclpy QoSProfile.
+
+    Missing keys keep rclpy's defaults (an override file may give only some policies);
+    an unknown history, or none, is keep-last PLAYBACK_DEPTH; 'unknown' policies become
+    system_default and infinite durations 'unspecified', so the result is always a
+    profile rmw accepts.
+    """
     from rclpy.duration import Duration
     from rclpy.qos import (
         DurabilityPolicy,
@@ -76,25 +137,70 @@ def dict_to_profile(entry: dict):
         ReliabilityPolicy,
     )
 
-    def policy(enum, value):
-        try:
-            return enum[str(value).upper()]
-        except KeyError:
-            return enum.SYSTEM_DEFAULT
+    if not isinstance(entry, dict):
+        raise QosYamlError(f'{where}: expected a mapping of QoS policies, got {entry!r}')
+    unknown = sorted(set(entry) - set(QOS_KEYS))
+    if unknown:
+        raise QosYamlError(f'{where}: unexpected key {unknown[0]!r} (QoS keys: '
+                           f'{", ".join(QOS_KEYS)})')
+    kwargs = {}
+    for key, enum in (('reliability', ReliabilityPolicy), ('durability', DurabilityPolicy),
+                      ('liveliness', LivelinessPolicy)):
+        if key in entry:
+            kwargs[key] = _policy(enum, key, entry[key], where)
+    for key in _DURATION_KEYS:
+        if key in entry:
+            kwargs[key] = Duration(nanoseconds=_duration_ns(entry[key], key, where))
+    if 'avoid_ros_namespace_conventions' in entry:
+        kwargs['avoid_ros_namespace_conventions'] = bool(entry['avoid_ros_namespace_conventions'])
+    depth = entry.get('depth', 0)
+    if isinstance(depth, bool) or not isinstance(depth, int) or depth < 0:
+        raise QosYamlError(f'{where}: depth must be a non-negative integer, got {depth!r}')
+    history = _policy(HistoryPolicy, 'history', entry.get('history', 'unknown'), where)
+    if history == HistoryPolicy.KEEP_ALL:
+        return QoSProfile(history=history, **kwargs)
+    if history == HistoryPolicy.KEEP_LAST and depth > 0:
+        return QoSProfile(history=history, depth=depth, **kwargs)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=PLAYBACK_DEPTH, **kwargs)
 
-    def duration(d):
-        ns = int(d['sec']) * 1_000_000_000 + int(d['nsec'])
-        return Duration(nanoseconds=0 if ns >= INFINITE_NS else ns)
 
-    history = policy(HistoryPolicy, entry['history'])
-    return QoSProfile(
-        history=history,
-        depth=max(1, int(entry['depth'])) if history == HistoryPolicy.KEEP_LAST else 0,
-        reliability=policy(ReliabilityPolicy, entry['reliability']),
-        durability=policy(DurabilityPolicy, entry['durability']),
-        deadline=duration(entry['deadline']),
-        lifespan=duration(entry['lifespan']),
-        liveliness=policy(LivelinessPolicy, entry['liveliness']),
-        liveliness_lease_duration=duration(entry['liveliness_lease_duration']),
-        avoid_ros_namespace_conventions=bool(entry['avoid_ros_namespace_conventions']),
-    )
+def playback_profile(offers: list[dict], where: str = 'QoS profile'):
+    """The profile to publish a recorded topic with, as `ros2 bag play` chooses it.
+
+    No recorded offer: the default (reliable, volatile, keep-last 10). Offers that agree
+    on every policy that decides matching: the first one, with keep-last PLAYBACK_DEPTH
+    history (discovery never told us the original history). Offers that disagree: the
+    default again, with the reason as the second value (None otherwise).
+    """
+    from rclpy.qos import HistoryPolicy, QoSProfile
+
+    default = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=PLAYBACK_DEPTH)
+    if not offers:
+        return default, None
+    profiles = [dict_to_profile(o, f'{where} offer {i + 1}') for i, o in enumerate(offers)]
+
+    def key(p):
+        return tuple(int(getattr(p, k).nanoseconds) if k in _DURATION_KEYS
+                     else int(getattr(p, k)) for k in _COMPATIBILITY)
+    if any(key(p) != key(profiles[0]) for p in profiles[1:]):
+        return default, (f'{where}: the {len(profiles)} recorded publishers offered '
+                         'different QoS; publishing with the default (reliable, volatile)')
+    first = profiles[0]
+    first.history = HistoryPolicy.KEEP_LAST
+    first.depth = PLAYBACK_DEPTH
+    return first, None
+
+
+def load_overrides(path) -> dict:
+    """A `--qos-profile-overrides-path` file (rosbag2's format): topic -> QoSProfile."""
+    from pathlib import Path
+    try:
+        loaded = yaml.safe_load(Path(path).read_text())
+    except OSError as err:
+        raise QosYamlError(f'{path}: {err.strerror}') from None
+    except yaml.YAMLError as err:
+        raise QosYamlError(f'{path}: not valid YAML ({err})') from None
+    if not isinstance(loaded, dict):
+        raise QosYamlError(f'{path}: expected a mapping of topic names to QoS profiles')
+    return {str(topic): dict_to_profile(entry, f'{path}: {topic}')
+            for topic, entry in loaded.items()}

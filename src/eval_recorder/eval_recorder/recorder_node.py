@@ -9,6 +9,10 @@ Thin node over `recording.RecordingThread` and `mcap_bag.BagWriter`:
   not pay the executor's wait-set cost per message;
 - log_time is the receive time (rmw's reception stamp on wall time, the node clock under
   use_sim_time), publish_time the publisher's source timestamp.
+Shutdown: the first SIGINT/SIGTERM finishes the bag, later ones are ignored while it
+does (eco_common.shutdown), so a terminal Ctrl-C plus the supervisor's own SIGINT still
+leave an indexed run.mcap and a true metadata.yaml. A failed file (ENOSPC, EIO) is
+reported once on /rosout at ERROR, and the process then exits with WRITE_FAILED_EXIT.
 Stored with the bag: the test card (attachment card.yaml + metadata 'eco_card'), every
 parameter of this node and, when `parameters_file` is given, that file (metadata
 'eco_parameters' + attachment parameters.yaml).
@@ -23,13 +27,14 @@ from pathlib import Path
 import yaml
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, ParamSpec, declare_all
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from eval_recorder import qos_yaml
 from eval_recorder.mcap_bag import COMPRESSIONS, BagError, BagOptions, BagWriter, TopicInfo
 from eval_recorder.msg_definitions import DefinitionError, message_class, message_definition
-from eval_recorder.recording import RecordingThread, SequenceGaps
+from eval_recorder.recording import WRITE_FAILED_EXIT, RecordingThread, SequenceGaps
 
 
 def _existing_file_or_empty(value) -> str | None:
@@ -74,6 +79,10 @@ PARAMS = [
 ]
 
 
+# Longest the recorder's shutdown may take (drain, footer, metadata.yaml) before it exits.
+SHUTDOWN_TIMEOUT_S = 30.0
+
+
 def default_output_dir() -> str:
     stamp = dt.datetime.now(dt.UTC).strftime('%Y%m%dT%H%M%SZ')
     return str(Path('runs') / f'{stamp}-recording')
@@ -110,6 +119,8 @@ class EvalRecorderNode(Node):
         except (BagError, OSError, yaml.YAMLError) as err:
             raise ParameterError(f'cannot start recording in {out}: {err}') from err
         self.output_dir = out
+        self.exit_code = 0
+        self._failure_reported = False
         self.recording = RecordingThread(bag, self.cfg['max_queue'])
         self._subs: dict[str, object] = {}
         self._single_publisher: dict[str, bool] = {}
@@ -118,8 +129,12 @@ class EvalRecorderNode(Node):
         if self.cfg['can_log']:
             self.can_trace = self._start_can_trace(out)
         self._discover()
-        self.create_timer(self.cfg['discovery_period_s'], self._discover)
-        self.create_timer(5.0, self._report)
+        # Housekeeping runs on wall time: under use_sim_time a ROS-clock timer would stop
+        # (and discovery with it) whenever /clock does, e.g. before a replay starts.
+        wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.cfg['discovery_period_s'], self._discover, clock=wall)
+        self.create_timer(5.0, self._report, clock=wall)
+        self.create_timer(0.5, self._check_failure, clock=wall)
         self.get_logger().info(f'recording to {out} (topics: '
                                f'{", ".join(sorted(self.include)) or "all"})')
 
@@ -248,17 +263,35 @@ class EvalRecorderNode(Node):
             + (f', CAN frames {self.can_trace.frames}' if self.can_trace else '')
             + (f', write errors {s.write_errors} ({s.last_error})' if s.write_errors else ''))
 
+    def _check_failure(self):
+        failure = self.recording.failure
+        if failure and not self._failure_reported:
+            self._failure_reported = True
+            self.exit_code = WRITE_FAILED_EXIT
+            self.get_logger().error(f'recording failed: {failure}; messages are dropped from '
+                                    f'now on (recover the bag: eco-bag recover '
+                                    f'{self.output_dir})')
+
     def close(self):
         """Finish the bag (called by run_node on SIGINT/SIGTERM or shutdown)."""
-        for sub in list(self._subs.values()):
-            self.destroy_subscription(sub)
-        self._subs.clear()
-        if self.can_trace is not None:
-            self.can_trace.close()
-        self.recording.close()
+        try:
+            for sub in list(self._subs.values()):
+                self.destroy_subscription(sub)
+            self._subs.clear()
+            if self.can_trace is not None:
+                self.can_trace.close()
+        finally:
+            self.recording.close()  # the bag is finished even if the trace fails to close
         s = self.recording.stats
-        print(f'[eval_recorder] closed {self.output_dir}: written {s.written}, '
-              f'dropped {s.dropped_total}, files {self.recording.bag.files}', flush=True)
+        if s.failure:
+            self.exit_code = WRITE_FAILED_EXIT
+        text = (f'[eval_recorder] closed {self.output_dir}: written {s.written}, '
+                f'dropped {s.dropped_total}, files {self.recording.bag.files}'
+                + (f'; FAILED: {s.failure}' if s.failure else ''))
+        try:
+            print(text, flush=True)
+        except OSError:
+            pass  # stdout on the full disk
 
 
 DDS_PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
@@ -289,7 +322,7 @@ def use_recorder_dds_profile(env=os.environ) -> str | None:
 
 def main(args=None):
     use_recorder_dds_profile()
-    return run_node(lambda: EvalRecorderNode(), args)
+    return run_node(lambda: EvalRecorderNode(), args, shutdown_timeout_s=SHUTDOWN_TIMEOUT_S)
 
 
 if __name__ == '__main__':

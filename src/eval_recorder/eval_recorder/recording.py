@@ -3,10 +3,17 @@
 Subscription callbacks only append (topic, bytes, times) to the queue, so the executor
 never waits on compression or disk. The queue is bounded; a message that finds it full is
 dropped and counted per topic, never silently lost.
+
+A failure of the file itself (OSError: ENOSPC, EIO, ...) ends the writing: the thread
+keeps `failure` (errno name, file, message), tries to finish the file (footer, metadata)
+as far as the disk allows, and drops and counts every later message; the node reports
+it on /rosout and in its exit code. A bad single message (e.g. an unknown type) is
+counted in write_errors and does not stop the others.
 """
 from __future__ import annotations
 
 import collections
+import errno
 import threading
 from dataclasses import dataclass, field
 
@@ -47,6 +54,7 @@ class RecordingStats:
     last_error: str = ''
     max_queue: int = 0
     gaps: dict[str, SequenceGaps] = field(default_factory=dict)
+    failure: str = ''      # why writing stopped (the file failed), '' while it works
 
     @property
     def dropped_total(self) -> int:
@@ -63,7 +71,21 @@ class RecordingStats:
                 'dropped_by_topic': ','.join(f'{k}={v}' for k, v in sorted(self.dropped.items())),
                 'transport_gaps': str(self.transport_gaps),
                 'transport_gaps_by_topic': ','.join(
-                    f'{k}={g.missing}' for k, g in sorted(self.gaps.items()) if g.missing)}
+                    f'{k}={g.missing}' for k, g in sorted(self.gaps.items()) if g.missing),
+                'failure': self.failure}
+
+
+# Exit code of a recorder whose file failed (disk full, I/O error); documented in
+# docs/packages/eval_recorder.md and read by eco-run.
+WRITE_FAILED_EXIT = 3
+
+
+def describe_os_error(err: OSError, what: str) -> str:
+    """'ENOSPC (No space left on device) writing run.mcap in /runs/x' style text."""
+    name = errno.errorcode.get(err.errno, 'OSError') if err.errno else type(err).__name__
+    where = f' ({err.filename})' if err.filename else ''
+    return f'{name} ({err.strerror or err}) {what}{where}'
+
 
 
 class RecordingThread:
@@ -86,10 +108,14 @@ class RecordingThread:
         self._queue.append(None)
         self._wake.set()
 
+    @property
+    def failure(self) -> str:
+        return self.stats.failure
+
     def push(self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int):
         self.stats.received += 1
         depth = len(self._queue)
-        if depth >= self._max_queue:
+        if depth >= self._max_queue or self.stats.failure:
             self.stats.dropped[topic] = self.stats.dropped.get(topic, 0) + 1
             return
         if depth > self.stats.max_queue:
@@ -111,10 +137,15 @@ class RecordingThread:
             raise RuntimeError('bag writer did not finish within '
                                f'{timeout} s; {len(self._queue)} messages still queued')
 
+    def _fail(self, err: OSError, what: str):
+        if not self.stats.failure:
+            self.stats.failure = describe_os_error(err, what)
+            self.stats.last_error = self.stats.failure
+
     def _drain(self):
         queue = self._queue
         bag = self.bag
-        while queue:
+        while queue and not self.stats.failure:
             item = queue.popleft()
             try:
                 if item is None:
@@ -124,9 +155,16 @@ class RecordingThread:
                 else:
                     bag.write(*item)
                     self.stats.written += 1
+            except OSError as err:
+                self._fail(err, f'writing {bag.directory}')
             except Exception as err:  # noqa: BLE001 - a bad topic must not stop the others
                 self.stats.write_errors += 1
                 self.stats.last_error = f'{type(err).__name__}: {err}'
+        if self.stats.failure:
+            for item in queue:  # the file is gone: what is queued is lost, and counted
+                if item is not None and item[0] != '__metadata__':
+                    self.stats.dropped[item[0]] = self.stats.dropped.get(item[0], 0) + 1
+            queue.clear()
 
     def _run(self):
         try:
@@ -134,9 +172,22 @@ class RecordingThread:
                 self._wake.wait(0.1)
                 self._wake.clear()
                 self._drain()
-                self.bag.flush_if_due()
+                if not self.stats.failure:
+                    try:
+                        self.bag.flush_if_due()
+                    except OSError as err:
+                        self._fail(err, f'writing {self.bag.directory}')
             self._drain()
         finally:
-            self.bag.add_metadata('eco_recorder', self.stats.as_dict())
+            self._finish()
+
+    def _finish(self):
+        """Footer, summary and metadata.yaml; after a failure, as much as the disk takes."""
+        try:
+            if not self.stats.failure:
+                self.bag.add_metadata('eco_recorder', self.stats.as_dict())
             self.bag.close()
+        except OSError as err:
+            self._fail(err, f'finishing {self.bag.directory}')
+            self.bag.abandon()
 

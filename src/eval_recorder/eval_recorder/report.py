@@ -7,10 +7,12 @@ import json
 import math
 from pathlib import Path
 
-from eval_recorder.evaluate import RunReport
+from eval_recorder.evaluate import CONVENTIONS, RunReport
+from eval_recorder.metrics import DIRECTION
 
-COLUMNS = ('run', 'kind', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'R', 'G', 'RMSE_v', 'E', 'E^B',
-           'T_pass', 'T_pass^B', 'stops', 'stops^B', 'w1', 'w2', 'window_m', 'delta_s')
+COLUMNS = ('run', 'kind', 'convention', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'R', 'G',
+           'ill_conditioned', 'RMSE_v', 'E', 'E^B', 'T_pass', 'T_pass^B', 'stops', 'stops^B',
+           'w1', 'w2', 'window_m', 'delta_s', 'plan_p95_5s_m')
 
 
 def _num(value):
@@ -25,7 +27,10 @@ def report_dict(r: RunReport) -> dict:
         'run': r.run,
         'kind': r.kind,
         'kind_reason': r.kind_reason,
-        'indicators': {i.name: {'value': _num(i.value), 'reason': i.reason}
+        'convention': r.convention,
+        'direction': DIRECTION,
+        'indicators': {i.name: {'value': _num(i.value), 'reason': i.reason,
+                                'ill_conditioned': i.ill_conditioned}
                        for i in r.indicators},
         'utility': {'executed': r.executed.utility, 'benchmark': r.benchmark.utility,
                     'stitched_plan': r.stitched.utility},
@@ -43,28 +48,41 @@ def report_dict(r: RunReport) -> dict:
                                      'trajectory is cut by distance at s_start and s_end'}},
         'spat_revisions': r.spat_revisions,
         'n_plans': r.n_plans,
+        'plan_consistency': _consistency_dict(r),
         'planner_status': r.planner_status,
         'notes': r.notes,
     }
 
 
+def _consistency_dict(r: RunReport) -> dict | None:
+    if r.consistency is None:
+        return None
+    return {k: _num(v) if isinstance(v, float) else v for k, v in r.consistency.as_dict().items()}
+
+
 def table_row(r: RunReport) -> dict:
     ind = {i.name: _num(i.value) for i in r.indicators}
+    flagged = '; '.join(f'{i.name}: {i.ill_conditioned}' for i in r.indicators
+                        if i.ill_conditioned)
     return {
-        'run': r.run, 'kind': r.kind, 'U(J)': r.executed.utility, 'U(J^B)': r.benchmark.utility,
+        'run': r.run, 'kind': r.kind, 'convention': r.convention, 'U(J)': r.executed.utility,
+        'U(J^B)': r.benchmark.utility,
         'U(J*)': r.stitched.utility, 'RMSE_s': _num(r.tracking.rmse_s), 'R': ind.get('R'),
-        'G': ind.get('G'), 'RMSE_v': _num(r.tracking.rmse_v), 'E': r.executed.energy,
+        'G': ind.get('G'), 'ill_conditioned': flagged, 'RMSE_v': _num(r.tracking.rmse_v),
+        'E': r.executed.energy,
         'E^B': r.benchmark.energy, 'T_pass': r.executed.t_pass,
         'T_pass^B': r.benchmark.t_pass, 'stops': r.executed.stops,
         'stops^B': r.benchmark.stops, 'w1': r.config.weights.w_time,
         'w2': r.config.weights.w_fuel, 'window_m': f'{r.config.s_start:g}-{r.config.s_end:g}',
         'delta_s': _num(r.stitched.delta_median),
+        'plan_p95_5s_m': _num(r.consistency.p95_m) if r.consistency else None,
     }
 
 
 def format_value(value, digits: int = 4) -> str:
-    """A table cell: – for missing, floats to `digits` places (one place from 1000 on)."""
-    if value is None:
+    """A table cell: – for missing or non-finite, floats to `digits` places (one place from
+    1000 on). The one cell formatter of eco-eval, sweep and campaign tables."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return '–'
     if isinstance(value, float):
         return f'{value:.{digits}f}' if abs(value) < 1000 else f'{value:.1f}'
@@ -78,7 +96,7 @@ def markdown_table(reports: list[RunReport]) -> str:
     lines = [head, rule]
     for r in reports:
         row = table_row(r)
-        rg = ' / '.join(f'{i.name} = {format_value(_num(i.value))}' for i in r.indicators)
+        rg = ' / '.join(i.text() for i in r.indicators)
         lines.append('| ' + ' | '.join([
             Path(r.run).name or r.run, r.kind, format_value(row['U(J)']), format_value(row['U(J^B)']),
             format_value(row['U(J*)']), format_value(row['RMSE_s']), rg, format_value(row['RMSE_v']), format_value(row['E']),
@@ -86,11 +104,21 @@ def markdown_table(reports: list[RunReport]) -> str:
     return '\n'.join(lines) + '\n'
 
 
+def conventions_note(reports: list[RunReport]) -> str:
+    """The sentence every table carries: the convention(s) used and how R and G read."""
+    used = sorted({r.convention for r in reports})
+    described = '; '.join(f'`{name}`: {CONVENTIONS[name.split(" ")[0]].description}'
+                          for name in used)
+    return f'Convention {described}. R and G: {DIRECTION}.\n'
+
+
 def markdown_report(r: RunReport) -> str:
     d = report_dict(r)
     cfg = d['config']
-    lines = [f'# Evaluation of {r.run}', '', markdown_table([r]), '## What was used', '',
-             f'- indicator: {r.kind} ({r.kind_reason})',
+    lines = [f'# Evaluation of {r.run}', '', markdown_table([r]), conventions_note([r]),
+             '## What was used', '',
+             f'- evaluation convention: {r.convention}',
+             f'- indicator: {r.kind} ({r.kind_reason}); {DIRECTION}',
              f'- weights: w1 = {cfg["weights"]["w1"]}, w2 = {cfg["weights"]["w2"]}',
              '- fuel coefficients: ' + ', '.join(f'{k} = {v}' for k, v in
                                                  cfg['fuel_coefficients'].items()),
@@ -115,9 +143,18 @@ def markdown_report(r: RunReport) -> str:
              '', f'Tracking: position RMSE {format_value(_num(r.tracking.rmse_s))} m, speed RMSE '
              f'{format_value(_num(r.tracking.rmse_v))} m/s, max |e_s| '
              f'{format_value(_num(r.tracking.max_abs_e_s))} m over {len(r.tracking.t)} samples.', '']
+    c = r.consistency
+    if c is not None and c.n:
+        lines += [f'Plan consistency: {c.n} plans made after t0 with no SPaT revision change '
+                  f'in the next {c.horizon_s:g} s predict the executed position '
+                  f'{c.horizon_s:g} s ahead with p95 error {c.p95_m:.3f} m (max {c.max_m:.3f} m, '
+                  f'plan made at t0 + {c.worst_stamp - r.executed.t_start:.1f} s).', '']
     for i in r.indicators:
         if i.value is None:
             lines.append(f'{i.name} undefined: {i.reason}')
+        elif i.ill_conditioned:
+            lines.append(f'{i.name} is ill-conditioned (METHOD.md, "Conditioning"): '
+                         f'{i.ill_conditioned}.')
     if r.notes:
         lines += ['## Notes', ''] + [f'- {n}' for n in r.notes]
     return '\n'.join(lines) + '\n'
@@ -146,6 +183,7 @@ def write_combined(reports: list[RunReport], out_dir: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / 'combined.json', out_dir / 'combined.md', out_dir / 'combined.csv']
     paths[0].write_text(json.dumps([report_dict(r) for r in reports], indent=2) + '\n')
-    paths[1].write_text('# Combined evaluation\n\n' + markdown_table(reports))
+    paths[1].write_text('# Combined evaluation\n\n' + markdown_table(reports) + '\n'
+                        + conventions_note(reports))
     paths[2].write_text(csv_text(reports))
     return paths

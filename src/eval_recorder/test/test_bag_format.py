@@ -150,15 +150,40 @@ def test_split_by_duration(tmp_path):
     assert bag.files == ['run.mcap', 'run_1.mcap', 'run_2.mcap', 'run_3.mcap']
 
 
-def test_metadata_yaml_lists_only_closed_files_while_recording(tmp_path):
-    bag = BagWriter(tmp_path / 'bag', BagOptions(max_bag_size_bytes=50_000))
+def _listed(bag_dir: Path) -> dict:
+    return yaml.safe_load((bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+
+
+def test_metadata_yaml_stays_true_while_recording(tmp_path):
+    """Closed files, plus the open file with the messages of its complete chunks only."""
+    bag = BagWriter(tmp_path / 'bag', BagOptions(chunk_size=4096, flush_interval_s=0.0,
+                                                 metadata_interval_s=0.0))
     bag.add_topic(TopicInfo('/spat', 'std_msgs/msg/String'))
-    for i in range(3000):
+    assert _listed(tmp_path / 'bag')['files'][0]['message_count'] == 0
+    for i in range(1000):
         bag.write('/spat', serialize_message(String(data='x' * 40)), i * 1000, i * 1000)
-    listed = yaml.safe_load((tmp_path / 'bag' / 'metadata.yaml').read_text())[
-        'rosbag2_bagfile_information']['relative_file_paths']
-    assert listed == bag.files[:-1]
+    bag.flush_if_due()  # writes metadata.yaml (interval 0), no chunk flush (flush interval 0)
+    info = _listed(tmp_path / 'bag')
+    durable = bag.durable_message_count
+    assert 0 < durable < 1000  # the open chunk is not on disk yet, and is not counted
+    assert info['message_count'] == durable == info['files'][0]['message_count']
+    assert info['relative_file_paths'] == ['run.mcap']
+    assert info['topics_with_message_count'][0]['message_count'] == durable
+    # exactly that many messages are in the complete chunks of the file on disk
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Chunk, Message
+    from mcap.stream_reader import StreamReader, breakup_chunk
+    found = 0
+    with open(tmp_path / 'bag' / 'run.mcap', 'rb') as handle:
+        try:
+            for record in StreamReader(handle, emit_chunks=True).records:
+                if isinstance(record, Chunk):
+                    found += sum(isinstance(r, Message) for r in breakup_chunk(record))
+        except EndOfFile:
+            pass  # no footer yet: the file is still being written
+    assert found == durable
     bag.close()
+    assert _listed(tmp_path / 'bag')['message_count'] == 1000
 
 
 def test_bad_options_and_unknown_topics_are_refused(tmp_path):

@@ -114,7 +114,10 @@ def test_offset_execution_red_extension_and_combined_table(tmp_path, cruise_run)
     assert combined[0]['executed']['stops'] == 1
     for name in ('plan_vs_actual.png', 'time_space.png', 'tracking_error.png', 'report.md'):
         assert (out / 'extended' / name).stat().st_size > 1000
-    assert len((out / 'combined.md').read_text().splitlines()) == 2 + 2 + 3
+    combined_md = (out / 'combined.md').read_text()
+    # title, table (header, rule, 3 runs), the convention and direction sentence
+    assert len(combined_md.splitlines()) == 2 + 2 + 3 + 2
+    assert 'higher = better' in combined_md.splitlines()[-1]
 
 
 def test_baseline_run_replaces_the_regenerated_benchmark(tmp_path, cruise_run):

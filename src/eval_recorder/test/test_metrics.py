@@ -1,8 +1,6 @@
 """Evaluator cores on synthetic trajectories with hand-computed answers."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from eco_common.fuel import FuelModel, UtilityWeights
@@ -118,4 +116,3 @@ def test_trajectory_outside_window_is_an_error():
 
 def test_count_stops_hysteresis():
     assert M.count_stops(np.array([5, 0.05, 0.3, 0.05, 0.6, 0.0]), 0.1, 0.5) == 2
-    assert math.isclose(M.crossing_time(np.array([0, 1.0]), np.array([-1, 1.0]), 0.0), 0.5)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import importlib.util
+import os
 import pickle
 import re
 import signal
@@ -224,3 +225,52 @@ def _end_of_complete_records(path: Path) -> int:
             break
         pos += 9 + length
     return pos
+
+
+def _metadata_count(bag_dir: Path) -> int:
+    return yaml.safe_load((bag_dir / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']['message_count']
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+def test_second_signal_50_ms_later_still_leaves_an_indexed_bag(isolated_net, tmp_path, sig):
+    """A terminal Ctrl-C to the group plus launch's own SIGINT: the second lands in close()."""
+    out = tmp_path / 'twice'
+    recorder = start_recorder(isolated_net, out, '-p', 'topics:=[/vehicle/odom]',
+                              '-p', 'can_log:=true', '-p', 'can_interface:=udp_multicast')
+    publisher = isolated_net.popen(isolated_net.python(str(PUBLISHER), 'odom', '100000',
+                                                       '500'))
+    time.sleep(3.0)
+    os.killpg(recorder.pid, sig)
+    time.sleep(0.05)
+    os.killpg(recorder.pid, sig)
+    assert recorder.wait(30) == 0, (out.parent / f'{out.name}.err').read_text()[-2000:]
+    isolated_net.stop(publisher, signal.SIGINT)
+    with open(out / 'run.mcap', 'rb') as handle:  # the seeking (indexed) reader
+        reader = make_reader(handle)
+        summary = reader.get_summary()
+        count = summary.statistics.message_count
+        assert count > 200
+        assert sum(1 for _ in reader.iter_messages()) == count
+    assert _metadata_count(out) == count
+    check_structure(out)
+
+
+def test_metadata_yaml_counts_complete_chunks_while_recording(isolated_net, tmp_path):
+    """SIGKILL: metadata.yaml still lists run.mcap with what its complete chunks hold."""
+    out = tmp_path / 'live-meta'
+    recorder = start_recorder(isolated_net, out, '-p', 'topics:=[/vehicle/odom]',
+                              '-p', 'flush_interval_s:=0.2')
+    publisher = isolated_net.popen(isolated_net.python(str(PUBLISHER), 'odom', '100000',
+                                                       '200'))
+    time.sleep(4.0)
+    isolated_net.stop(recorder, signal.SIGKILL)
+    isolated_net.stop(publisher, signal.SIGINT)
+    meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['relative_file_paths'] == ['run.mcap']
+    records, _error = _linear_records(out / 'run.mcap')
+    from mcap.stream_reader import breakup_chunk
+    on_disk = sum(isinstance(r, Message) for c in records if isinstance(c, Chunk)
+                  for r in breakup_chunk(c))
+    # rewritten at most once a second: at most ~1.2 s of messages behind the file
+    assert on_disk - 300 <= meta['message_count'] <= on_disk and meta['message_count'] > 0

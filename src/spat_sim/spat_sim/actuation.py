@@ -14,7 +14,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from spat_sim.anchor import OdomSample, crossing_time
+from eco_common.crossing import crossing_between, reached
+from eco_common.errors import FieldError
+from eco_common.trajectory import OdomSample
+
 from spat_sim.signal_plan import ANY_RED, ExtensionOutlook, RedExtension, Timeline
 
 TRIGGER_MODES = ('distance', 'time', 'none')
@@ -27,11 +30,8 @@ DEFAULT_TRIGGER_DISTANCE_M = 50.0
 DEFAULT_TRIGGER_TIME_S = 25.0
 
 
-class ActuationError(ValueError):
-    def __init__(self, field: str, reason: str):
-        super().__init__(f'{field}: {reason}')
-        self.field = field
-        self.reason = reason
+class ActuationError(FieldError):
+    """A red extension setting is invalid; names the field and the reason."""
 
 
 @dataclass(frozen=True)
@@ -116,19 +116,19 @@ class RedExtensionActuator:
         if self.config.mode != 'distance' or not sample.valid:
             return None
         before, self._last = self._last, sample
-        if sample.s < self.trigger_s:
+        if not reached(sample.s, self.trigger_s):
             self._seen_before_trigger = True
             if self.config.repeat:
                 self._armed = True  # a new pass of the approach re-arms the trigger
             return None
-        if before is None or before.s >= self.trigger_s or not self._seen_before_trigger:
+        if before is None or reached(before.s, self.trigger_s) or not self._seen_before_trigger:
             if not self._seen_before_trigger:
                 self._armed = False  # first seen past the trigger point: it never fires
             return None
         if self.exhausted or not self._armed:
             return None
         self._armed = False  # with repeat, the next pass below the trigger point re-arms
-        return self._fire(crossing_time(before, sample, self.trigger_s), timeline)
+        return self._fire(crossing_between(before, sample, self.trigger_s), timeline)
 
     def _fire(self, when: float, timeline: Timeline) -> RedExtension:
         cycle = timeline.red_for(when)

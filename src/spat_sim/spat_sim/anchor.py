@@ -1,49 +1,16 @@
 """Where the signal cycle sits on the time axis: t0, the moment the vehicle crosses s = 0.
 
-ROS-free. Odometry arrives at 50 Hz or so; the crossing time between two samples is
-interpolated with the constant-acceleration motion the two speeds imply, which is exact
-for the bench's own vehicle model and good to well under a millisecond for a real one.
+ROS-free. Odometry arrives at 50 Hz or so; the crossing (eco_common.crossing) between two
+samples is interpolated with the constant-acceleration motion the two speeds imply, which
+is exact for the bench's own vehicle model and good to well under a millisecond for a
+real one.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from eco_common.crossing import crossing_between, reached
+from eco_common.trajectory import OdomSample
 
 STOPPED_SPEED = 0.05  # m/s; below this no arrival time can be predicted
-
-
-@dataclass(frozen=True)
-class OdomSample:
-    t: float  # ROS s
-    s: float  # m along the approach
-    v: float  # m/s
-
-    @property
-    def valid(self) -> bool:
-        return math.isfinite(self.t) and math.isfinite(self.s) and math.isfinite(self.v)
-
-
-def crossing_time(before: OdomSample, after: OdomSample, target: float) -> float:
-    """When the vehicle passed `target`, with before.s < target <= after.s.
-
-    Solves s(t) = before.s + v0 tau + a tau^2 / 2 with a = (v1 - v0) / dt; falls back to
-    linear interpolation of position when the speeds do not explain the positions (noise).
-    """
-    dt = after.t - before.t
-    if dt <= 0.0:
-        return after.t
-    gap = target - before.s
-    accel = (after.v - before.v) / dt
-    disc = before.v * before.v + 2.0 * accel * gap
-    tau = None
-    if disc >= 0.0:
-        denom = before.v + math.sqrt(disc)
-        if denom > 0.0:
-            tau = 2.0 * gap / denom  # the cancellation-free root of the quadratic
-    if tau is None or not 0.0 <= tau <= dt:
-        ds = after.s - before.s
-        tau = dt * gap / ds if ds > 0.0 else dt
-    return before.t + min(max(tau, 0.0), dt)
 
 
 class EntryAnchor:
@@ -73,9 +40,9 @@ class EntryAnchor:
         if self.fixed or not sample.valid:
             return False
         before, self._last = self._last, sample
-        if sample.s >= self.entry_s:
-            if before is not None and before.s < self.entry_s:
-                crossed = crossing_time(before, sample, self.entry_s)
+        if reached(sample.s, self.entry_s):
+            if before is not None and not reached(before.s, self.entry_s):
+                crossed = crossing_between(before, sample, self.entry_s)
             elif sample.v > STOPPED_SPEED:
                 # Started inside the zone: back-extrapolate at the current speed.
                 crossed = sample.t - (sample.s - self.entry_s) / sample.v

@@ -12,14 +12,12 @@ import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+from eco_common.errors import FieldError
 from eco_common.spat_codec import SignalGroup, SpatDocument
 
 
-class ChannelError(ValueError):
-    def __init__(self, field: str, reason: str):
-        super().__init__(f'{field}: {reason}')
-        self.field = field
-        self.reason = reason
+class ChannelError(FieldError):
+    """A V2X channel setting is invalid; names the field and the reason."""
 
 
 @dataclass(frozen=True)

@@ -10,9 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from eco_common.spat_codec import SpatDocument
+from eco_common.trajectory import OdomSample
 
 from spat_sim.actuation import ExtensionConfig, RedExtensionActuator
-from spat_sim.anchor import EntryAnchor, OdomSample
+from spat_sim.anchor import EntryAnchor
 from spat_sim.signal_plan import RedExtension, SignalPlan, Timeline, schedule
 
 ANCHOR_MODES = ('vehicle_entry', 'absolute')
@@ -60,10 +61,6 @@ class SpatGenerator:
         self._key = self._plan_key(start_time)
         self.changes: list[Change] = []
 
-    @property
-    def anchor_fixed(self) -> bool:
-        return self.config.anchor_mode == 'absolute' or self.entry.fixed
-
     def on_odom(self, sample: OdomSample) -> None:
         if self.config.anchor_mode == 'vehicle_entry' and self.entry.on_odom(sample):
             self.timeline = self.timeline.reanchored(self.entry.anchor)
@@ -75,12 +72,17 @@ class SpatGenerator:
         else:
             self._note(sample.t, 'extension outlook changed')
 
-    def document(self, now: float) -> SpatDocument:
-        """The document generated at `now` (before any channel degradation)."""
+    def advance(self, now: float) -> None:
+        """Bring the signal to `now`: fire a time-triggered extension that is due (what
+        `document` does first; the ground truth needs only this, not the document)."""
         ext = self.actuator.on_time(now, self.timeline)
         if ext is not None:
             self._apply(ext, now)
         self._note(now, 'extension outlook changed')
+
+    def document(self, now: float) -> SpatDocument:
+        """The document generated at `now` (before any channel degradation)."""
+        self.advance(now)
         return schedule(self.timeline, now, self.revision,
                         self.actuator.outlook(self.timeline, now), self.config.horizon_cycles)
 

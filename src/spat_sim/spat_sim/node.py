@@ -10,6 +10,7 @@ from eco_common.node_main import run_node
 from eco_common.params import ParameterError, ParamSpec, declare_all
 from eco_common.time_util import to_sec
 from eco_common.topics import ODOM, SPAT, qos_for
+from eco_common.trajectory import OdomSample
 from nav_msgs.msg import Odometry
 from rclpy.exceptions import (
     InvalidParameterTypeException,
@@ -24,20 +25,14 @@ from spat_sim.actuation import (
     DEFAULT_TRIGGER_DISTANCE_M,
     DEFAULT_TRIGGER_TIME_S,
     TRIGGER_MODES,
-    ActuationError,
-    ExtensionConfig,
 )
-from spat_sim.anchor import OdomSample
-from spat_sim.degradation import ChannelConfig, ChannelError, V2xChannel
-from spat_sim.generator import ANCHOR_MODES, GeneratorConfig, SpatGenerator
-from spat_sim.plan_file import PlanFileError, load_plan
+from spat_sim.factory import CONFIG_ERRORS, channel_config, make_spat_core
+from spat_sim.generator import ANCHOR_MODES
 from spat_sim.signal_plan import (
     REFERENCE_GREEN_S,
     REFERENCE_RED_S,
     REFERENCE_STOP_LINE,
     REFERENCE_YELLOW_S,
-    PlanError,
-    SignalPlan,
 )
 
 NODE_NAME = 'spat_sim_node'
@@ -104,23 +99,6 @@ PARAMS = (
 )
 
 
-def _channel_config(values: dict) -> ChannelConfig:
-    return ChannelConfig(latency_s=values['latency_s'],
-                         latency_jitter_s=values['latency_jitter_s'],
-                         loss_probability=values['loss_probability'],
-                         likely_end_noise_s=values['likely_end_noise_s'],
-                         stale_after_s=values['stale_after_s'], seed=values['seed'])
-
-
-def _plan(values: dict) -> SignalPlan:
-    if values['plan_file']:
-        return load_plan(values['plan_file'])
-    return SignalPlan(red_s=values['red_s'], yellow_s=values['yellow_s'],
-                      green_s=values['green_s'], red_offset_s=values['red_offset'],
-                      intersection_id=values['intersection_id'], group_id=values['group_id'],
-                      stop_line=values['stop_line'])
-
-
 class SpatSimNode(Node):
     def __init__(self, **node_kwargs):
         super().__init__(NODE_NAME, **node_kwargs)
@@ -134,23 +112,11 @@ class SpatSimNode(Node):
         v = self.values
         now = self._now()
         try:
-            plan = _plan(v)
-            extension = ExtensionConfig(mode=v['trigger_mode'],
-                                        red_extension_s=v['red_extension_s'],
-                                        max_extension_s=v['max_extension_s'],
-                                        trigger_distance_m=v['trigger_distance_m'],
-                                        trigger_time_s=v['trigger_time_s'],
-                                        repeat=v['extension_repeat'])
-            gen_config = GeneratorConfig(
-                anchor_mode=v['anchor'], cycle_start=v['cycle_start'],
-                anchor_tolerance_s=v['anchor_tolerance_s'],
-                provisional_anchor_tolerance_s=v['provisional_anchor_tolerance_s'],
-                horizon_cycles=v['horizon_cycles'])
-            self.channel = V2xChannel(_channel_config(v), now)
-        except (PlanError, PlanFileError, ActuationError, ChannelError, ValueError) as err:
+            core = make_spat_core(v, now)
+        except CONFIG_ERRORS as err:
             raise ParameterError(f'invalid parameters: {err}') from None
-        self.generator = SpatGenerator(plan, extension, gen_config, now)
-        self.channel.stale = v['stale']
+        self.generator, self.channel = core.generator, core.channel
+        plan = self.generator.plan
         self.published = 0
         self._reported_changes = 0
         self._delivery_timer = None
@@ -221,7 +187,7 @@ class SpatSimNode(Node):
             return
         self.values.update(changed)
         self.channel.stale = self.values['stale']
-        self.channel.reconfigure(_channel_config(self.values))
+        self.channel.reconfigure(channel_config(self.values))
         self.get_logger().info(f'V2X degradation changed: {changed}')
 
 

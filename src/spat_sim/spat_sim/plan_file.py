@@ -16,6 +16,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import yaml
+from eco_common.errors import FieldError
 
 from spat_sim.signal_plan import PlanError, SignalPlan
 
@@ -24,14 +25,13 @@ REQUIRED = ('red_s', 'yellow_s', 'green_s')
 OPTIONAL = ('red_offset_s', 'intersection_id', 'group_id', 'stop_line')
 
 
-class PlanFileError(ValueError):
+class PlanFileError(FieldError):
     """A plan file is unreadable or invalid; names the file, the field and the reason."""
 
     def __init__(self, source: str, field: str, reason: str):
-        super().__init__(f'{source}: {field}: {reason}')
+        super().__init__(field, reason)
+        self.args = (f'{source}: {self}',)
         self.source = source
-        self.field = field
-        self.reason = reason
 
 
 def plan_from_mapping(obj, source: str = 'plan') -> SignalPlan:

@@ -10,10 +10,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from eco_common.errors import FieldError
 from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument
 
 RED, GREEN, YELLOW = 'red', 'green', 'yellow'
-PHASE_ORDER = (RED, GREEN, YELLOW)
 
 # Reference plan: NGSIM Peachtree Street (METHOD.md), a 93.1 s cycle.
 REFERENCE_RED_S = 34.8
@@ -22,13 +22,8 @@ REFERENCE_GREEN_S = 55.1
 REFERENCE_STOP_LINE = 160.0
 
 
-class PlanError(ValueError):
+class PlanError(FieldError):
     """A signal plan value is invalid; names the field and the reason."""
-
-    def __init__(self, field: str, reason: str):
-        super().__init__(f'{field}: {reason}')
-        self.field = field
-        self.reason = reason
 
 
 def _finite(name: str, value) -> float:

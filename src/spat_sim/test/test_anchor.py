@@ -1,8 +1,12 @@
-"""t0 from odometry: crossing interpolation to the millisecond, provisional and fixed anchor."""
+"""t0 from odometry: provisional and fixed anchor, the crossing to the millisecond.
+
+The crossing interpolation itself is tested in eco_common/test/test_crossing.py.
+"""
 from __future__ import annotations
 
 import pytest
-from spat_sim.anchor import EntryAnchor, OdomSample, crossing_time
+from eco_common.trajectory import OdomSample
+from spat_sim.anchor import EntryAnchor
 
 MS = 0.001
 
@@ -17,25 +21,6 @@ def drive(t_start, s_start, v, a=0.0, dt=0.02, until_s=5.0):
         if s >= until_s:
             return out
         k += 1
-
-
-@pytest.mark.parametrize('v, a', [(5.0, 0.0), (5.0, 1.5), (8.0, -2.0), (0.5, 0.8)])
-def test_crossing_time_is_exact_for_constant_acceleration(v, a):
-    dt = 0.02
-    s0 = -0.6 * v * dt
-    before = OdomSample(10.0, s0, v)
-    after = OdomSample(10.0 + dt, s0 + v * dt + 0.5 * a * dt * dt, v + a * dt)
-    assert after.s > 0.0
-    tc = crossing_time(before, after, 0.0)
-    # Position at tc from the true motion must be 0.
-    tau = tc - before.t
-    assert s0 + v * tau + 0.5 * a * tau * tau == pytest.approx(0.0, abs=1e-9)
-
-
-def test_crossing_time_falls_back_to_position_interpolation_on_inconsistent_samples():
-    before, after = OdomSample(1.0, -0.1, 0.0), OdomSample(1.1, 0.1, 0.0)  # speeds say "stopped"
-    assert crossing_time(before, after, 0.0) == pytest.approx(1.05)
-    assert crossing_time(after, after, 0.0) == after.t  # degenerate: no time elapsed
 
 
 def test_provisional_anchor_is_the_predicted_crossing():

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 from eco_common.spat_codec import decode, encode
+from eco_common.trajectory import OdomSample
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from spat_sim.actuation import ActuationError, ExtensionConfig
-from spat_sim.anchor import OdomSample
 from spat_sim.generator import GeneratorConfig, SpatGenerator
 from spat_sim.signal_plan import SignalPlan
 
@@ -45,6 +45,14 @@ def red_of(doc, t):
     ev = doc.group().event_at(t)
     assert ev is not None and ev.state == 'red'
     return ev
+
+
+def test_a_sample_on_the_trigger_point_fires_at_its_own_time():
+    """eco_common.crossing: a sample that has reached the point (to 1 µm) fires."""
+    gen = make()
+    gen.on_odom(OdomSample(START, 109.9, 5.0))
+    gen.on_odom(OdomSample(START + 0.02, 110.0 - 1e-7, 5.0))   # 160 - 50, to rounding
+    assert [f.trigger_time for f in gen.actuator.fired] == [START + 0.02]
 
 
 def test_distance_trigger_fires_once_at_the_interpolated_moment():

@@ -5,8 +5,8 @@ from pathlib import Path
 
 import pytest
 import yaml
+from eco_common.trajectory import OdomSample
 from spat_sim.actuation import ExtensionConfig
-from spat_sim.anchor import OdomSample
 from spat_sim.generator import GeneratorConfig, SpatGenerator
 from spat_sim.offline import OfflineSpat
 from spat_sim.plan_file import PlanFileError, load_plan, plan_from_mapping

@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from eco_common.crossing import crossing_time, reached
 from eco_common.fuel import FuelModel
 from eco_common.trajectory import EgoState, Trajectory
 
@@ -231,13 +232,9 @@ def _arrival_key(t: OcpTargets, shift: int, n: int) -> tuple:
 
 
 def _crossing(t, s, v, stop_line) -> tuple[float | None, float | None]:
-    """When and how fast the plan passes the stop line (None when it does not)."""
-    if s[0] > stop_line:
+    """When and how fast the plan passes the stop line (None when it does not, or when it
+    starts beyond it); a planned arrival that waits on the line passes when it leaves."""
+    when = None if not reached(stop_line, s[0]) else crossing_time(t, s, stop_line, v)
+    if when is None:
         return None, None
-    beyond = np.nonzero(s > stop_line + 1e-6)[0]
-    if len(beyond) == 0:
-        return None, None
-    i = int(beyond[0])
-    # the last sample at the line (a planned arrival lands on it exactly)
-    at_line = i - 1
-    return float(t[at_line]), float(v[at_line])
+    return when, float(np.interp(when, t, v))

@@ -2,25 +2,30 @@
 
     eco-sweep --planners optimization analytical --red-extension 0 2 4 6 --seeds 20
     eco-sweep --delay 0 0.1 0.2 0.3 --seeds 10 --out runs/sweep-delay
+    eco-sweep --red-extension 0 4 --seeds 5 --backend ray [--address ray://head:10001]
 
-Writes sweep.json, sweep.md, sweep.csv and sweep_indicators.png to --out. Each run is a
-lockstep simulation (eval_recorder.lockstep) of the card (--card, default: the default
-card) with the planner, the grid value and the seed set; rows depend only on that, so a
-sweep is repeatable whatever the worker count. Exit 0 when every run was evaluated, 1 when
-some were not (their rows say why), 2 on bad options.
+Writes rows.parquet (one row per run), summary.md/.csv/.parquet (per cell: mean, std and
+95 % CI), differences.csv (planner differences), sweep.json and sweep_indicators.png to
+--out. Each run is a lockstep simulation (eco_bringup.sim.lockstep) of the card (--card,
+default: the default card) with the planner, the grid value and the seed set; rows depend
+only on that, so a sweep gives the same rows on every backend and worker count. Run the
+same command again after an interruption: finished rows are kept and skipped. Exit 0 when
+every run was evaluated, 1 when some were not (their rows say why), 2 on bad options.
 """
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import sys
-import time
 from pathlib import Path
 
 import yaml
 
-from eval_recorder import sweep as S
-from eval_recorder.lockstep_card import CardSectionError, load_card_file, resolve_card, set_path
+from eco_bringup import ladders
+from eco_bringup.card import Card, read_yaml
+from eco_bringup.schema import CardError, set_path
+from eco_bringup.sim import runner
+from eco_bringup.sim import sweep as S
+from eco_bringup.sim.lockstep import LockstepConfig
 
 # Named grids: option -> (card path, label). --grid PATH V... covers any other card key.
 NAMED_GRIDS = {
@@ -56,13 +61,24 @@ def build_parser() -> argparse.ArgumentParser:
                    help='any card path and its values, e.g. --grid scenario.v2x.noise_s 0 0.5 1')
     p.add_argument('--seeds', type=int, default=10, help='runs per cell (default 10)')
     p.add_argument('--seed-base', type=int, default=1, help='first seed (default 1)')
-    p.add_argument('--disturbance', choices=sorted(S.DISTURBANCE_PRESETS), default='light',
-                   help='internal disturbance preset, the eco_bringup robustness ladder '
-                        '(default light: with none every seed is the same run)')
-    p.add_argument('--workers', type=int, default=2, help='worker processes (default 2)')
-    p.add_argument('--out', default='sweep', help='output directory (default ./sweep)')
-    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+    p.add_argument('--disturbance', choices=list(ladders.steps()), default='light',
+                   help='internal disturbance step of a ladder (config/ladders.yaml; default '
+                        'light: with none every seed is the same run)')
+    add_backend_options(p)
+    p.add_argument('--out', default='sweep', help='output directory (default ./sweep); an '
+                   'existing one is resumed (finished rows skipped)')
     return p
+
+
+def add_backend_options(p: argparse.ArgumentParser) -> None:
+    """--backend, --address, --workers, --no-progress: shared with eco-campaign --lockstep."""
+    p.add_argument('--backend', choices=runner.BACKENDS, default='local',
+                   help='local processes (default, no Ray needed) or Ray (make setup-ray)')
+    p.add_argument('--address', help='an existing Ray cluster (ray.init address, e.g. '
+                   'ray://head:10001 or auto); default: a local Ray with --workers CPUs')
+    p.add_argument('--workers', type=int, default=2, help='worker processes / local Ray CPUs '
+                   '(default 2)')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
 
 
 def _axis(args) -> S.SweepAxis | None:
@@ -83,77 +99,22 @@ def _axis(args) -> S.SweepAxis | None:
 
 
 def base_card(args) -> dict:
-    card = load_card_file(args.card) if args.card else {}
-    for key, value in S.DISTURBANCE_PRESETS[args.disturbance].items():
-        set_path(card, f'vehicle.disturbance.{key}', value)
+    card = read_yaml(args.card) if args.card else {}
+    for key, value in ladders.step(args.disturbance).items():
+        set_path(card, key, value, Card)
     for key, value in args.overrides:
-        set_path(card, key, value)
-    resolve_card(card)  # fail now, on the options, not in every worker
+        set_path(card, key, value, Card)
+    LockstepConfig.from_card(card)  # fail now, on the options, not in every worker
     return card
 
 
-def run_jobs(jobs: list[S.SweepJob], workers: int, progress: bool) -> list[dict]:
-    rows: list[dict | None] = [None] * len(jobs)
-    bar = _progress(len(jobs), progress)
-    try:
-        if workers <= 1:
-            for job in jobs:
-                index, row = S.run_job(job)
-                rows[index] = row
-                bar.advance(row)
-        else:
-            # fork: the workers inherit the imported cores (casadi, numpy) instead of
-            # importing them again; the pool is created before the progress thread starts
-            ctx = multiprocessing.get_context('fork')
-            with ctx.Pool(workers) as pool:
-                bar.start()
-                for index, row in pool.imap_unordered(S.run_job, jobs):
-                    rows[index] = row
-                    bar.advance(row)
-    finally:
-        bar.stop()
-    return [r for r in rows if r is not None]
-
-
-class _Bar:
-    """A rich progress bar (or nothing): one step per finished run."""
-
-    def __init__(self, total: int, enabled: bool):
-        self.progress = None
-        if enabled:
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-            self.progress = Progress(TextColumn('lockstep runs'), BarColumn(),
-                                     MofNCompleteColumn(), TimeElapsedColumn(),
-                                     TimeRemainingColumn(), TextColumn('{task.description}'),
-                                     transient=False)
-            self.task = self.progress.add_task('', total=total)
-        self._started = False
-
-    def start(self):
-        if self.progress is not None and not self._started:
-            self.progress.start()
-            self._started = True
-
-    def advance(self, row: dict):
-        self.start()
-        if self.progress is not None:
-            last = f"{row['planner']} {row['value']} seed {row['seed']}"
-            self.progress.update(self.task, advance=1, description=last)
-
-    def stop(self):
-        if self.progress is not None and self._started:
-            self.progress.stop()
-
-
-def _progress(total: int, enabled: bool) -> _Bar:
-    return _Bar(total, enabled)
+def run_sweep(jobs: list[S.SweepJob], out: Path, opts) -> tuple[list[dict], int, float]:
+    """Run (or resume) the jobs on the chosen backend; rows in job order."""
+    return runner.run_all(
+        S.run_job, jobs, out, backend=opts.backend, workers=opts.workers,
+        address=opts.address, progress=not opts.no_progress, columns=S.ROW_COLUMNS,
+        describe=lambda r: ' '.join(str(x) for x in (r['test'], r['planner'], r['value'],
+                                                     f"seed {r['seed']}") if x not in ('', None)))
 
 
 def main(args=None) -> int:
@@ -164,7 +125,7 @@ def main(args=None) -> int:
     try:
         axis = _axis(opts)
         card = base_card(opts)
-    except (ValueError, CardSectionError, OSError, yaml.YAMLError) as err:
+    except (ValueError, CardError, OSError, yaml.YAMLError) as err:
         print(f'eco-sweep: {err}', file=sys.stderr)
         return 2
     if opts.disturbance == 'none' and opts.seeds > 1 and not _has_random(card):
@@ -174,28 +135,23 @@ def main(args=None) -> int:
     jobs = S.build_jobs(card, opts.planners, axis, seeds)
     try:
         check_cells(jobs)
-    except (ValueError, CardSectionError) as err:
+    except (ValueError, CardError) as err:
         print(f'eco-sweep: {err}', file=sys.stderr)
         return 2
-    started = time.perf_counter()
-    rows = run_jobs(jobs, opts.workers, progress=not opts.no_progress)
+    out = Path(opts.out)
+    try:
+        rows, skipped, wall = run_sweep(jobs, out, opts)
+    except runner.BackendError as err:
+        print(f'eco-sweep: {err}', file=sys.stderr)
+        return 2
     parameter = axis.name if axis is not None else '(none)'
-    cells = S.aggregate(rows, parameter)
     meta = {'planners': opts.planners, 'parameter': parameter,
             'card_path': axis.path if axis is not None else None,
             'values': list(axis.values) if axis is not None else [None], 'seeds': seeds,
             'disturbance': opts.disturbance, 'overrides': dict(opts.overrides),
-            'card': opts.card, 'workers': opts.workers,
-            'wall_time_s': time.perf_counter() - started}
-    paths = S.write_outputs(Path(opts.out), meta, rows, cells)
-    print(S.cell_table(cells), end='')
-    for path in paths:
-        print(f'wrote {path}')
-    failed = [r for r in rows if r['error'] or r['R'] is None and r['G'] is None]
-    for r in failed:
-        print(f"eco-sweep: {r['planner']} {r['value']} seed {r['seed']}: "
-              f"{r['error'] or 'indicator undefined'}", file=sys.stderr)
-    return 1 if failed else 0
+            'card': opts.card, 'workers': opts.workers, 'backend': opts.backend,
+            'address': opts.address, 'skipped': skipped, 'wall_time_s': wall}
+    return 1 if S.finish(out, meta, rows, 'eco-sweep') else 0
 
 
 def check_cells(jobs: list[S.SweepJob]) -> None:
@@ -203,7 +159,6 @@ def check_cells(jobs: list[S.SweepJob]) -> None:
     error (exit 2), not a column of failed rows."""
     from eco_planner_pkg.registry import UnknownPlannerError, planner_class
 
-    from eval_recorder.lockstep import LockstepConfig
 
     seen = set()
     for job in jobs:
@@ -219,8 +174,8 @@ def check_cells(jobs: list[S.SweepJob]) -> None:
 
 
 def _has_random(card: dict) -> bool:
-    v2x = resolve_card(card)['scenario']['v2x']
-    return any(float(v2x[k]) > 0 for k in ('loss', 'noise_s', 'latency_jitter_s'))
+    v2x = LockstepConfig.from_card(card).card.scenario.v2x
+    return v2x.loss > 0 or v2x.noise_s > 0 or v2x.latency_jitter_s > 0
 
 
 if __name__ == '__main__':

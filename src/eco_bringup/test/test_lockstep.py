@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 import pytest
-from eco_control_pkg.controller import Mode
-from eval_recorder.lockstep import (
+from eco_bringup.schema import CardError
+from eco_bringup.sim.lockstep import (
     START_TIME_S,
     LockstepConfig,
     crossed_on_green,
@@ -17,8 +17,8 @@ from eval_recorder.lockstep import (
     run_lockstep,
     tracking_bound_m,
 )
-from eval_recorder.lockstep_card import CardSectionError
-from eval_recorder.sweep_cli import main as sweep_main
+from eco_bringup.sim.sweep_cli import main as sweep_main
+from eco_control_pkg.controller import Mode
 
 RED_S = 34.8
 
@@ -130,18 +130,19 @@ def test_analytical_planner_completes():
 
 
 def test_card_sections_are_checked():
-    with pytest.raises(CardSectionError, match='scenario.red_extention'):
+    with pytest.raises(CardError, match='scenario.red_extention'):
         LockstepConfig.from_card({'scenario': {'red_extention': {'seconds': 2.0}}})
-    with pytest.raises(CardSectionError, match='planner.params.continuity.enabeld'):
+    with pytest.raises(CardError, match='planner.params.continuity.enabeld'):
         LockstepConfig.from_card({'planner': {'params': {'continuity.enabeld': False}}})
     off = LockstepConfig.from_card({'planner': {'params': {'continuity.enabled': False}}})
-    assert off.planner_node.continuity.enabled is False
-    with pytest.raises(CardSectionError, match='planner.params.replan_perod'):
+    assert off.params['planner']['continuity.enabled'] is False
+    with pytest.raises(CardError, match='planner.params.replan_perod'):
         LockstepConfig.from_card({'planner': {'params': {'replan_perod': 0.2}}})
     cfg = LockstepConfig.from_card({'vehicle': {'disturbance': {'actuator_lag_s': 0.3}}},
                                    {'run.seed': 5, 'planner.plugin_params.horizon_steps': 300})
-    assert cfg.seed == 5 and cfg.planner_params['horizon_steps'] == 300
-    assert cfg.disturbances.throttle_tau_s == pytest.approx(0.25 + 0.3)  # added, as eco-run
+    assert cfg.seed == 5 and cfg.params['planner']['optimization.horizon_steps'] == 300
+    # the card's lag is added to the vehicle's own, as eco-run does
+    assert cfg.params['ecu']['disturbances.throttle_tau_s'] == pytest.approx(0.25 + 0.3)
 
 
 def test_tiny_sweep_writes_its_files_with_the_aggregate_rows(tmp_path, capsys):
@@ -156,13 +157,16 @@ def test_tiny_sweep_writes_its_files_with_the_aggregate_rows(tmp_path, capsys):
     assert set(cells) == {'optimization', 'analytical'}
     for cell in cells.values():
         assert cell['indicator'] == 'G' and cell['n'] == 2 and cell['n_defined'] == 2
-        assert abs(cell['mean'] - 1.0) < 0.05 and cell['std'] >= 0.0
+        assert abs(cell['ind_mean'] - 1.0) < 0.05 and cell['ind_std'] >= 0.0
         assert cell['p5'] <= cell['p50'] <= cell['p95']
-    with open(out / 'sweep.csv', newline='') as handle:
+        assert cell['ind_ci_low'] <= cell['ind_mean'] <= cell['ind_ci_high']
+    with open(out / 'summary.csv', newline='') as handle:
         rows = list(csv.DictReader(handle))
-    assert len(rows) == 4 and all(r['G'] and r['U(J^B)'] and r['RMSE_s'] for r in rows)
-    text = (out / 'sweep.md').read_text()
-    assert 'E[G]' in text and '| optimization |' in text and '| analytical |' in text
+    assert len(rows) == 2 and all(r['ind_mean'] and r['U(J^B)_mean'] and r['RMSE_s_mean']
+                                  for r in rows)
+    text = (out / 'summary.md').read_text()
+    assert 'G = ' in text and '| optimization |' in text and '| analytical |' in text
+    assert (out / 'rows.parquet').is_file()
     assert (out / 'sweep_indicators.png').stat().st_size > 5000
 
 

@@ -1,5 +1,8 @@
 """Closed-loop acceptance of the tracker core against the dbw_can_bridge vehicle model (no ROS).
 
+Here, not in eco_control_pkg: the plans come from the real planners, and the tracker
+package does not import the planner (docs/ARCHITECTURE.md, package DAG).
+
 Plans: the optimization planner's nominal scenario-1 plan (0 m at 5 m/s as the 34.8 s red
 begins; it arrives at the stop line at 34.8 s with 10 m/s), and the stop-and-go planner's
 plan of the same scenario for the planned red stop. Both are made once at t0 and reissued
@@ -11,10 +14,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from dbw_can_bridge.vehicle_model import Disturbances, LongitudinalVehicle, load_vehicle_params
+from eco_bringup.tracker_bench import scenario1_planner_plan
 from eco_control_pkg.closed_loop import ReissuedPlan, run_closed_loop
 from eco_control_pkg.controller import Mode
 from eco_control_pkg.parameters import load_tracker_yaml, make_controller
-from eco_control_pkg.reference_plans import RED_S, STOP_LINE, scenario1_planner_plan
+from eco_control_pkg.reference_plans import RED_S, STOP_LINE
 
 PARAMS = load_vehicle_params('default')
 VALUES = load_tracker_yaml()

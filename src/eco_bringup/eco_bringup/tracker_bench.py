@@ -1,6 +1,6 @@
 """Closed-loop figures of the tracker beside a textbook baseline, from one run (no ROS).
 
-    python -m eco_control_pkg.bench            # prints the Markdown table of the docs
+    python -m eco_bringup.tracker_bench            # prints the Markdown table of the docs
 
 Tracker: config/tracker.yaml as shipped. Baseline: the same pedal mapping and actuator
 rules, but a textbook speed P loop (a = kp_v·(v_ref − v), kp_v = 1.0): no feed-forward,
@@ -8,6 +8,9 @@ no position term, no integral, no delay compensation. Vehicle: dbw_can_bridge "d
 Plans: the scenario-1 plans of the optimization and stop_and_go planners, made once at t0
 and reissued (as in the tests), and the optimization planner replanning every 0.1 s from
 the simulated state ("rolling").
+
+It lives in eco_bringup because it drives the tracker with the real planners and SPaT
+generator, and only eco_bringup may import all of them (docs/ARCHITECTURE.md, package DAG).
 """
 from __future__ import annotations
 
@@ -16,11 +19,20 @@ import time
 
 import numpy as np
 from dbw_can_bridge.vehicle_model import Disturbances, LongitudinalVehicle, load_vehicle_params
-
+from eco_common.trajectory import EgoState, Trajectory
 from eco_control_pkg.closed_loop import ClosedLoopLog, ReissuedPlan, run_closed_loop
 from eco_control_pkg.controller import LongitudinalController
 from eco_control_pkg.parameters import controller_config, load_tracker_yaml, make_pedal_map
-from eco_control_pkg.reference_plans import RED_S, STOP_LINE, scenario1_planner_plan
+from eco_control_pkg.reference_plans import (
+    ENTRY_SPEED,
+    RED_S,
+    STOP_LINE,
+    extend_at_constant_speed,
+)
+from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
+from eco_planner_pkg.registry import load_planner
+from spat_sim.offline import OfflineSpat
+from spat_sim.signal_plan import SignalPlan
 
 WINDOW_S = 45.0
 RUN_UP_S = 2.1
@@ -30,9 +42,6 @@ class RollingPlanner:
     """A planner plugin called every `period` from the simulated state, SPaT anchored at t0."""
 
     def __init__(self, name: str = 'optimization', period: float = 0.1):
-        from eco_planner_pkg.plugin_api import PlannerLimits
-        from eco_planner_pkg.registry import load_planner
-
         # As on the vehicle: the real-time deadline and its analytical fallback stay on.
         self.plugin = load_planner(name, PlannerLimits().as_dict())
         self.period = period
@@ -42,11 +51,6 @@ class RollingPlanner:
         self.solve_s: list[float] = []
 
     def __call__(self, now, state, t0):
-        from eco_common.trajectory import EgoState
-        from eco_planner_pkg.plugin_api import SignalView
-        from spat_sim.offline import OfflineSpat
-        from spat_sim.signal_plan import SignalPlan
-
         if t0 is None:
             return None
         if self._spat is None:
@@ -59,6 +63,22 @@ class RollingPlanner:
                                          SignalView(self._spat.document_at(now)), now)
             self.solve_s.append(time.perf_counter() - started)
         return self.plan
+
+
+def scenario1_planner_plan(planner: str = 'optimization',
+                           horizon: float = 60.0) -> Trajectory:
+    """The named planner's nominal scenario-1 plan from t0 = 0: the vehicle at s = 0 with
+    5 m/s as the 34.8 s red begins (METHOD.md reference experiment), no extension."""
+    doc = OfflineSpat(SignalPlan(), anchor=0.0).document_at(0.0)
+    # The optimization planner swaps in its analytical fallback when a solve overruns its
+    # real-time deadline (a cold first solve, a loaded machine): offline, the reference
+    # must be the optimizer's own plan every time.
+    params = {**PlannerLimits().as_dict(), 'deadline_ms': 10000.0}
+    plan = load_planner(planner, params).plan(EgoState(0.0, ENTRY_SPEED, 0.0, 0.0),
+                                              SignalView(doc), 0.0)
+    if plan.meta.get('fallback'):
+        raise RuntimeError(f'{planner} planner fell back: {plan.meta.get("status")}')
+    return extend_at_constant_speed(plan, horizon)
 
 
 def baseline_values(values: dict) -> dict:
@@ -83,10 +103,10 @@ def figures(log: ClosedLoopLog) -> dict:
             'overshoot': float(np.max(log.s[before_green]) - STOP_LINE)}
 
 
-def main(argv=None) -> int:
+def main(args=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--no-rolling', action='store_true', help='skip the rolling-horizon rows')
-    args = ap.parse_args(argv)
+    opts = ap.parse_args(args)
     tuned = load_tracker_yaml()
     base = baseline_values(tuned)
     fixed = {name: scenario1_planner_plan(name) for name in ('optimization', 'stop_and_go')}
@@ -95,7 +115,7 @@ def main(argv=None) -> int:
         for name, plan in fixed.items():
             cases.append((f'{name} plan (fixed)', delay,
                           lambda plan=plan: ReissuedPlan(lambda _s, plan=plan: plan)))
-        if not args.no_rolling:
+        if not opts.no_rolling:
             cases.append(('optimization, replanned every 0.1 s', delay, RollingPlanner))
     print('| plan | extra delay | tracker RMSE s / v | tracker max abs e_s | tracker stop-line '
           'margin | baseline RMSE s / v | baseline max abs e_s | baseline stop-line margin |')

@@ -1,0 +1,279 @@
+"""The one mapping from a test card to configuration: `node_params(card)`.
+
+Every consumer of a card goes through here: eco-run and the launch file (nodeset.py writes
+these values into the parameter files), the supervisor's red-light ground truth
+(lifecycle.py builds the signal from `params['spat']`) and the lockstep simulator
+(sim/lockstep.py builds every core from the same flat dicts through each package's
+factory). So a card cannot mean one thing to the vehicle and another to the judge.
+
+The result holds, per node, the *complete* flat parameter set: the package's installed
+default config, then the values the card decides, then the card's free parameter tables.
+A name in a free table that the node does not declare is a card error with the key path
+and a suggestion, found before anything is created.
+"""
+from __future__ import annotations
+
+import difflib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from eco_bringup.card import Card
+from eco_bringup.schema import CardError
+
+# node key -> (package, default config file, executable)
+RECORDER, BRIDGE, SPAT, PLANNER, TRACKER, ECU = ('recorder', 'bridge', 'spat', 'planner',
+                                                 'tracker', 'ecu')
+
+
+@dataclass(frozen=True)
+class NodeDefaults:
+    """Where a node's package keeps its default parameters."""
+    package: str
+    config: str
+    executable: str
+
+
+DEFAULTS = {
+    RECORDER: NodeDefaults('eval_recorder', 'recorder.yaml', 'eval_recorder_node'),
+    BRIDGE: NodeDefaults('dbw_can_bridge', 'dbw_bridge.yaml', 'dbw_bridge_node'),
+    SPAT: NodeDefaults('spat_sim', 'spat_sim.yaml', 'spat_sim_node'),
+    PLANNER: NodeDefaults('eco_planner_pkg', 'planner.yaml', 'eco_planner_node'),
+    TRACKER: NodeDefaults('eco_control_pkg', 'tracker.yaml', 'eco_tracker_node'),
+    ECU: NodeDefaults('dbw_can_bridge', 'ecu_sim.yaml', 'dbw_ecu_sim'),
+}
+VEHICLE_DEFAULTS = NodeDefaults('dbw_can_bridge', 'vehicle_default.yaml', '')
+# The reference bound of an actuated red extension (MUTCD): max_end must bound the extension.
+REFERENCE_MAX_EXTENSION_S = 6.0
+ALL_PARAMS_FILE = 'all.yaml'
+TRIGGER_MODES = {'arrival': 'distance', 'time': 'time', 'none': 'none'}
+
+
+def package_share(package: str) -> Path | None:
+    """The installed share directory, else the source tree (an un-built checkout)."""
+    try:
+        from ament_index_python.packages import (
+            PackageNotFoundError,
+            get_package_share_directory,
+        )
+        try:
+            return Path(get_package_share_directory(package))
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    src = Path(__file__).resolve().parents[2] / package
+    return src if src.is_dir() else None
+
+
+def config_path(defaults: NodeDefaults) -> Path | None:
+    """The installed config file, else the one in the source tree beside this package."""
+    candidates = []
+    share = package_share(defaults.package)
+    if share is not None:
+        candidates.append(share / 'config' / defaults.config)
+    candidates.append(Path(__file__).resolve().parents[2] / defaults.package / 'config'
+                      / defaults.config)
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def flatten(data: Mapping, prefix: str = '') -> dict:
+    """{'a': {'b': 1}} -> {'a.b': 1}."""
+    out: dict = {}
+    for key, value in data.items():
+        name = f'{prefix}.{key}' if prefix else str(key)
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name))
+        else:
+            out[name] = value
+    return out
+
+
+def nest(flat: Mapping) -> dict:
+    """{'a.b': 1} -> {'a': {'b': 1}}."""
+    out: dict = {}
+    for name, value in flat.items():
+        cur = out
+        parts = name.split('.')
+        for part in parts[:-1]:
+            cur = cur.setdefault(part, {})
+        cur[parts[-1]] = value
+    return out
+
+
+def _read_yaml(path: Path | None) -> dict:
+    if path is None:
+        return {}
+    return yaml.safe_load(path.read_text()) or {}
+
+
+def default_params(node: str) -> dict:
+    """A node's flat defaults: a ROS params file (any node key, or /**), or the ECU sim's
+    plain YAML. Empty when the package is not installed (nothing can then be checked)."""
+    data = _read_yaml(config_path(DEFAULTS[node]))
+    if node == ECU:
+        return flatten(data)
+    flat: dict = {}
+    for block in data.values():
+        if isinstance(block, dict) and isinstance(block.get('ros__parameters'), dict):
+            flat.update(flatten(block['ros__parameters']))
+    return flat
+
+
+def vehicle_defaults() -> dict:
+    return _read_yaml(config_path(VEHICLE_DEFAULTS))
+
+
+# ---- what the card decides, per node ----------------------------------------------------
+
+def _spat(card: Card) -> dict:
+    sc = card.scenario
+    sig, ext, v2x = sc.signal, sc.red_extension, sc.v2x
+    return {
+        'stop_line': sc.stop_line,
+        'red_s': sig.red_s,
+        'green_s': sig.green_s,
+        'yellow_s': sig.yellow_s,
+        'anchor': 'vehicle_entry' if sig.anchor == 't0' else 'absolute',
+        'cycle_start': sig.cycle_start,
+        'trigger_mode': TRIGGER_MODES[ext.trigger],
+        'trigger_distance_m': ext.distance,
+        'trigger_time_s': ext.time,
+        'red_extension_s': ext.seconds,
+        'max_extension_s': max(REFERENCE_MAX_EXTENSION_S, ext.seconds),
+        'publish_period_s': v2x.period_s,
+        'latency_s': v2x.latency_s,
+        'latency_jitter_s': v2x.latency_jitter_s,
+        'loss_probability': v2x.loss,
+        'likely_end_noise_s': v2x.noise_s,
+        'stale_after_s': v2x.stale_after_s,
+        'seed': card.run.seed,
+    }
+
+
+def _can(card: Card) -> dict:
+    return {'can_interface': card.can.interface, 'can_channel': card.can.channel}
+
+
+def _planner(card: Card) -> dict:
+    return {'planner': card.planner.plugin, 'stop_line': card.scenario.stop_line,
+            'exit_s': card.exit_point}
+
+
+def _dbw(card: Card) -> dict:
+    """What every DBW speaker (tracker, bridge, ECU sim) shares: CAN and the profile."""
+    return {**_can(card), 'dbw_profile': card.vehicle.dbw_profile}
+
+
+def _bridge(card: Card) -> dict:
+    # profiles without a position report (pacmod3) integrate speed from the start point
+    return {**_dbw(card), 'start_position_m': card.vehicle.start_s}
+
+
+def _tracker(card: Card) -> dict:
+    return {**_dbw(card), 'auth_key_file': card.vehicle.auth_key_file,
+            'entry_speed': card.vehicle.entry_speed, 'stop_line': card.scenario.stop_line}
+
+
+def _recorder(card: Card, run_dir: Path) -> dict:
+    return {'output_dir': str(run_dir), 'compression': card.recorder.compression,
+            'can_log': card.recorder.can_log,
+            'card_file': str(run_dir / 'card.yaml'),
+            'parameters_file': str(run_dir / 'params' / ALL_PARAMS_FILE), **_can(card)}
+
+
+def _ecu(card: Card, vehicle: Mapping) -> dict:
+    """dbw_ecu_sim config keys (section.key). The card's lag is *added* to the vehicle's own
+    actuator time constants (the sim's throttle_tau_s / brake_tau_s replace them), so a
+    card reads the same on any vehicle."""
+    d = card.vehicle.disturbance
+    out = {
+        **_dbw(card),
+        'auth_key_file': card.vehicle.auth_key_file,
+        'ecu.s0': card.vehicle.start_s,
+        'ecu.v0': card.vehicle.entry_speed,
+        'disturbances.extra_delay_s': d.actuator_delay_s,
+        'disturbances.gain_error': d.gain_error,
+        'disturbances.speed_noise_std': d.speed_noise,
+        'disturbances.speed_bias': d.speed_bias,
+        'disturbances.accel_noise_std': d.accel_noise,
+        'disturbances.accel_bias': d.accel_bias,
+        'disturbances.report_jitter_s': d.report_jitter_s,
+        'disturbances.seed': card.run.seed,
+    }
+    if d.actuator_lag_s > 0:
+        out['disturbances.throttle_tau_s'] = vehicle.get('throttle_tau_s', 0.25) + \
+            d.actuator_lag_s
+        out['disturbances.brake_tau_s'] = vehicle.get('brake_tau_s', 0.15) + d.actuator_lag_s
+    return out
+
+
+def _suggest(name: str, known: Mapping) -> str:
+    close = difflib.get_close_matches(name, list(known), n=3, cutoff=0.6)
+    if not close:
+        leaf = name.split('.')[-1]
+        close = [k for k in known if k.split('.')[-1] == leaf]
+    return f' (did you mean {", ".join(close)}?)' if close else ''
+
+
+def merge_checked(defaults: dict, mapped: dict, tables: list[tuple[dict, str, str]], exe: str,
+                  problems: list[str]) -> dict:
+    """Defaults, then the card's mapped values, then its free tables; names must exist.
+
+    With no defaults found (package not installed yet) the names cannot be checked; the
+    node itself then rejects unknown or bad values at start-up.
+    """
+    merged = dict(defaults)
+    for name, value in mapped.items():
+        if defaults and name not in defaults:
+            problems.append(f'{exe} does not declare {name!r}, which the card sets: the '
+                            'installed package and eco_bringup disagree (rebuild, or update '
+                            'eco_bringup/node_params.py)')
+            continue
+        merged[name] = value
+    for free, free_path, prefix in tables:
+        for key, value in free.items():
+            name = prefix + key
+            if defaults and name not in defaults:
+                problems.append(f'{free_path}.{key}: not a parameter of {exe}'
+                                f'{_suggest(name, defaults)}')
+                continue
+            merged[name] = value
+    return merged
+
+
+def vehicle_overrides(card: Card) -> dict:
+    """Changes to the vehicle model the card makes (the road grade is the vehicle model's)."""
+    grade = card.vehicle.disturbance.grade_pct
+    return {'grade_pct': grade} if grade != 0.0 else {}
+
+
+def node_params(card: Card, run_dir: str | Path | None = None) -> dict[str, dict]:
+    """{node: complete flat parameters} for recorder, bridge, spat, planner, tracker, ecu.
+
+    Raises CardError listing every name a free table sets that its node does not declare.
+    `run_dir` (default: the card's output.run_dir) only matters to the recorder.
+    """
+    run_dir = Path(run_dir if run_dir is not None else card.output.run_dir or '.')
+    plugin = card.planner.plugin
+    vehicle = vehicle_defaults()
+    mapped = {
+        RECORDER: (_recorder(card, run_dir), [(card.recorder.params, 'recorder.params', '')]),
+        BRIDGE: (_bridge(card), [(card.vehicle.bridge_params, 'vehicle.bridge_params', '')]),
+        SPAT: (_spat(card), [(card.scenario.spat_params, 'scenario.spat_params', '')]),
+        # plugin_params are the chosen plugin's own, declared as '<plugin>.<name>'
+        PLANNER: (_planner(card), [(card.planner.params, 'planner.params', ''),
+                                   (card.planner.plugin_params, 'planner.plugin_params',
+                                    plugin + '.')]),
+        TRACKER: (_tracker(card), [(card.tracker.params, 'tracker.params', '')]),
+        ECU: (_ecu(card, vehicle), [(card.vehicle.ecu_params, 'vehicle.ecu_params', '')]),
+    }
+    problems: list[str] = []
+    out = {node: merge_checked(default_params(node), values, tables,
+                               DEFAULTS[node].executable, problems)
+           for node, (values, tables) in mapped.items()}
+    if problems:
+        raise CardError(problems)
+    return out

@@ -1,0 +1,357 @@
+"""One test of the bench in simulated time, without ROS: the lockstep simulator.
+
+It composes the pure cores of the full graph, unchanged, on one 10 ms clock:
+
+    EcuCore (vehicle model, 100 Hz, disturbances) --report frames--> BridgeCore --odom-->
+        SpatGenerator.on_odom (t0 anchor, red-extension trigger)
+        planner ego state (every δ: plugin.plan(ego, SignalView(latest received SPaT)))
+        TrackerCore.on_state -> tick (50 Hz, state-triggered as the node) --command frames-->
+    EcuCore.on_frame
+    SpatGenerator.document every publish period -> V2xChannel -> eco_spat/1 encode/decode
+
+Frames go through the real DBW codec (counters, CRC) and the ECU's enable handshake, so
+the command path is the full graph's. The lifecycle is the full graph's too: the ECU holds
+the car at s0 until the tracker has engaged it, the tracker holds the entry speed until
+s >= 0, t0 is that crossing (the SPaT anchor), the run ends at stop_line + exit_distance or
+the time limit. The evaluation is eval_recorder.evaluate.evaluate_run over a RunData built
+from what a recorder would have stored (odometry, plans, SPaT at receive time), so its
+figures are those eco-eval would give. The configuration is the full graph's too: every core
+is built from `node_params(card)` (the one card mapping) through its package's factory,
+and the red-light verdict is the supervisor's Lifecycle. Differences from the full graph:
+docs/packages/eco_bringup_sim.md.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from dbw_can_bridge.bridge_core import make_bridge_core
+from dbw_can_bridge.codec import CounterCheck, Decoded
+from dbw_can_bridge.ecu import EcuCore
+from dbw_can_bridge.ecu_sim import make_ecu_core, settings_from_mapping
+from dbw_can_bridge.vehicle_model import load_vehicle_params
+from eco_common.params import resolve_values
+from eco_common.spat_codec import SpatDocument
+from eco_common.trajectory import EgoState, OdomSample, Trajectory
+from eco_control_pkg.controller import Mode
+from eco_control_pkg.parameters import SPECS as TRACKER_SPECS
+from eco_control_pkg.parameters import make_tracker_core, profile_values
+from eco_control_pkg.schedule import CommandSchedule, ScheduleConfig
+from eco_planner_pkg.cycle import make_planner_cycle
+from eco_planner_pkg.status import report_values
+from eval_recorder.bag_reader import RunData, Series
+from eval_recorder.evaluate import EvalOptions, RunReport, evaluate_run
+from spat_sim.factory import make_spat_core
+
+from eco_bringup.card import Card, apply_overrides, parse_card
+from eco_bringup.lifecycle import Lifecycle
+from eco_bringup.node_params import (
+    BRIDGE,
+    ECU,
+    PLANNER,
+    SPAT,
+    TRACKER,
+    nest,
+    node_params,
+    vehicle_overrides,
+)
+from eco_bringup.schema import CardError
+from eco_common import spat_codec
+from eval_recorder import metrics as M
+
+PHYSICS_DT_S = 0.01       # the ECU's physics tick and the VEHICLE_STATE period
+START_TIME_S = 100.0      # simulated ROS time of the start (any epoch works; > 0 like ROS)
+# A wall-clock deadline has no meaning when a solve takes no simulated time, and it would
+# make the result depend on the host's load; lockstep runs keep the solver's own iteration
+# cap as the only bound unless the card sets the deadline.
+LOCKSTEP_DEADLINE_MS = 10000.0
+_EPS = 1e-9
+DEFAULT_NAME = 'lockstep'
+
+
+@dataclass(frozen=True)
+class LockstepConfig:
+    """One lockstep run: the validated card and the flat parameters of every node, exactly
+    as eco-run writes them into <run_dir>/params/ (`node_params(card)`)."""
+    card: Card
+    params: dict[str, dict[str, Any]] = field(compare=False)
+
+    @classmethod
+    def from_card(cls, data: dict | Card | None = None,
+                  overrides: dict[str, Any] | list[str] | None = None) -> LockstepConfig:
+        """From a Card, or card sections as a plain dict (name optional), plus dotted
+        overrides; raises CardError with every problem, as eco-run does."""
+        if isinstance(data, Card):
+            data = data.to_dict()
+        raw = dict(data or {})
+        raw.setdefault('name', DEFAULT_NAME)
+        card = parse_card(apply_overrides(raw, overrides), 'lockstep card')
+        return cls(card, lockstep_params(card))
+
+    @property
+    def name(self) -> str:
+        return self.card.name
+
+    @property
+    def planner(self) -> str:
+        return self.card.planner.plugin
+
+    @property
+    def seed(self) -> int:
+        return self.card.run.seed
+
+    @property
+    def stop_line(self) -> float:
+        return self.card.scenario.stop_line
+
+    @property
+    def exit_s(self) -> float:
+        return self.card.exit_point
+
+    def evaluation_card(self) -> dict:
+        """The card eco-eval reads: the same dict eco-run writes as card.yaml."""
+        return self.card.to_dict()
+
+
+def lockstep_params(card: Card) -> dict[str, dict[str, Any]]:
+    """node_params(card) with the one documented lockstep difference: the optimization
+    planner's wall-clock deadline is lifted unless the card sets it."""
+    params = node_params(card)
+    explicit = {**card.planner.params, **{f'{card.planner.plugin}.{k}': v
+                                          for k, v in card.planner.plugin_params.items()}}
+    key = 'optimization.deadline_ms'
+    if card.planner.plugin == 'optimization' and key not in explicit:
+        params[PLANNER] = {**params[PLANNER], key: LOCKSTEP_DEADLINE_MS}
+    if card.vehicle.bridge_params:
+        raise CardError([f'vehicle.bridge_params.{k}: not supported in lockstep (the bridge '
+                         'core runs with its defaults)' for k in sorted(card.vehicle.bridge_params)])
+    return params
+
+
+def tracker_values(config: LockstepConfig) -> dict[str, Any]:
+    return resolve_values(TRACKER_SPECS, config.params[TRACKER])
+
+
+def make_ecu(config: LockstepConfig, start_time: float) -> EcuCore:
+    """The dbw_ecu_sim core, built as the process builds it (settings_from_mapping, then
+    make_ecu_core) from the same nested config eco-run writes to params/ecu.yaml."""
+    settings = settings_from_mapping(nest(config.params[ECU]), 'params[ecu]')
+    settings = dataclasses.replace(
+        settings, ecu=dataclasses.replace(settings.ecu, physics_dt_s=PHYSICS_DT_S))
+    vehicle = load_vehicle_params(settings.vehicle)
+    overrides = vehicle_overrides(config.card)
+    if overrides:  # eco-run writes these into a copy of the vehicle file
+        vehicle = dataclasses.replace(vehicle, name=f'{vehicle.name}-graded', **overrides)
+    return make_ecu_core(settings, start_time, vehicle)
+
+
+@dataclass(frozen=True)
+class StopLineCrossing:
+    """When the executed (true) motion crossed the stop line and the real signal then."""
+    t: float | None
+    state: str            # ground-truth phase from the generator's timeline, '' if no crossing
+    speed: float = math.nan
+    # signed distance in time to the nearest edge of a green: >= 0 is the time since the
+    # green began; < 0 is how long before the red (or yellow) ended the line was crossed
+    margin_s: float = math.nan
+
+
+@dataclass
+class LockstepResult:
+    config: LockstepConfig
+    executed: Series                     # /vehicle/odom as the bridge publishes it
+    truth: Series                        # the vehicle model's own state, every physics tick
+    plans: list[Trajectory]              # every plan, stamp = planning time
+    spat: list[tuple[float, SpatDocument]]  # (receive time, document), as recorded
+    spat_generated: int
+    planner_status: list[tuple[float, dict[str, str]]]
+    t0: float | None
+    end_reason: str
+    sim_time_s: float
+    wall_time_s: float
+    crossing: StopLineCrossing
+    revisions: list[int]                 # revisions the planner received
+    tracker_modes: dict[str, int]        # control steps per mode
+    tracker_errors: list[tuple[float, str]]  # (time, reason) of the first step of each reason
+    report: RunReport | None = None
+    evaluation_error: str = ''
+
+    def indicator(self) -> float | None:
+        """R or G (the first indicator of the run's kind), None when undefined."""
+        if self.report is None or not self.report.indicators:
+            return None
+        return self.report.indicators[0].value
+
+
+# ------------------------------------------------------------------------------ the run
+
+def _series(rows: list[tuple[float, float, float, float]]) -> Series:
+    arr = np.asarray(rows, dtype=float).reshape(-1, 4)
+    return Series(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3])
+
+
+def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResult:
+    """Run one test in simulated time; deterministic for a given config (and seed)."""
+    wall_start = time.perf_counter()
+    t_start = START_TIME_S
+    card = config.card
+    ecu = make_ecu(config, t_start)                      # as dbw_ecu_sim builds it
+    bridge = make_bridge_core(config.params[BRIDGE])     # as dbw_bridge_node builds it
+    tv = tracker_values(config)
+    tracker = make_tracker_core(tv)                      # as eco_tracker_node builds it
+    schedule = CommandSchedule(ScheduleConfig.from_values(profile_values(tv)))
+    tracker_codec = tracker.frames.codec
+    tracker_check = CounterCheck(resync_after_s=0.5)
+    # the report frames the tracker node's bus filter lets through (odometry comes by ROS)
+    profile = tracker.frames.profile
+    motion = set(profile.interpreter().motion_frames)
+    tracker_ids = frozenset(tracker_codec.frame_id(name) for name in profile.report_frames
+                            if name not in motion)
+
+    cycle = make_planner_cycle(config.params[PLANNER])  # as eco_planner_node builds it
+    replan_period = cycle.settings.replan_period
+    spat = make_spat_core(config.params[SPAT], t_start)  # as spat_sim_node builds it
+    generator, channel = spat.generator, spat.channel
+    lifecycle = Lifecycle.from_card(card, t_start)      # the supervisor's judge
+
+    executed: list[tuple[float, float, float, float]] = []
+    truth: list[tuple[float, float, float, float]] = []
+    plans: list[Trajectory] = []
+    received_spat: list[tuple[float, SpatDocument]] = []
+    status: list[tuple[float, dict[str, str]]] = []
+    modes: dict[str, int] = {}
+    errors: list[tuple[float, str]] = []
+    last_error = ''
+    t0: float | None = None
+    generated = 0
+    next_publish = t_start
+    next_replan = t_start
+    next_timer = t_start
+    end_reason = 'time limit'
+    n_ticks = int(math.ceil(card.run.limits.time_s / PHYSICS_DT_S))
+
+    def step_tracker(now: float) -> None:
+        nonlocal last_error
+        schedule.stepped(now)
+        result = tracker.tick(now)
+        for frame in result.frames:
+            ecu.on_frame(frame, now)
+            tracker.frames.commit(frame)
+        out = result.output
+        modes[out.mode.value] = modes.get(out.mode.value, 0) + 1
+        if out.error and out.error != last_error:
+            errors.append((now, out.error))
+        last_error = out.error
+
+    for k in range(n_ticks + 1):
+        now = round(t_start + k * PHYSICS_DT_S, 9)
+        fresh_state = False
+        for msg in ecu.step(now):
+            sample = bridge.on_frame(msg, now)
+            if sample is None:
+                if msg.arbitration_id in tracker_ids and not msg.is_extended_id:
+                    frame = tracker_codec.decode(msg, tracker_check, now)
+                    if isinstance(frame, Decoded):
+                        tracker.on_report(frame, now)
+                continue
+            executed.append((sample.t, sample.s, sample.v, sample.a))
+            tracker.on_state(EgoState(sample.s, sample.v, sample.a, sample.t))
+            cycle.on_odom(sample.s, sample.v, sample.t, now)
+            cycle.on_accel(sample.a)
+            generator.on_odom(OdomSample(sample.t, sample.s, sample.v))
+            lifecycle.on_state(sample.t, sample.s, sample.v)
+            fresh_state = True
+        vs = ecu.vehicle_state
+        truth.append((now, vs.s, vs.v, vs.a))
+        if t0 is None and generator.entry.fixed:
+            t0 = generator.entry.anchor
+
+        if now >= next_publish - _EPS:
+            channel.send(generator.document(now), now)
+            generated += 1
+            next_publish = round(next_publish + spat.publish_period_s, 9)
+        for doc in channel.due(now):
+            # through the wire format, as every consumer of /spat gets it
+            received = spat_codec.decode(spat_codec.encode(doc))
+            received_spat.append((now, received))
+            cycle.on_spat(received)
+            tracker.on_spat(received)
+
+        if now >= next_replan - _EPS:
+            next_replan = round(next_replan + replan_period, 9)
+            result = cycle.step(now)
+            status.append((now, report_values(result.report)))
+            if result.plan is not None:
+                plans.append(result.plan)
+                tracker.on_plan(result.plan)
+
+        # The tracker steps last in the tick, so a plan made at `now` is followed from `now`
+        # (in the graph it arrives within a few ms, well inside one 20 ms control period).
+        if fresh_state and schedule.on_state(now):
+            step_tracker(now)
+        elif now >= next_timer - _EPS:
+            next_timer = round(next_timer + schedule.config.period_s, 9)
+            if schedule.on_timer(now):
+                step_tracker(now)
+        while next_timer <= now + _EPS:
+            next_timer = round(next_timer + schedule.config.period_s, 9)
+
+        if lifecycle.ended:
+            end_reason = 'exit point reached'
+            break
+
+    exec_series = _series(executed)
+    truth_series = _series(truth)
+    result = LockstepResult(
+        config=config, executed=exec_series, truth=truth_series, plans=plans,
+        spat=received_spat, spat_generated=generated, planner_status=status, t0=t0,
+        end_reason=end_reason, sim_time_s=float(truth_series.t[-1] - t_start),
+        wall_time_s=0.0, crossing=_stop_line_crossing(lifecycle),
+        revisions=sorted({doc.revision for _t, doc in received_spat}), tracker_modes=modes,
+        tracker_errors=errors)
+    if evaluate:
+        try:
+            result.report = evaluate_run(to_run_data(result), EvalOptions())
+        except M.EvaluationError as err:
+            result.evaluation_error = str(err)
+    result.wall_time_s = time.perf_counter() - wall_start
+    return result
+
+
+def _stop_line_crossing(lifecycle: Lifecycle) -> StopLineCrossing:
+    """The supervisor's verdict: the interpolated odometry crossing, judged against the
+    signal as it ran (the same SignalTruth, fed the same odometry)."""
+    if lifecycle.crossing_time is None:
+        return StopLineCrossing(None, '')
+    return StopLineCrossing(lifecycle.crossing_time, lifecycle.crossing_state,
+                            lifecycle.crossing_speed, lifecycle.crossing_margin_s)
+
+
+def to_run_data(result: LockstepResult) -> RunData:
+    """What a recorder would have stored for this run, in eco-eval's input type."""
+    counts = {'/vehicle/odom': len(result.executed), '/vehicle/accel': len(result.executed),
+              '/planning/trajectory': len(result.plans), '/spat': len(result.spat),
+              '/planning/status': len(result.planner_status)}
+    return RunData(source=result.config.name, files=[], executed=result.executed,
+                   plans=sorted(result.plans, key=lambda p: p.stamp), spat=list(result.spat),
+                   spat_rejected=0, plans_rejected=0, card=result.config.evaluation_card(),
+                   metadata={}, topic_counts=counts, planning_status=result.planner_status,
+                   notes=['lockstep simulation (simulated time, no ROS graph)'])
+
+
+def tracking_bound_m(config: LockstepConfig) -> float:
+    """The tracker's own tracking-error limit (an ERROR above it), from its parameters."""
+    return float(tracker_values(config)['tracking_error_limit_m'])
+
+
+def crossed_on_green(result: LockstepResult) -> bool:
+    return result.crossing.t is not None and result.crossing.state == 'green'
+
+
+def mode_share(result: LockstepResult, mode: Mode) -> float:
+    total = sum(result.tracker_modes.values())
+    return result.tracker_modes.get(mode.value, 0) / total if total else 0.0

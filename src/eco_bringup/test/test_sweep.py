@@ -1,0 +1,84 @@
+"""Sweeps and lockstep campaigns: statistics, backends, Parquet rows, resume (real runs)."""
+from __future__ import annotations
+
+import json
+
+import pytest
+from eco_bringup.sim import runner, stats
+from eco_bringup.sim import sweep as S
+from eco_bringup.sim.sweep_cli import main as sweep_main
+
+
+def test_bootstrap_interval_is_repeatable_and_brackets_the_mean():
+    xs = [1.0, 1.02, 0.98, 1.05, 0.97, 1.01]
+    a, b = stats.summarize(xs), stats.summarize(xs)
+    assert a == b  # fixed seed: the same table every time
+    assert a.ci_low < a.mean < a.ci_high and a.n == 6
+    assert a.straddles(1.0) and stats.verdict(a, 1.0) == 'unresolved'
+    assert stats.verdict(stats.summarize([x + 0.5 for x in xs]), 1.0) == 'resolved'
+    # fewer than MIN_RESOLVE_N values are never called resolved, one value has no interval
+    assert stats.verdict(stats.summarize([2.0, 2.1]), 1.0) == 'unresolved'
+    assert stats.summarize([1.0]).ci_low is None and stats.summarize([]).mean is None
+
+
+def test_planner_difference_is_paired_by_seed():
+    a = {s: 1.0 + 0.01 * s for s in range(1, 7)}
+    b = {s: 0.9 + 0.01 * s for s in range(1, 7)}  # same seed effect, 0.1 apart
+    diff, pairing = stats.difference(a, b)
+    assert pairing == 'paired' and diff.mean == pytest.approx(0.1)
+    assert diff.ci_low == pytest.approx(0.1) and stats.verdict(diff, 0.0) == 'resolved'
+    _, pairing = stats.difference(a, {s: v for s, v in b.items() if s < 6})
+    assert pairing == 'unpaired'
+
+
+def _sweep(out, *extra):
+    return sweep_main(['--planners', 'analytical', 'optimization', '--seeds', '2',
+                       '--no-progress', '--out', str(out), *extra])
+
+
+def test_sweep_writes_parquet_rows_with_ci_summary_and_resumes(tmp_path, capsys):
+    out = tmp_path / 'sweep'
+    assert _sweep(out, '--workers', '1') == 0, capsys.readouterr().err
+    rows = runner.read_parquet(out / runner.ROWS)
+    assert [(r['planner'], r['seed']) for r in rows] == [
+        ('analytical', 1), ('analytical', 2), ('optimization', 1), ('optimization', 2)]
+    cells = runner.read_parquet(out / 'summary.parquet')
+    for cell in cells:
+        assert cell['ind_ci_low'] <= cell['ind_mean'] <= cell['ind_ci_high']
+        assert cell['U(J)_std'] is not None and cell['RMSE_s_mean'] > 0
+        assert cell['verdict'] == 'unresolved'  # n = 2 < MIN_RESOLVE_N
+    text = (out / 'summary.md').read_text()
+    assert '1 = the promised gain was kept; higher = better' in text
+    assert 'Evaluation convention `bench`' in text and '**unresolved** (n = 2 < 5)' in text
+    assert 'ind_ci_low' in (out / 'summary.csv').read_text().splitlines()[0]
+    # an interrupted sweep: one row finished, the Parquet file not written yet
+    (out / runner.PARTIAL).write_text(json.dumps(rows[1], default=str) + '\n{"job": "x')
+    (out / runner.ROWS).unlink()
+    assert _sweep(out, '--workers', '2') == 0
+    meta = json.loads((out / 'sweep.json').read_text())['meta']
+    assert meta['skipped'] == 1
+    assert runner.read_parquet(out / runner.ROWS) == rows  # the same rows, any worker count
+    assert not (out / runner.PARTIAL).exists()
+
+
+def test_rerunning_one_seed_gives_an_identical_row():
+    job = S.build_jobs({}, ['optimization'], None, [3])[0]
+    first, again = S.run_job(job)[1], S.run_job(job)[1]
+    assert first == again and first['G'] is not None and first['error'] == ''
+
+
+def test_ray_backend_gives_the_local_rows(tmp_path, capsys):
+    pytest.importorskip('ray', reason='ray is the optional group (make setup-ray)')
+    local, remote = tmp_path / 'local', tmp_path / 'ray'
+    assert _sweep(local, '--workers', '1', '--red-extension', '0', '4') == 0, \
+        capsys.readouterr().err
+    assert _sweep(remote, '--backend', 'ray', '--workers', '2', '--red-extension', '0',
+                  '4') == 0, capsys.readouterr().err
+    assert runner.read_parquet(remote / runner.ROWS) == runner.read_parquet(local / runner.ROWS)
+    assert runner.read_parquet(remote / 'summary.parquet') == \
+        runner.read_parquet(local / 'summary.parquet')
+
+
+def test_backend_errors_are_one_line(tmp_path, capsys):
+    assert _sweep(tmp_path / 'x', '--address', 'auto') == 2
+    assert capsys.readouterr().err.strip() == 'eco-sweep: --address is for --backend ray'

@@ -1,0 +1,209 @@
+"""One planner cycle, ROS-free: latest SPaT and ego state -> signal view -> plan -> report.
+
+eco_planner_node calls `PlannerCycle.step` from its timer and only converts messages; the
+lockstep simulator calls the same object on its simulated clock. Input rules (the node's
+documented behaviour):
+- no ego state, or one received longer than ego_timeout ago: no plan, an ERROR report;
+- no SPaT, an invalid latest document, or one whose stamp is older than spat_timeout: the
+  plugin gets an unavailable/stale SignalView and plans a stop at the stop line (WARN);
+- the latest valid document replaces the previous one, if the SPaT trust accepts it
+  (eco_common.spat_trust: one consistent source). While the trust reports a fault (a
+  second publisher, an inconsistent document) the plugin gets a stale SignalView and
+  plans a stop at the stop line, with a WARN that names the fault.
+"""
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from eco_common.params import ParameterError, resolve_values
+from eco_common.spat_codec import MAX_DOCUMENT_BYTES, SpatDocument
+from eco_common.spat_trust import DEFAULT_CLEAR_AFTER_S, SpatTrust, Verdict
+from eco_common.trajectory import EgoState, Trajectory
+
+from eco_planner_pkg.parameters import LIMIT_KEYS, NODE_PARAMS, plugin_spec
+from eco_planner_pkg.plugin_api import (
+    META_CASE,
+    META_FALLBACK,
+    META_STATUS,
+    META_T_ARRIVAL,
+    META_V_ARRIVAL,
+    PlannerPlugin,
+    SignalView,
+)
+from eco_planner_pkg.registry import planner_class
+from eco_planner_pkg.replan_start import ContinuityConfig, replan_start
+from eco_planner_pkg.status import PlannerReport
+
+OK, WARN, ERROR = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class CycleSettings:
+    """What the node decides around the plugin call (NODE_PARAMS, by name)."""
+    replan_period: float = 0.1
+    spat_timeout: float = 1.0
+    ego_timeout: float = 0.5
+    signal_group: int = -1
+    conservative: bool = False
+    stop_dwell: float = 2.0
+    green_start_margin: float = 0.3
+    continuity: ContinuityConfig = ContinuityConfig()
+    spat_fault_hold: float = DEFAULT_CLEAR_AFTER_S
+    spat_max_bytes: int = MAX_DOCUMENT_BYTES  # the node decodes /spat with this limit
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> CycleSettings:
+        return cls(float(values['replan_period']), float(values['spat_timeout']),
+                   float(values['ego_timeout']), int(values['signal_group']),
+                   bool(values['conservative']), float(values['stop_dwell']),
+                   float(values['green_start_margin']),
+                   ContinuityConfig(bool(values['continuity.enabled']),
+                                    float(values['continuity.max_position_error']),
+                                    float(values['continuity.max_speed_error'])),
+                   float(values['spat_fault_hold']), int(values['spat_max_bytes']))
+
+
+@dataclass(frozen=True)
+class CycleResult:
+    plan: Trajectory | None
+    report: PlannerReport
+    exception: str = ''   # a plugin exception's text (the node logs it)
+
+
+def configure_plugin(cls: type[PlannerPlugin], node_values: Mapping[str, Any],
+                     plugin_values: Mapping[str, Any]) -> PlannerPlugin:
+    """Instantiate and configure: the plugin's own values plus the PlannerLimits fields."""
+    params = dict(plugin_values)
+    params.update({k: node_values[k] for k in LIMIT_KEYS})
+    plugin = cls()
+    plugin.configure(params)
+    return plugin
+
+
+class PlannerCycle:
+    def __init__(self, plugin: PlannerPlugin, plugin_name: str, settings: CycleSettings,
+                 clock: Callable[[], float] = time.perf_counter):
+        self.plugin = plugin
+        self.plugin_name = plugin_name
+        self.settings = settings
+        self._clock = clock
+        self.doc: SpatDocument | None = None
+        self.spat_invalid = False
+        self.spat_rejected = 0
+        self._odom: tuple[float, float, float, float] | None = None  # s, v, stamp, received
+        self._accel = 0.0
+        self.last_plan: Trajectory | None = None
+        self.cycles = 0
+        self.trust = SpatTrust(settings.spat_fault_hold)
+
+    # ---- inputs ---------------------------------------------------------------------------
+    def on_spat(self, doc: SpatDocument, now: float | None = None,
+                sequence: int | None = None) -> Verdict:
+        """A decoded document (`now`: reception time, default its stamp; `sequence`: the
+        writer's publication sequence number where known). Returns the trust's verdict."""
+        self.trust.clear_after_s = self.settings.spat_fault_hold
+        verdict = self.trust.on_document(doc, doc.stamp if now is None else now, sequence)
+        if verdict.accepted:
+            self.doc = doc
+            self.spat_invalid = False
+        else:
+            self.spat_rejected += 1  # dropped: the last accepted document stays in force
+        return verdict
+
+    def on_spat_publishers(self, count: int, now: float) -> None:
+        """How many publishers the /spat subscription has matched."""
+        self.trust.on_publishers(count, now)
+
+    def on_spat_rejected(self) -> None:
+        self.spat_rejected += 1
+        self.spat_invalid = True
+
+    def on_odom(self, s: float, v: float, stamp: float, received: float) -> None:
+        self._odom = (s, v, stamp, received)
+
+    def on_accel(self, a: float) -> None:
+        self._accel = a
+
+    # ---- the cycle ------------------------------------------------------------------------
+    def signal_view(self, now: float) -> tuple[SignalView, float | None, str]:
+        doc, cfg = self.doc, self.settings
+        untrusted = bool(self.trust.fault(now))
+        if doc is None:
+            why = 'spat_untrusted' if untrusted else 'spat_invalid' if self.spat_invalid \
+                else 'no_spat'
+            return SignalView.unavailable(), None, why
+        age = now - doc.stamp
+        group_id = None if cfg.signal_group < 0 else cfg.signal_group
+        if untrusted:  # a stale view: the plugin plans a stop at the line
+            return SignalView(doc, group_id, cfg.conservative, True, cfg.stop_dwell,
+                              cfg.green_start_margin), age, 'spat_untrusted'
+        stale = self.spat_invalid or age > cfg.spat_timeout
+        view = SignalView(doc, group_id, cfg.conservative, stale, cfg.stop_dwell,
+                          cfg.green_start_margin)
+        why = 'spat_invalid' if self.spat_invalid else 'spat_stale' if stale else ''
+        if not stale and not view.valid:
+            why = 'spat_group_missing'
+        return view, age, why
+
+    def step(self, now: float) -> CycleResult:
+        self.cycles += 1
+        view, spat_age, spat_problem = self.signal_view(now)
+        spat_age_ms = spat_age * 1e3 if spat_age is not None else None
+        odom = self._odom
+        if odom is None or now - odom[3] > self.settings.ego_timeout:
+            why = 'no ego state' if odom is None else f'ego state {now - odom[3]:.2f} s old'
+            return CycleResult(None, PlannerReport(
+                self.plugin_name, 0.0, 'error:stale_ego', False, None, None, '',
+                view.revision, spat_age_ms, ERROR, f'no plan: {why}'))
+        ego = EgoState(odom[0], odom[1], self._accel, odom[2])
+        start = replan_start(ego, self.last_plan, now, self.settings.continuity)
+        t0 = self._clock()
+        try:
+            traj = self.plugin.plan(start.state, view, now)
+        except Exception as err:  # a plugin bug must not stop the cycle: report and go on
+            return CycleResult(None, PlannerReport(
+                self.plugin_name, (self._clock() - t0) * 1e3, 'error:planner_exception',
+                False, None, None, '', view.revision, spat_age_ms, ERROR, str(err)),
+                exception=f'{type(err).__name__}: {err}')
+        solve_ms = (self._clock() - t0) * 1e3
+        self.last_plan = traj
+        meta = traj.meta
+        fallback = bool(meta.get(META_FALLBACK, False))
+        status = str(meta.get(META_STATUS, 'ok'))
+        level, message = OK, status
+        if spat_problem:
+            detail = f' ({self.trust.fault(now)})' if spat_problem == 'spat_untrusted' else ''
+            level, message = WARN, f'{spat_problem}{detail}: planning a stop at the stop line'
+            status = f'{status};{spat_problem}'
+        if fallback:
+            level = WARN
+        return CycleResult(traj, PlannerReport(
+            self.plugin_name, solve_ms, status, fallback, meta.get(META_T_ARRIVAL),
+            meta.get(META_V_ARRIVAL), str(meta.get(META_CASE, '')), view.revision,
+            spat_age_ms, level, message))
+
+
+def make_planner_cycle(values: Mapping[str, Any], logger=None) -> PlannerCycle:
+    """From eco_planner_node's flat parameters ('<plugin>.<name>' for the plugin's own).
+
+    Missing names take their spec defaults; unknown names and invalid values raise
+    eco_common.params.ParameterError, an unknown plugin UnknownPlannerError.
+    """
+    flat = dict(values)
+    name = str(flat.get('planner', 'optimization'))
+    cls = planner_class(name, logger)
+    node_names = {s.name for s in NODE_PARAMS}
+    node_values = resolve_values(NODE_PARAMS, {k: v for k, v in flat.items()
+                                               if k in node_names})
+    plugin_values = resolve_values([plugin_spec(p) for p in cls.parameters],
+                                   {k: v for k, v in flat.items() if k not in node_names
+                                    and k.startswith(name + '.')}, prefix=name + '.')
+    other = sorted(k for k in flat if k not in node_names and '.' not in k)
+    if other:
+        raise ParameterError(f'invalid parameters: {", ".join(other)}: not declared by '
+                             'eco_planner_node')
+    return PlannerCycle(configure_plugin(cls, node_values, plugin_values), name,
+                        CycleSettings.from_values(node_values))

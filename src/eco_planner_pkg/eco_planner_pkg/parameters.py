@@ -1,0 +1,61 @@
+"""eco_planner_node's parameters: one ParamSpec table (defaults in config/planner.yaml).
+
+The node declares them; the ROS-free planner cycle (cycle.py) and the lockstep simulator
+read the same table, so a setting means the same thing with and without ROS.
+"""
+from __future__ import annotations
+
+from eco_common.params import ParamSpec
+from eco_common.spat_codec import MAX_DOCUMENT_BYTES
+from eco_common.spat_trust import DEFAULT_CLEAR_AFTER_S
+
+from eco_planner_pkg.plugin_api import DEFAULT_GREEN_START_MARGIN, PluginParam
+
+NODE_NAME = 'eco_planner_node'
+
+NODE_PARAMS = (
+    ParamSpec('planner', 'optimization', 'planner plugin (entry point in eco_planner.planners)',
+              read_only=True),
+    ParamSpec('replan_period', 0.1, 'δ: time between two plans (s)', 0.01, 10.0, read_only=True),
+    ParamSpec('dt', 0.1, 'Δt: sample step of the plans (s)', 0.01, 1.0, read_only=True),
+    ParamSpec('spat_timeout', 1.0, 'a SPaT document older than this (s, by its stamp) is stale',
+              0.05, 60.0),
+    ParamSpec('spat_max_bytes', MAX_DOCUMENT_BYTES, 'a /spat document larger than this (bytes, '
+              'UTF-8) is rejected before parsing', 1024, 16 * 1024 * 1024, read_only=True),
+    ParamSpec('spat_fault_hold', DEFAULT_CLEAR_AFTER_S, 'a SPaT trust fault (a second '
+              'publisher, an inconsistent document) holds this long after its last evidence '
+              '(s): a stop is planned meanwhile', 0.1, 60.0),
+    ParamSpec('ego_timeout', 0.5, 'an ego state older than this (s) gives no plan', 0.01, 10.0),
+    ParamSpec('signal_group', -1, 'SPaT signal group of the approach (-1: the first group)',
+              -1, 1_000_000),
+    ParamSpec('conservative', False, 'plan with max_end of red and min_end of green'),
+    ParamSpec('stop_dwell', 2.0, 'wait at the line on flashing red / dark (s)', 0.0, 60.0),
+    ParamSpec('continuity.enabled', True, 'start each plan on the previous one while the '
+              'vehicle follows it (else from the measured state)'),
+    ParamSpec('continuity.max_position_error', 1.0, 'measured s further than this from the '
+              'previous plan (m) restarts from the measurement', 0.01, 100.0),
+    ParamSpec('continuity.max_speed_error', 1.0, 'measured v further than this from the '
+              'previous plan (m/s) restarts from the measurement', 0.01, 100.0),
+    ParamSpec('green_start_margin', DEFAULT_GREEN_START_MARGIN, 'plan to cross no earlier '
+              'than this after green begins (s): keeps a tracking lead from crossing on red',
+              0.0, 5.0),
+    ParamSpec('v_exp', 10.0, 'expected (cruise) speed (m/s)', 0.5, 60.0, read_only=True),
+    ParamSpec('v_max', -1.0, 'speed limit (m/s); <= 0 means v_exp + 1', -1.0, 70.0,
+              read_only=True),
+    ParamSpec('a_min', -2.0, 'deceleration limit (m/s²)', -10.0, -0.1, read_only=True),
+    ParamSpec('a_max', 2.0, 'acceleration limit (m/s²)', 0.1, 10.0, read_only=True),
+    ParamSpec('j_min', -0.5, 'jerk lower limit (m/s³)', -20.0, -0.01, read_only=True),
+    ParamSpec('j_max', 0.5, 'jerk upper limit (m/s³)', 0.01, 20.0, read_only=True),
+    ParamSpec('stop_line', 160.0, 'stop line position s (m)', 1.0, 10000.0, read_only=True),
+    ParamSpec('exit_s', 190.0, 'end of the test (s of the far side, m)', 1.0, 10000.0,
+              read_only=True),
+)
+
+# The PlannerLimits fields among the node parameters; they are passed to the plugin.
+LIMIT_KEYS = ('v_exp', 'v_max', 'a_min', 'a_max', 'j_min', 'j_max', 'stop_line', 'exit_s', 'dt')
+
+
+def plugin_spec(p: PluginParam) -> ParamSpec:
+    """A plugin parameter as the node declares it (under '<plugin>.')."""
+    return ParamSpec(p.name, p.default, p.description, p.min, p.max, read_only=True,
+                     choices=p.choices)
