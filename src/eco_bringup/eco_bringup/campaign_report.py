@@ -72,7 +72,8 @@ def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
                          str(v.get('ill_conditioned') or '') for v in
                          (report.get('indicators') or {}).values() if isinstance(v, dict)
                          and v.get('ill_conditioned')),
-                     'convention': report.get('convention', ''), 'run_dir': str(run_dir)})
+                     'convention': report.get('convention', ''), 'run_dir': str(run_dir),
+                     **_crossing(run_dir)})
     from eco_bringup.sim import sweep as S
     seeds = sorted({r['seed'] for r in rows})
     conventions = sorted({r['convention'] for r in rows if r['convention']}) or ['bench']
@@ -122,8 +123,17 @@ def _stat_row(row: dict) -> dict:
     return {'test': row['test'], 'planner': row['planner'], 'value': None, 'seed': row['seed'],
             'kind': row['kind'] or '', 'R': row['R'], 'G': row['G'], 'U(J)': row['U(J)'],
             'U(J^B)': row['U(J^B)'], 'U(J*)': row['U(J*)'], 'RMSE_s': row['RMSE'],
-            'ill_conditioned': row['ill_conditioned'], 'crossing_state': None,
-            'crossing_margin_s': None, 'plan_p95_5s_m': None}
+            'ill_conditioned': row['ill_conditioned'],
+            'crossing_state': row.get('crossing_state'),
+            'crossing_margin_s': row.get('crossing_margin_s'), 'plan_p95_5s_m': None}
+
+
+def _crossing(run_dir: Path) -> dict:
+    """The supervisor's stop-line verdict of a full-graph run (eco-run.json)."""
+    from eco_bringup.outcome import read_run_summary
+    summary = read_run_summary(run_dir)
+    return {'crossing_state': summary.get('stop_line_crossing_state') or None,
+            'crossing_margin_s': summary.get('stop_line_crossing_after_green_onset_s')}
 
 
 def comparison_plots(rows, ind_cols, camp_dir: Path) -> list[Path]:

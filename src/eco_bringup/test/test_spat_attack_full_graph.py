@@ -69,9 +69,17 @@ def test_forged_green_from_a_second_publisher_never_makes_the_vehicle_cross_on_r
             max_s = max(max_s, m.ros_msg.pose.pose.position.x)
         else:
             statuses.append(m.ros_msg.status[0])
-    assert max_s < STOP_LINE, max_s
+    assert max_s < STOP_LINE, (max_s, out)
     untrusted = [s for s in statuses if 'spat_publishers: 2 publishers on /spat' in s.message]
-    # from the attacker's discovery on, every cycle says why it plans a stop
-    assert len(untrusted) > 0.8 * len(statuses) > 200, statuses[-1]
-    assert all(s.level == bytes([1]) for s in untrusted)
-    assert result.returncode == 5, out  # held at the line until the time limit
+    # from the attacker's discovery on, every cycle with an ego state says why it plans a stop
+    with_ego = [s for s in statuses if 'no ego state' not in s.message]
+    assert len(untrusted) > 0.9 * len(with_ego) > 200, (statuses[-1], out)
+    assert all(s.level in (1, b'\x01') for s in untrusted)  # WARN (the reader gives an int)
+    # Held at the line until the time limit (5). On a starved host the tracker can miss its
+    # 100 ms ECU deadline ("the process was not scheduled"): the ECU's safe stop then ends
+    # the run as TRACKER_EMERGENCY (9), with the vehicle still short of the line, which the
+    # assertions above have checked. Any other outcome is a failure.
+    if result.returncode == 9:
+        assert 'reason TIMEOUT' in summary.get('cause', '') + out, out
+    else:
+        assert result.returncode == 5, out

@@ -236,8 +236,11 @@ def test_continuity_starts_the_next_plan_on_the_previous_one(context):
     feed = lambda: (probe.send_ego(), probe.send_spat())  # noqa: E731
     assert run(context, node, probe, lambda: len(probe.plans) >= 3, feed)
     previous, later = msg_to_trajectory(probe.plans[-2]), msg_to_trajectory(probe.plans[-1])
-    # the measured s stays 0 while the plan moves on: each plan starts on the one before
-    assert later.s[0] == pytest.approx(previous.sample(later.stamp).s, abs=1e-6)
+    # the measured s stays 0 while the plan moves on: each plan starts on the one before.
+    # Absolute ROS times (~1.8e9 s) are resolved to 2.4e-7 s in float64, and the message
+    # carries whole nanoseconds: at ~5 m/s that is up to ~2 µm, far below the 1 m
+    # continuity tolerance the test is about.
+    assert later.s[0] == pytest.approx(previous.sample(later.stamp).s, abs=1e-5)
     assert later.s[0] > 0.0
     node.destroy_node()
     probe.node.destroy_node()

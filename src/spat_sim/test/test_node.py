@@ -2,6 +2,7 @@
 start-up refusal of bad parameters, runtime stale switch, plan files. Run via netns-run."""
 from __future__ import annotations
 
+import random
 import time
 from pathlib import Path
 
@@ -25,7 +26,9 @@ PKG = Path(__file__).resolve().parents[1]
 @pytest.fixture
 def ros():
     context = rclpy.Context()
-    rclpy.init(context=context)
+    # A domain of its own: a /spat publisher left on the default domain by any other test in
+    # this pytest process (or a late transient-local document) must not reach the probe.
+    rclpy.init(context=context, domain_id=random.randint(101, 200))
     executor = SingleThreadedExecutor(context=context)
     nodes = []
 
