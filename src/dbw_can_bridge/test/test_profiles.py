@@ -29,7 +29,7 @@ def test_the_bench_and_pacmod3_profiles_load_with_the_current_api():
 
 def test_an_unknown_profile_names_the_available_ones():
     with pytest.raises(UnknownProfileError, match=r"unknown DBW profile 'pacmod9'; available "
-                                                  r'profiles: .*eco_dbw.*pacmod3'):
+                                                  r'DBW profiles: .*eco_dbw.*pacmod3'):
         load_profile('pacmod9')
 
 

@@ -258,7 +258,7 @@ def _profile_problems(vehicle: Vehicle) -> list[str]:
     problems = []
     if vehicle.dbw_profile not in known:
         problems.append(f'vehicle.dbw_profile: unknown DBW profile {vehicle.dbw_profile!r}; '
-                        f'available profiles: {", ".join(known) or "(none)"}')
+                        f'available DBW profiles: {", ".join(known) or "(none)"}')
     if vehicle.auth_key_file and not os.path.isfile(vehicle.auth_key_file):
         problems.append(f'vehicle.auth_key_file: {vehicle.auth_key_file}: no such file')
     return problems

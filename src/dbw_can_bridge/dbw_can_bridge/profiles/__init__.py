@@ -1,6 +1,6 @@
 """Find DBW profiles through the 'eco_bench.dbw_profiles' entry-point group and load one.
 
-Mirrors the planner registry (eco_planner_pkg.registry): a profile that fails to import,
+Through eco_common.plugins.PluginRegistry, the loader the planners use too: a profile that fails to import,
 is not a `DbwProfile` or has another API version is logged and skipped; asking for an
 unknown name raises `UnknownProfileError` listing the profiles that do load.
 
@@ -14,9 +14,7 @@ also known without package metadata (a source checkout) through BUILTIN.
 """
 from __future__ import annotations
 
-import logging
-from importlib import import_module
-from importlib.metadata import EntryPoint, entry_points
+from eco_common.plugins import PluginRegistry, UnknownPluginError
 
 from dbw_can_bridge.profile_api import DBW_PROFILE_API_VERSION, DbwProfile
 
@@ -27,60 +25,26 @@ BUILTIN = {
     'pacmod3': 'dbw_can_bridge.profiles.pacmod3:Pacmod3Profile',
 }
 
-_log = logging.getLogger(__name__)
 
-
-class UnknownProfileError(LookupError):
+class UnknownProfileError(UnknownPluginError):
     """The requested DBW profile is not among the loadable ones."""
 
-    def __init__(self, name: str, available: list[str]):
-        super().__init__(f'unknown DBW profile {name!r}; available profiles: '
-                         f'{", ".join(available) if available else "(none)"}')
-        self.name = name
-        self.available = available
+
+REGISTRY = PluginRegistry(GROUP, DbwProfile, DBW_PROFILE_API_VERSION, 'DBW profile',
+                          builtin=BUILTIN, error=UnknownProfileError)
 
 
 def available_profiles() -> dict[str, str]:
     """Every registered profile, by name -> 'module:Class' (not yet imported)."""
-    out = dict(BUILTIN)
-    out.update({ep.name: ep.value for ep in entry_points(group=GROUP)})
-    return out
-
-
-def _load(name: str, target: str, logger=None) -> type[DbwProfile] | None:
-    try:
-        module, _, attr = target.partition(':')
-        cls = EntryPoint(name, target, GROUP).load() if attr else import_module(module)
-    except Exception as err:  # any import-time failure of a profile must not stop the node
-        (logger or _log).warning(f'DBW profile {name!r} ({target}) failed to import and is '
-                                 f'skipped: {type(err).__name__}: {err}')
-        return None
-    if not (isinstance(cls, type) and issubclass(cls, DbwProfile)):
-        (logger or _log).warning(f'DBW profile {name!r} ({target}) is not a DbwProfile; '
-                                 'skipped')
-        return None
-    if getattr(cls, 'api_version', None) != DBW_PROFILE_API_VERSION:
-        (logger or _log).warning(f'DBW profile {name!r} has API version {cls.api_version}, '
-                                 f'expected {DBW_PROFILE_API_VERSION}; skipped')
-        return None
-    return cls
+    return {name: ep.value for name, ep in REGISTRY.available().items()}
 
 
 def loadable_profiles(logger=None) -> dict[str, type[DbwProfile]]:
-    out = {}
-    for name, target in sorted(available_profiles().items()):
-        cls = _load(name, target, logger)
-        if cls is not None:
-            out[name] = cls
-    return out
+    return REGISTRY.loadable(logger)
 
 
 def profile_class(name: str, logger=None) -> type[DbwProfile]:
-    targets = available_profiles()
-    cls = _load(name, targets[name], logger) if name in targets else None
-    if cls is None:
-        raise UnknownProfileError(name, sorted(loadable_profiles(logger)))
-    return cls
+    return REGISTRY.get(name, logger)
 
 
 def load_profile(name: str = DEFAULT_PROFILE, logger=None) -> DbwProfile:

@@ -1,0 +1,84 @@
+"""Plugins found through a setuptools entry-point group: the one loader of the bench.
+
+Planners (eco_planner_pkg.registry) and DBW profiles (dbw_can_bridge.profiles) are both
+classes registered under an entry-point group, with a versioned base class. A plugin that
+fails to import, is not a subclass of the base, or has another API version is logged and
+skipped, so one broken third-party plugin does not take a node down; asking for it by name
+then fails with the list of the ones that do load.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from importlib.metadata import EntryPoint, entry_points
+
+_log = logging.getLogger(__name__)
+
+
+class UnknownPluginError(LookupError):
+    """The requested plugin is not among the loadable ones; the message lists them."""
+
+    def __init__(self, kind: str, name: str, available: list[str]):
+        super().__init__(f'unknown {kind} {name!r}; available {kind}s: '
+                         f'{", ".join(available) if available else "(none)"}')
+        self.name = name
+        self.available = available
+
+
+def _warn(logger, text: str) -> None:
+    logger = logger or _log
+    (logger.warning if hasattr(logger, 'warning') else logger.warn)(text)
+
+
+@dataclass(frozen=True)
+class PluginRegistry:
+    group: str               # the entry-point group, e.g. 'eco_planner.planners'
+    base: type               # every plugin subclasses it
+    api_version: int         # and carries this class attribute `api_version`
+    kind: str                # 'planner', 'DBW profile': for messages
+    builtin: dict[str, str] = field(default_factory=dict)  # name -> 'module:Class' fallback
+    error: type[UnknownPluginError] = UnknownPluginError
+
+    def available(self) -> dict[str, EntryPoint]:
+        """Every registered plugin by name, not yet imported (entry points override the
+        built-in table, which lets a source checkout without metadata work)."""
+        out = {name: EntryPoint(name, target, self.group)
+               for name, target in self.builtin.items()}
+        out.update({ep.name: ep for ep in entry_points(group=self.group)})
+        return out
+
+    def load_class(self, ep: EntryPoint, logger=None) -> type | None:
+        """Import one entry point; None (with a logged reason) when it is unusable."""
+        try:
+            cls = ep.load()
+        except Exception as err:  # any import-time failure of a plugin must not stop a node
+            _warn(logger, f'{self.kind} plugin {ep.name!r} ({ep.value}) failed to import and '
+                          f'is skipped: {type(err).__name__}: {err}')
+            return None
+        if not (isinstance(cls, type) and issubclass(cls, self.base)):
+            _warn(logger, f'{self.kind} plugin {ep.name!r} ({ep.value}) is not a '
+                          f'{self.base.__name__}; skipped')
+            return None
+        if getattr(cls, 'api_version', None) != self.api_version:
+            _warn(logger, f'{self.kind} plugin {ep.name!r} has API version '
+                          f'{getattr(cls, "api_version", None)}, expected {self.api_version}; '
+                          'skipped')
+            return None
+        return cls
+
+    def loadable(self, logger=None) -> dict[str, type]:
+        """The plugin classes that import cleanly, by name; broken ones are logged."""
+        out = {}
+        for name, ep in sorted(self.available().items()):
+            cls = self.load_class(ep, logger)
+            if cls is not None:
+                out[name] = cls
+        return out
+
+    def get(self, name: str, logger=None) -> type:
+        """The named plugin class; `error` (an UnknownPluginError) lists the loadable ones."""
+        eps = self.available()
+        cls = self.load_class(eps[name], logger) if name in eps else None
+        if cls is None:
+            raise self.error(self.kind, name, sorted(self.loadable(logger)))
+        return cls
