@@ -39,3 +39,20 @@ def vcan_net(isolated_net):
     """The isolated namespace, which must also have vcan0 (skip or fail per ECO_REQUIRE_VCAN)."""
     _vcan_gate('vcan0' in isolated_net.interfaces())
     return isolated_net
+
+
+# A real-time full graph on a shared 2-core host: the one failure the host causes by itself
+# is a control-path process not scheduled for more than the ECU's 100 ms command timeout
+# (its log says "the process was not scheduled", the ECU answers with reason TIMEOUT). A
+# multi-process test that fails that way, and only that way, is run once more; pytest
+# reports the rerun (R), so the miss is seen, and a second miss fails the test. Every other
+# failure fails at once. Measured: 5 of ~25 full-graph runs under heavy load from other
+# jobs' real-time soaks, 1 of ~25 on a quiet host (docs/DEVELOPING.md).
+ECU_DEADLINE_MISSED = [r'reason TIMEOUT', r'the process was not scheduled']
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.get_closest_marker('multiprocess') and not item.get_closest_marker('flaky'):
+            item.add_marker(pytest.mark.flaky(reruns=1, only_rerun=ECU_DEADLINE_MISSED))
+
