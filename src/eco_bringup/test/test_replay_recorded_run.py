@@ -31,8 +31,11 @@ pytestmark = [pytest.mark.multiprocess, pytest.mark.slow]
 
 CARD = Path(__file__).resolve().parents[2] / 'eco_bringup' / 'config' / 'cards' / 'default.yaml'
 # A 60 m approach with a 15 s red: the optimization planner has to slow down for the green.
+# The recording gives its solver the same room as the re-plans below (the fidelity check
+# needs recorded plans the wall-clock deadline did not shape; in a fresh clone's first runs
+# one live solve missed the 25 ms deadline and fell back).
 SHORT = ('scenario.stop_line=60', 'scenario.signal.red_s=15', 'scenario.signal.green_s=30',
-         'scenario.exit_distance=10')
+         'scenario.exit_distance=10', 'planner.plugin_params.deadline_ms=500.0')
 REPLAN = [sys.executable, '-m', 'eval_recorder.replan_cli']
 # The optimization plugin falls back when a solve misses its 25 ms wall-clock deadline, and
 # on this shared 2-core machine a re-plan beside other jobs does (p99 up to 90 ms) where the
