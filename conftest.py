@@ -52,6 +52,8 @@ ECU_DEADLINE_MISSED = [r'reason TIMEOUT', r'the process was not scheduled']
 
 
 def pytest_collection_modifyitems(config, items):
+    if not config.pluginmanager.hasplugin('rerunfailures'):
+        return  # e.g. the launch_pytest session, which loads its plugins explicitly
     for item in items:
         if item.get_closest_marker('multiprocess') and not item.get_closest_marker('flaky'):
             item.add_marker(pytest.mark.flaky(reruns=1, only_rerun=ECU_DEADLINE_MISSED))
