@@ -1,6 +1,8 @@
-"""Workspace-wide pytest fixtures: the isolated network and the vcan gate."""
+"""Workspace-wide pytest fixtures: the isolated network, the vcan gate, process hygiene."""
 from __future__ import annotations
 
+import os
+import signal
 import sys
 from pathlib import Path
 
@@ -58,3 +60,60 @@ def pytest_collection_modifyitems(config, items):
         if item.get_closest_marker('multiprocess') and not item.get_closest_marker('flaky'):
             item.add_marker(pytest.mark.flaky(reruns=1, only_rerun=ECU_DEADLINE_MISSED))
 
+
+
+@pytest.fixture(autouse=True)
+def _signal_handlers_restored():
+    """A test that runs a bench main() in this process installs that process's signal rule
+    (eco_common.shutdown ignores every signal once cleanup is done). Left in place, it makes
+    this pytest deaf to Ctrl-C and hands SIG_IGN to every process forked later, which then
+    outlives its SIGTERM; so each test gets the handlers back as they were."""
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    yield
+    for sig, handler in saved.items():
+        if handler is not None:
+            signal.signal(sig, handler)
+
+
+def _descendants(root: int) -> list[tuple[int, str]]:
+    parents: dict[int, int] = {}
+    names: dict[int, str] = {}
+    for entry in os.scandir('/proc'):
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = Path(entry.path, 'stat').read_text()
+            cmdline = Path(entry.path, 'cmdline').read_bytes()
+        except OSError:
+            continue  # gone meanwhile
+        pid = int(entry.name)
+        parents[pid] = int(stat.rpartition(')')[2].split()[1])
+        names[pid] = cmdline.replace(b'\0', b' ').decode(errors='replace').strip()[:120]
+    found, frontier = [], [root]
+    while frontier:
+        parent = frontier.pop()
+        for pid, ppid in parents.items():
+            if ppid == parent and pid != root:
+                found.append((pid, names[pid]))
+                frontier.append(pid)
+    return found
+
+
+# multiprocessing's own helpers end with this process (their pipe closes)
+_OWN_HELPERS = ('multiprocessing.forkserver', 'multiprocessing.resource_tracker')
+
+
+def pytest_sessionfinish(session, exitstatus):
+    """No process outlives the suite: a leftover child (a hung worker, a node a failed test
+    did not stop) would keep the CI job's output open, or block the interpreter's exit
+    while multiprocessing joins it. Each is named on one line, then killed."""
+    if not Path('/proc/self/stat').exists():
+        return
+    leftovers = [(pid, name) for pid, name in _descendants(os.getpid())
+                 if not any(helper in name for helper in _OWN_HELPERS)]
+    for pid, name in leftovers:
+        sys.stderr.write(f'\nconftest: process {pid} outlived the tests, killed: {name}\n')
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass

@@ -2,6 +2,11 @@
 from __future__ import annotations
 
 import json
+import math
+import operator
+import os
+import signal
+import threading
 
 import pytest
 from eco_bringup.sim import runner, stats
@@ -59,6 +64,29 @@ def test_sweep_writes_parquet_rows_with_ci_summary_and_resumes(tmp_path, capsys)
     assert meta['skipped'] == 1
     assert runner.read_parquet(out / runner.ROWS) == rows  # the same rows, any worker count
     assert not (out / runner.PARTIAL).exists()
+
+
+@pytest.mark.timeout(60)
+def test_pool_workers_are_not_forks_of_a_threaded_parent_and_obey_sigterm():
+    """CI hung here (2026-12-15): in a pytest process with threads, a forked pool worker
+    hung on an inherited lock; it had also inherited SIG_IGN for SIGTERM (left by an
+    in-process eco-run), so the pool's SIGTERM did not end it and the join never returned."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # the autouse fixture restores it
+    stop = threading.Event()
+    threading.Thread(target=stop.wait, daemon=True).start()  # a thread, as DDS leaves
+    try:
+        parents = set(runner.execute(operator.call, [os.getppid] * 4, workers=2))
+        handlers = set(runner.execute(signal.getsignal, [signal.SIGTERM] * 4, workers=2))
+        roots = sorted(runner.execute(math.sqrt, [1.0, 4.0, 9.0, 16.0], workers=2))
+    finally:
+        stop.set()
+    assert os.getpid() not in parents  # started by the fork server, not forked from here
+    assert handlers == {signal.SIG_DFL}
+    assert roots == [1.0, 2.0, 3.0, 4.0]
+    # a consumer that stops early (an error in the caller) ends the pool too
+    early = runner.execute(math.sqrt, [1.0, 4.0, 9.0], workers=2)
+    assert next(early) in (1.0, 2.0, 3.0)
+    early.close()
 
 
 def test_rerunning_one_seed_gives_an_identical_row():

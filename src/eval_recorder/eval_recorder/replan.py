@@ -175,6 +175,11 @@ class Comparison:
     notes: list[str] = field(default_factory=list)
     fallbacks_new: int = 0
     fallbacks_recorded: int = 0
+    # the recording's t0 (where the executed run enters the evaluation window). A plan made
+    # before it was made under provisional SPaT, which the test-start revision replaced, so
+    # it is not judged against the signal in force later (the rule of time_space.png)
+    t0: float | None = None
+    recorded_on_red_before_t0: int = 0
 
     @property
     def matched(self) -> list[CycleRow]:
@@ -189,9 +194,17 @@ class Comparison:
         d = self.arrival_compared
         return sum(abs(x) <= self.tolerance_s for x in d) / len(d) if d else None
 
+    def _from_t0(self, stamp: float) -> bool:
+        return self.t0 is None or stamp >= self.t0
+
     @property
     def on_red(self) -> list[CycleRow]:
-        return [r for r in self.rows if r.on_red]
+        """New plans from t0 on that cross on red by the recorded SPaT."""
+        return [r for r in self.rows if r.on_red and self._from_t0(r.new.stamp)]
+
+    @property
+    def on_red_before_t0(self) -> list[CycleRow]:
+        return [r for r in self.rows if r.on_red and not self._from_t0(r.new.stamp)]
 
     def summary(self) -> dict:
         d_arr = [abs(x) for x in self.arrival_compared]
@@ -223,6 +236,9 @@ class Comparison:
             'new_plans_on_red': len(self.on_red),
             'first_on_red_at_s': None if first_red is None else first_red.new.stamp - self.t_ref,
             'recorded_plans_on_red': self.recorded_on_red,
+            't0_s': None if self.t0 is None else self.t0 - self.t_ref,
+            'new_plans_on_red_before_t0': len(self.on_red_before_t0),
+            'recorded_plans_on_red_before_t0': self.recorded_on_red_before_t0,
         }
 
     def as_dict(self) -> dict:
@@ -270,7 +286,11 @@ class Comparison:
             (f"crossing on red by the recorded SPaT: {s['new_plans_on_red']} new plans, first "
              f"at t = {f(s['first_on_red_at_s'], 2)} s" if s['new_plans_on_red'] else
              'crossing on red by the recorded SPaT: no new plan')
-            + f" ({s['recorded_plans_on_red']} recorded)",
+            + f" ({s['recorded_plans_on_red']} recorded)"
+            + ('' if self.t0 is None else f"; plans from t0 = {f(s['t0_s'], 2)} s on, "
+               f"{s['new_plans_on_red_before_t0']} new and "
+               f"{s['recorded_plans_on_red_before_t0']} recorded made before t0 under "
+               'provisional SPaT are not counted'),
         ]
         return lines + [f'note: {n}' for n in self.notes]
 
@@ -362,11 +382,12 @@ def compare(new_plans: list[Trajectory], new_status: list, recorded_plans: list[
             recorded_status: list, spat: list[tuple[float, SpatDocument]], stop_line: float,
             cfg: M.EvalConfig, period: float, t_ref: float,
             tolerance_s: float = ARRIVAL_TOLERANCE_S, group_id: int | None = None,
-            window: tuple[float, float] | None = None) -> Comparison:
+            window: tuple[float, float] | None = None, t0: float | None = None) -> Comparison:
     """Per new plan cycle, the recorded plan of the same cycle and how they differ.
 
     `window` (first, last replayed time) keeps to the cycles the replay covered, so plans
-    made before the inputs arrived or after they stopped are not compared.
+    made before the inputs arrived or after they stopped are not compared. `t0` (the
+    recording's evaluation start): plans made before it are not counted as crossing on red.
     """
     new_solve, rec_solve = solve_times(new_status), solve_times(recorded_status)
     if window is not None:
@@ -387,12 +408,16 @@ def compare(new_plans: list[Trajectory], new_status: list, recorded_plans: list[
                                           rec_solve.get(round(rec.stamp, 3)), group_id)
             matched = rec_facts[j]
         rows.append(CycleRow(facts, matched))
-    recorded_on_red = 0
+    recorded_on_red = recorded_on_red_before_t0 = 0
     for plan in recorded_plans:
         if window is not None and not window[0] <= plan.stamp <= window[1]:
             continue
         arrival = plan_facts(plan, stop_line, cfg, spat, None, group_id).signal_at_arrival
-        recorded_on_red += arrival is not None and arrival != 'green'
+        if arrival is not None and arrival != 'green':
+            if t0 is None or plan.stamp >= t0:
+                recorded_on_red += 1
+            else:
+                recorded_on_red_before_t0 += 1
     notes = []
     if not recorded_plans:
         notes.append('the recording has no plans: nothing to compare the new plans with')
@@ -400,4 +425,5 @@ def compare(new_plans: list[Trajectory], new_status: list, recorded_plans: list[
                     if window is None or window[0] <= k <= window[1]]
     return Comparison(rows, len(recorded_plans), tolerance_s, t_ref,
                       sorted(new_solve.values()), sorted(solve_window), recorded_on_red, notes,
-                      fallbacks(new_status, window), fallbacks(recorded_status, window))
+                      fallbacks(new_status, window), fallbacks(recorded_status, window), t0,
+                      recorded_on_red_before_t0)

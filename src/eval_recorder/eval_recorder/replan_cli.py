@@ -288,7 +288,19 @@ def compare_runs(setup: Setup, new: RunData, tolerance: float) -> R.Comparison:
     window = _window(setup.source)
     return R.compare(new.plans, new.planning_status, setup.source.plans,
                      setup.source.planning_status, setup.source.spat, setup.stop_line, cfg,
-                     setup.period, window[0], tolerance, setup.group_id, window)
+                     setup.period, window[0], tolerance, setup.group_id, window,
+                     _t0(setup.source, cfg))
+
+
+def _t0(source: RunData, cfg) -> float | None:
+    """The recording's t0, as eco-eval finds it; None when the run never reaches it."""
+    from eval_recorder import metrics as M
+    if source.executed is None or len(source.executed) < 2:
+        return None
+    try:
+        return M.trajectory_metrics(source.executed.as_trajectory(), cfg).t_start
+    except M.EvaluationError:
+        return None
 
 
 def run(ns, interrupted=lambda: False) -> int:

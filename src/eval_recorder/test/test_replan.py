@@ -78,6 +78,25 @@ def test_compare_matches_cycles_by_stamp_and_flags_red_crossings():
     assert len(cmp.csv().splitlines()) == 21
 
 
+def test_plans_made_before_t0_under_provisional_spat_are_not_counted_on_red():
+    # a provisional document (green at 12) is replaced at t = 1 by the test's own signal
+    # (green at 20); the plan made at 0.5 under the provisional one arrives at 12.5, on red
+    # by the later document; t0 (the run enters the evaluation window) is at 1.2
+    spat = [(0.0, doc(12.0)), (1.0, doc(20.0, stamp=1.0, revision=2))]
+    new = [plan(0.5, 8.5), plan(1.5, 5.0), plan(2.5, 10.0)]     # arrive 12.3, 21.5, 12.5
+    recorded = [plan(0.52, 8.5), plan(1.52, 5.0), plan(2.52, 5.0)]
+    cmp = R.compare(new, [], recorded, [], spat, STOP, CFG, 1.0, 0.0, t0=1.2)
+    s = cmp.summary()
+    assert s['new_plans_on_red'] == 1 and s['first_on_red_at_s'] == pytest.approx(2.5)
+    assert s['new_plans_on_red_before_t0'] == 1
+    assert (s['recorded_plans_on_red'], s['recorded_plans_on_red_before_t0']) == (0, 1)
+    assert s['t0_s'] == pytest.approx(1.2)
+    assert 'made before t0 under provisional SPaT are not counted' in cmp.markdown('t')
+    # without a t0 (a run that never reached the window) every plan is judged
+    assert R.compare(new, [], recorded, [], spat, STOP, CFG, 1.0, 0.0).summary()[
+        'new_plans_on_red'] == 2
+
+
 def test_unmatched_cycles_and_no_recorded_plans():
     cmp = R.compare([plan(0.0, 8.0), plan(5.0, 8.0)], [], [plan(0.02, 8.0)], [], [], STOP,
                     CFG, 0.1, 0.0)

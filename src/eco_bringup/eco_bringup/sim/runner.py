@@ -7,7 +7,7 @@ interrupted sweep resumes by skipping the jobs whose key is there; the final row
 <out>/rows.parquet (pyarrow) and the partial file is removed.
 
 Backends:
-- local (default): the jobs in this process (1 worker) or a fork pool; needs no Ray.
+- local (default): the jobs in this process (1 worker) or a forkserver pool; needs no Ray.
 - ray: `ray.init(address)` — an existing cluster with --address (its nodes need this
   workspace's environment), else a local Ray with `workers` CPUs. Ray is the optional
   dependency group requirements-ray.txt (`make setup-ray`).
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import signal
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -29,16 +30,33 @@ class BackendError(RuntimeError):
     """The backend cannot run (Ray missing, cluster unreachable): one clear line."""
 
 
+def _worker_init() -> None:
+    # a worker is stopped by the pool's SIGTERM; whatever the parent's handlers were (an
+    # eco-run guard that ignores late signals, say), the worker takes the default action
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
+
+
 def _local(run_job: Callable, jobs: list, workers: int) -> Iterator:
     if workers <= 1 or len(jobs) <= 1:
         for job in jobs:
             yield run_job(job)
         return
-    # fork: the workers inherit the imported cores (casadi, numpy) instead of importing
-    # them again
-    ctx = multiprocessing.get_context('fork')
-    with ctx.Pool(min(workers, len(jobs))) as pool:
+    # forkserver, not fork: a fork of a process that has threads (DDS, a Timer, casadi's
+    # pool) can inherit a held lock and hang. The server imports the job's module once, so
+    # the workers start with casadi and the cores loaded.
+    ctx = multiprocessing.get_context('forkserver')
+    ctx.set_forkserver_preload([run_job.__module__])
+    pool = ctx.Pool(min(workers, len(jobs)), initializer=_worker_init)
+    try:
         yield from pool.imap_unordered(run_job, jobs)
+    except BaseException:
+        pool.terminate()
+        raise
+    else:
+        pool.close()
+    finally:
+        pool.join()
 
 
 def _ray(run_job: Callable, jobs: list, workers: int, address: str | None) -> Iterator:
