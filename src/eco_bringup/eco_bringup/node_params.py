@@ -240,8 +240,32 @@ def merge_checked(defaults: dict, mapped: dict, tables: list[tuple[dict, str, st
                 problems.append(f'{free_path}.{key}: not a parameter of {exe}'
                                 f'{_suggest(name, defaults)}')
                 continue
-            merged[name] = value
+            typed, problem = _like_default(value, defaults.get(name))
+            if problem:
+                problems.append(f'{free_path}.{key} = {value!r}: {problem}')
+                continue
+            merged[name] = typed
     return merged
+
+
+_TYPE_NAMES = {bool: 'a boolean', int: 'an integer', float: 'a number', str: 'a string',
+               list: 'a list'}
+
+
+def _like_default(value, default):
+    """(value as the parameter's type, None) or (None, why not). A ROS parameter keeps the
+    type of its declaration, so a YAML 500 for a double would stop the node at start; an
+    integer is taken as that number, anything else of another type is refused here."""
+    if default is None:
+        return value, None          # no defaults to compare with (package not built yet)
+    kind = type(default)
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value), None
+    if kind is list and isinstance(value, (list, tuple)):
+        return list(value), None
+    if type(value) is kind:
+        return value, None
+    return None, f'must be {_TYPE_NAMES.get(kind, kind.__name__)}, like its default {default!r}'
 
 
 def vehicle_overrides(card: Card) -> dict:

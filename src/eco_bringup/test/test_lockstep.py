@@ -178,3 +178,22 @@ def test_the_lockstep_grade_case_no_longer_crawls():
         _card('optimization'), {'vehicle.disturbance.grade_pct': 1.0, 'run.seed': 1}))
     assert result.end_reason == 'exit point reached'
     assert result.report.executed.t_pass < 42.0, result.report.executed.t_pass
+
+
+def test_the_planner_reads_spat_with_its_own_size_limit():
+    """The lockstep hands /spat to the planner and the tracker under each node's
+    spat_max_bytes, as their nodes decode it: an oversized document is rejected unparsed."""
+    card = _card('analytical')
+    card.setdefault('scenario', {})['spat_params'] = {'horizon_cycles': 6}  # ~1680 bytes
+    card.setdefault('planner', {}).setdefault('params', {})['spat_max_bytes'] = 1024
+    r = run_lockstep(LockstepConfig.from_card(card, {'run.limits.time_s': 3.0}),
+                     evaluate=False)
+    planned = [st for _t, st in r.planner_status if st['status'].startswith('ok')]
+    assert len(planned) > 20  # (the first cycles wait for odometry: error:stale_ego)
+    for st in planned:                   # no document reached the plugin: a hold at the line
+        assert 'spat_invalid' in st['status'] and st['case'] == 'hold', st
+    assert r.spat, 'the recorder still sees every document'
+    roomy = run_lockstep(LockstepConfig.from_card(
+        {**card, 'planner': {'plugin': 'analytical'}}, {'run.limits.time_s': 3.0}),
+        evaluate=False)
+    assert roomy.planner_status[-1][1]['status'] == 'ok'

@@ -106,6 +106,27 @@ def test_unknown_node_parameter_is_refused_with_its_path(tmp_path):
     assert 'tracker.params.kp: not a parameter of eco_tracker_node' in text
 
 
+def test_free_table_values_take_their_parameters_type_or_are_refused(tmp_path):
+    # a YAML 500 for a double parameter would stop the node at start ("expecting type
+    # DOUBLE"): the card takes it as 500.0
+    _, specs = _specs(tmp_path, ['planner.plugin_params.deadline_ms=500'])
+    planner = _ros_params(next(s for s in specs if s.name == 'planner'))
+    assert planner['optimization']['deadline_ms'] == 500.0
+    assert isinstance(planner['optimization']['deadline_ms'], float)
+    card = resolve(parse_card({'name': 'x', 'tracker': {'params': {'kp_s': 'fast'}},
+                               'planner': {'params': {'continuity.enabled': 1}},
+                               'scenario': {'spat_params': {'horizon_cycles': 2.5}}}), env=ENV)
+    with pytest.raises(CardError) as info:
+        node_set(card, tmp_path / 'bad')
+    problems = info.value.problems
+    assert len(problems) == 3, problems
+    text = '\n'.join(problems)
+    assert "tracker.params.kp_s = 'fast': must be a number" in text
+    assert 'planner.params.continuity.enabled = 1: must be a boolean' in text
+    assert 'scenario.spat_params.horizon_cycles = 2.5: must be an integer' in text
+    assert not (tmp_path / 'bad').exists()  # found before anything is created
+
+
 def test_free_parameters_override_package_defaults(tmp_path):
     _, specs = _specs(tmp_path, ['tracker.params.kp_s=0.6'])
     assert _ros_params(next(s for s in specs if s.name == 'tracker'))['kp_s'] == 0.6

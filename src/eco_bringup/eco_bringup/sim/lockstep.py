@@ -214,6 +214,8 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
 
     cycle = make_planner_cycle(config.params[PLANNER])  # as eco_planner_node builds it
     replan_period = cycle.settings.replan_period
+    planner_spat_limit = cycle.settings.spat_max_bytes
+    tracker_spat_limit = int(tv['spat_max_bytes'])
     spat = make_spat_core(config.params[SPAT], t_start)  # as spat_sim_node builds it
     generator, channel = spat.generator, spat.channel
     lifecycle = Lifecycle.from_card(card, t_start)      # the supervisor's judge
@@ -275,11 +277,17 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
             generated += 1
             next_publish = round(next_publish + spat.publish_period_s, 9)
         for doc in channel.due(now):
-            # through the wire format, as every consumer of /spat gets it
-            received = spat_codec.decode(spat_codec.encode(doc))
+            # through the wire format, as every consumer of /spat gets it; the recorder and
+            # the evaluator read any size, the planner and tracker nodes their spat_max_bytes
+            wire = spat_codec.encode(doc)
+            received = spat_codec.decode(wire)
             received_spat.append((now, received))
-            cycle.on_spat(received)
-            tracker.on_spat(received)
+            if spat_codec.document_size(wire, planner_spat_limit) <= planner_spat_limit:
+                cycle.on_spat(received)
+            else:
+                cycle.on_spat_rejected()
+            if spat_codec.document_size(wire, tracker_spat_limit) <= tracker_spat_limit:
+                tracker.on_spat(received)
 
         if now >= next_replan - _EPS:
             next_replan = round(next_replan + replan_period, 9)
