@@ -105,17 +105,8 @@ class IsolatedNetwork:
     @staticmethod
     def stop(proc: subprocess.Popen, sig=signal.SIGINT, timeout: float = 10.0) -> int:
         """Signal the process group, wait, escalate to SIGKILL; return the exit code."""
-        if proc.poll() is None:
-            try:
-                os.killpg(proc.pid, sig)
-            except ProcessLookupError:
-                pass
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(5)
-        return proc.returncode
+        from eco_common.process_stop import KILL_WAIT_S, stop_group
+        return stop_group(proc, ((sig, timeout), (signal.SIGKILL, KILL_WAIT_S)))
 
     def close(self):
         for proc in reversed(self._procs):

@@ -15,6 +15,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from eco_common.process_stop import escalation, signal_group, stop_group
+
 from eco_bringup.nodeset import ProcessSpec
 
 CLK_TCK = os.sysconf('SC_CLK_TCK') if hasattr(os, 'sysconf') else 100
@@ -146,27 +148,16 @@ class Supervisor:
 
     @staticmethod
     def _signal(child: Child, sig: int) -> None:
-        try:
-            os.killpg(child.proc.pid, sig)
-        except ProcessLookupError:
-            pass
+        signal_group(child.proc.pid, sig)
 
     def stop_one(self, child: Child, grace_s: float) -> int:
         """SIGINT, wait; SIGTERM, wait; SIGKILL. Returns the exit code."""
         child.stopping = True
-        for sig, wait in ((signal.SIGINT, grace_s), (signal.SIGTERM, max(2.0, grace_s / 2)),
-                          (signal.SIGKILL, 5.0)):
-            if child.proc.poll() is not None:
-                break
-            self._signal(child, sig)
+
+        def sent(sig: int) -> None:
             child.stop_signal = signal.Signals(sig).name
-            try:
-                child.proc.wait(wait)
-            except subprocess.TimeoutExpired:
-                continue
-        # Helpers left in the group (the leader is gone) must not outlive the run.
-        self._signal(child, signal.SIGKILL)
-        return child.proc.returncode if child.proc.returncode is not None else -9
+        code = stop_group(child.proc, escalation(grace_s, max(2.0, grace_s / 2)), sent)
+        return code if code is not None else -9
 
     def stop_all(self, grace_s: float, on_stop=None) -> dict[str, int]:
         """Stop in stop order (recorder last). `on_stop(name)` is called before each."""

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
+from eco_common.process_stop import escalation, stop_group
 
 from eco_common import topics as T
 from eval_recorder import replan as R
@@ -182,19 +183,7 @@ class Children:
         proc = self.procs.get(name)
         if proc is None:
             return None
-        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0),
-                          (signal.SIGKILL, 5.0)):
-            if proc.poll() is not None:
-                break
-            try:
-                os.killpg(proc.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                proc.wait(wait)
-            except subprocess.TimeoutExpired:
-                continue
-        return proc.returncode
+        return stop_group(proc, escalation(timeout, 5.0))
 
     def stop_all(self):
         for name in ('planner', 'recorder'):
