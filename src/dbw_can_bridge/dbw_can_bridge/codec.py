@@ -32,6 +32,7 @@ from pathlib import Path
 
 import can
 import cantools
+from cantools.database.utils import start_bit
 from crccheck.crc import Crc8SaeJ1850
 
 from dbw_can_bridge.protocol import COUNTER_MODULUS
@@ -225,13 +226,80 @@ class CounterCheck:
             self._lost.pop(frame_id, None)
 
 
-@dataclass
+@dataclass(frozen=True)
+class _Field:
+    name: str
+    little_endian: bool  # Intel: bits of int.from_bytes(data, 'little'), else Motorola
+    shift: int           # of the signal's least significant bit in that word
+    mask: int
+    signed: bool
+    to_raw: object       # cantools' own conversion (scaling, rounding) of this signal
+    to_scaled: object
+
+
+class _Layout:
+    """A frame's signals as shifts and masks of one 64-bit word, for the frames the bench
+    sends at 10-100 Hz. cantools stays the definition: the fields come from its parsed
+    signals and conversions, and the packing is tested byte for byte against
+    `Message.encode`/`decode` on random values of every frame of every profile
+    (test_codec.py). Measured: ~4x faster than cantools' generic path per frame, which was
+    about a third of a lockstep run. Frames with multiplexed, float or container signals
+    keep cantools' path (`for_message` returns None)."""
+
+    def __init__(self, message: cantools.database.Message):
+        fields = []
+        bits = 8 * message.length
+        for sig in message.signals:
+            little = sig.byte_order == 'little_endian'
+            shift = sig.start if little else bits - start_bit(sig) - sig.length
+            fields.append(_Field(sig.name, little, shift, (1 << sig.length) - 1,
+                                 sig.is_signed, sig.conversion.numeric_scaled_to_raw,
+                                 sig.conversion.raw_to_scaled))
+        self.fields = tuple(fields)
+        self.length = message.length
+
+    @classmethod
+    def for_message(cls, message) -> _Layout | None:
+        if message.is_multiplexed() or message.is_container or any(
+                s.conversion.is_float or s.is_float for s in message.signals):
+            return None
+        return cls(message)
+
+    def pack(self, values: Mapping) -> bytes:
+        little = big = 0
+        for f in self.fields:
+            raw = f.to_raw(values[f.name])
+            limit = f.mask >> 1 if f.signed else f.mask
+            if not (-limit - 1 if f.signed else 0) <= raw <= limit:
+                raise ValueError(f'{f.name}: raw value {raw} does not fit its '
+                                 f'{f.mask.bit_length()} bits')
+            if f.little_endian:
+                little |= (raw & f.mask) << f.shift
+            else:
+                big |= (raw & f.mask) << f.shift
+        n = self.length
+        return (little | int.from_bytes(big.to_bytes(n, 'big'), 'little')).to_bytes(n, 'little')
+
+    def unpack(self, data: bytes) -> dict:
+        little = int.from_bytes(data, 'little')
+        big = int.from_bytes(data, 'big')
+        out = {}
+        for f in self.fields:
+            raw = ((little if f.little_endian else big) >> f.shift) & f.mask
+            if f.signed and raw > f.mask >> 1:
+                raw -= f.mask + 1
+            out[f.name] = f.to_scaled(raw, False)
+        return out
+
+
+@dataclass(frozen=True)
 class _Frame:
     message: cantools.database.Message
     limits: dict = field(default_factory=dict)  # signal -> (min, max, half LSB)
     modulus: int = 0  # counter modulus, 0 without a counter
     defined_mask: bytes = bytes(FRAME_LENGTH)  # bits some signal uses
     mac: tuple[int, int] | None = None  # (start bit, length) of the MAC signal
+    layout: _Layout | None = None  # the fast packing; None: cantools' generic path
 
 
 def _signal_mask(message) -> bytes:
@@ -243,6 +311,55 @@ def _signal_mask(message) -> bytes:
         for i, byte in enumerate(data):
             mask[i] |= byte
     return bytes(mask)
+
+
+# A DBC parsed and checked once per file version and integrity mode: the frames are never
+# changed after parsing, so codecs share them (a lockstep sweep makes three codecs a run,
+# and parsing one DBC took ~15 ms). A changed file (size or mtime) is parsed anew.
+_PARSED: dict[tuple, tuple] = {}
+
+
+def _parse_dbc(dbc_path: Path, integrity: str):
+    try:
+        st = dbc_path.stat()
+        key = (str(dbc_path.resolve()), st.st_mtime_ns, st.st_size, integrity)
+    except OSError:
+        key = None  # let cantools report the missing file
+    if key is not None and key in _PARSED:
+        return _PARSED[key]
+    db = cantools.database.load_file(str(dbc_path), strict=True)
+    by_name: dict[str, _Frame] = {}
+    by_id: dict[int, _Frame] = {}
+    checked = integrity == INTEGRITY_CRC8_COUNTER
+    for message in db.messages:
+        missing = [s for s in OWNED_SIGNALS[:2] if s not in message.signal_tree]
+        if (checked and missing) or message.length != FRAME_LENGTH \
+                or message.is_extended_frame:
+            raise ValueError(f'{dbc_path}: frame {message.name} must be an 8-byte '
+                             f'11-bit frame' + (f' with COUNTER and CRC (missing '
+                                                f'{missing})' if checked else ''))
+        limits = {}
+        for sig in message.signals:
+            lo = sig.minimum if sig.minimum is not None else -math.inf
+            hi = sig.maximum if sig.maximum is not None else math.inf
+            limits[sig.name] = (lo, hi, abs(sig.scale) / 2)
+        modulus = 0
+        if checked:
+            fresh = message.get_signal_by_name('FRESHNESS_HI') \
+                if 'FRESHNESS_HI' in message.signal_tree else None
+            modulus = COUNTER_MODULUS << (fresh.length if fresh else 0)
+        mac = None
+        if 'MAC' in message.signal_tree:
+            sig = message.get_signal_by_name('MAC')
+            mac = (sig.start, sig.length)
+        frame = _Frame(message, limits, modulus, _signal_mask(message), mac,
+                       _Layout.for_message(message))
+        by_name[message.name] = frame
+        by_id[message.frame_id] = frame
+    parsed = (db, by_name, by_id)
+    if key is not None:
+        _PARSED[key] = parsed
+    return parsed
 
 
 class DbwCodec:
@@ -260,34 +377,7 @@ class DbwCodec:
         self.dbc_path = Path(dbc_path) if dbc_path is not None else default_dbc_path()
         self.integrity = integrity
         self.auth_key = auth_key
-        self.db = cantools.database.load_file(str(self.dbc_path), strict=True)
-        self._by_name: dict[str, _Frame] = {}
-        self._by_id: dict[int, _Frame] = {}
-        checked = integrity == INTEGRITY_CRC8_COUNTER
-        for message in self.db.messages:
-            missing = [s for s in OWNED_SIGNALS[:2] if s not in message.signal_tree]
-            if (checked and missing) or message.length != FRAME_LENGTH \
-                    or message.is_extended_frame:
-                raise ValueError(f'{self.dbc_path}: frame {message.name} must be an 8-byte '
-                                 f'11-bit frame' + (f' with COUNTER and CRC (missing '
-                                                    f'{missing})' if checked else ''))
-            limits = {}
-            for sig in message.signals:
-                lo = sig.minimum if sig.minimum is not None else -math.inf
-                hi = sig.maximum if sig.maximum is not None else math.inf
-                limits[sig.name] = (lo, hi, abs(sig.scale) / 2)
-            modulus = 0
-            if checked:
-                fresh = message.get_signal_by_name('FRESHNESS_HI') \
-                    if 'FRESHNESS_HI' in message.signal_tree else None
-                modulus = COUNTER_MODULUS << (fresh.length if fresh else 0)
-            mac = None
-            if 'MAC' in message.signal_tree:
-                sig = message.get_signal_by_name('MAC')
-                mac = (sig.start, sig.length)
-            frame = _Frame(message, limits, modulus, _signal_mask(message), mac)
-            self._by_name[message.name] = frame
-            self._by_id[message.frame_id] = frame
+        self.db, self._by_name, self._by_id = _parse_dbc(self.dbc_path, integrity)
 
     @property
     def frame_names(self) -> list[str]:
@@ -379,7 +469,8 @@ class DbwCodec:
             # strict=False: the loop above has checked every value against the DBC's
             # minimum/maximum (frame.limits), which is all strict=True checks again; it was
             # a third of the encode time, and the lockstep encodes ~15,000 frames a run.
-            data = bytearray(frame.message.encode(values, strict=False))
+            data = bytearray(frame.layout.pack(values) if frame.layout is not None
+                             else frame.message.encode(values, strict=False))
         except (cantools.database.EncodeError, ValueError, KeyError) as err:
             raise EncodeError(f'{frame_name}: {err}') from err
         if frame.mac is not None and self.auth_key is not None:
@@ -426,7 +517,8 @@ class DbwCodec:
                                        self._mac(frame, data).to_bytes(4, 'little')):
                 return Rejected(frame_id, RejectReason.BAD_MAC, f'{name}: MAC mismatch', name)
         try:
-            values = frame.message.decode(data, decode_choices=False, scaling=True)
+            values = frame.layout.unpack(data) if frame.layout is not None else \
+                frame.message.decode(data, decode_choices=False, scaling=True)
         except (cantools.database.DecodeError, ValueError) as err:
             return Rejected(frame_id, RejectReason.DECODE_ERROR, f'{name}: {err}', name)
         counter = -1

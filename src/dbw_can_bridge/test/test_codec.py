@@ -331,3 +331,81 @@ def _shared_codec():
     if not _CODEC:
         _CODEC.append(DbwCodec())
     return _CODEC[0]
+
+
+def _shipped_messages():
+    import cantools
+    from dbw_can_bridge.resources import package_file
+    out = []
+    for dbc in ('eco_dbw.dbc', 'pacmod3_longitudinal.dbc'):
+        for message in cantools.database.load_file(str(package_file('dbc', dbc))).messages:
+            out.append(pytest.param(message, id=f'{dbc}:{message.name}'))
+    return out
+
+
+@pytest.mark.parametrize('message', _shipped_messages())
+def test_the_fast_layout_packs_and_unpacks_exactly_as_cantools(message):
+    """The codec's shift-and-mask packing (_Layout) against cantools' own Message.encode /
+    decode, byte for byte and value for value (types included), on random raw values of
+    every signal, random off-grid physical values, and random frame bytes; Intel and
+    Motorola signals (PACMod 3 is big-endian)."""
+    import random
+
+    from dbw_can_bridge.codec import _Layout
+    layout = _Layout.for_message(message)
+    assert layout is not None, 'every shipped frame takes the fast path'
+    rng = random.Random(20261218)
+    for _ in range(2000):
+        raw = {}
+        for sig in message.signals:
+            lo = -(1 << (sig.length - 1)) if sig.is_signed else 0
+            hi = (1 << (sig.length - 1)) - 1 if sig.is_signed else (1 << sig.length) - 1
+            raw[sig.name] = rng.randint(lo, hi)
+        scaled = {s.name: s.conversion.raw_to_scaled(raw[s.name], False)
+                  for s in message.signals}
+        data = message.encode(scaled, strict=False)
+        assert layout.pack(scaled) == data
+        # physical values between grid points: cantools' rounding, not a second one
+        between = {s.name: v + s.scale * rng.uniform(-0.49, 0.49) if s.scale != 1 else v
+                   for s, v in zip(message.signals, scaled.values(), strict=True)}
+        try:
+            expected = message.encode(between, strict=False)
+        except Exception:   # noqa: BLE001 - rounded past the field: the layout refuses too
+            with pytest.raises(ValueError):
+                layout.pack(between)
+        else:
+            assert layout.pack(between) == expected
+        for frame in (data, bytes(rng.getrandbits(8) for _ in range(message.length))):
+            want = message.decode(frame, decode_choices=False, scaling=True)
+            got = layout.unpack(frame)
+            assert got == want and list(got) == list(want)
+            assert [type(v) for v in got.values()] == [type(v) for v in want.values()]
+
+
+def test_a_raw_value_that_does_not_fit_its_bits_is_refused_not_wrapped():
+    import cantools
+    from dbw_can_bridge.codec import _Layout
+    db = cantools.database.load_string(
+        'VERSION ""\n\nNS_ :\n\nBS_:\n\nBU_: A\n\nBO_ 256 T: 8 A\n'
+        ' SG_ U : 0|4@1+ (1,0) [0|15] "" A\n SG_ S : 8|4@1- (1,0) [-8|7] "" A\n')
+    layout = _Layout.for_message(db.get_message_by_name('T'))
+    assert layout.pack({'U': 15, 'S': -8}) == db.encode_message('T', {'U': 15, 'S': -8})
+    for bad in ({'U': 16, 'S': 0}, {'U': 0, 'S': 8}, {'U': 0, 'S': -9}, {'U': -1, 'S': 0}):
+        with pytest.raises(ValueError, match='does not fit'):
+            layout.pack(bad)
+        with pytest.raises(Exception):  # noqa: B017 - cantools refuses these too
+            db.get_message_by_name('T').encode(bad, strict=False)
+
+
+def test_codecs_share_one_parse_of_a_dbc_and_a_changed_file_is_parsed_again(tmp_path):
+    from dbw_can_bridge.codec import default_dbc_path
+    a, b = DbwCodec(), DbwCodec()
+    assert a.db is b.db  # parsed once
+    copy = tmp_path / 'copy.dbc'
+    copy.write_text(default_dbc_path().read_text())
+    first = DbwCodec(copy)
+    assert first.db is not a.db
+    copy.write_text(copy.read_text().replace('THROTTLE_CMD', 'THROTTLE_CMX'))
+    import os
+    os.utime(copy, ns=(1, 1))     # a different mtime, whatever the clock's resolution
+    assert 'THROTTLE_CMX' in DbwCodec(copy).frame_names

@@ -6,6 +6,8 @@ import math
 import operator
 import os
 import signal
+import subprocess
+import sys
 import threading
 
 import pytest
@@ -93,6 +95,24 @@ def test_rerunning_one_seed_gives_an_identical_row():
     job = S.build_jobs({}, ['optimization'], None, [3])[0]
     first, again = S.run_job(job)[1], S.run_job(job)[1]
     assert first == again and first['G'] is not None and first['error'] == ''
+
+
+def test_a_row_does_not_depend_on_the_runs_before_it_in_the_process():
+    """A process keeps the QP solver, the parsed DBCs and the plugin scan across runs; the
+    row of a run after other runs is the row of the same run in a fresh process."""
+    job = S.build_jobs({}, ['optimization'], None, [2])[0]
+    other = S.build_jobs({'scenario': {'red_extension': {'seconds': 4.0}},
+                          'vehicle': {'disturbance': {'actuator_lag_s': 0.3}}},
+                         ['optimization'], None, [5])[0]
+    S.run_job(other)
+    after_other = S.run_job(job)[1]
+    code = ('import json, sys\nfrom eco_bringup.sim import sweep as S\n'
+            'job = S.build_jobs({}, ["optimization"], None, [2])[0]\n'
+            'print(json.dumps(S.run_job(job)[1], default=str))')
+    fresh = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                           timeout=120, check=True)
+    expected = json.loads(fresh.stdout.strip().splitlines()[-1])
+    assert json.loads(json.dumps(after_other, default=str)) == expected
 
 
 def test_ray_backend_gives_the_local_rows(tmp_path, capsys):

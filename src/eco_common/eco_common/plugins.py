@@ -9,10 +9,24 @@ then fails with the list of the ones that do load.
 from __future__ import annotations
 
 import logging
+import sys
 from dataclasses import dataclass, field
 from importlib.metadata import EntryPoint, entry_points
 
 _log = logging.getLogger(__name__)
+
+# Scanning the installed distributions' metadata takes ~10 ms, and a lockstep sweep builds
+# a planner and three DBW codecs per run; the scan is kept per group and search path, so a
+# path added later (a plugin installed into a test's tmp dir) is scanned anew.
+_SCANNED: dict[tuple[str, tuple[str, ...]], tuple[EntryPoint, ...]] = {}
+
+
+def _entry_points(group: str) -> tuple[EntryPoint, ...]:
+    key = (group, tuple(sys.path))
+    found = _SCANNED.get(key)
+    if found is None:
+        found = _SCANNED[key] = tuple(entry_points(group=group))
+    return found
 
 
 class UnknownPluginError(LookupError):
@@ -44,7 +58,7 @@ class PluginRegistry:
         built-in table, which lets a source checkout without metadata work)."""
         out = {name: EntryPoint(name, target, self.group)
                for name, target in self.builtin.items()}
-        out.update({ep.name: ep for ep in entry_points(group=self.group)})
+        out.update({ep.name: ep for ep in _entry_points(self.group)})
         return out
 
     def load_class(self, ep: EntryPoint, logger=None) -> type | None:

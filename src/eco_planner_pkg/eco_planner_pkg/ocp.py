@@ -280,6 +280,23 @@ class QpBackend:
         return sol
 
 
+# Building the conic solver and its input functions takes ~60 ms, as long as 30 solves; a
+# lockstep sweep configures a planner per run, mostly with the same problem. A solver is a
+# pure function of its inputs (each call gets its bounds, weights and warm start), so runs
+# share one per (limits, fuel model, settings); test_lockstep checks that a run's row does
+# not depend on the runs before it in the process.
+_QP_BACKENDS: dict[tuple, QpBackend] = {}
+
+
+def qp_backend(problem: ArrivalProblem) -> QpBackend:
+    """The QpBackend of this problem, built once per process."""
+    key = (problem.limits, problem.fuel, problem.settings)
+    backend = _QP_BACKENDS.get(key)
+    if backend is None:
+        backend = _QP_BACKENDS[key] = QpBackend(problem)
+    return backend
+
+
 def _target_vector(t: OcpTargets, lim: PlannerLimits) -> list[float]:
     k_arr = t.k_arrival if t.k_arrival is not None else -1
     return [t.s0, min(max(t.v0, 0.0), lim.v_max), min(max(t.a0, lim.a_min), lim.a_max),

@@ -21,8 +21,8 @@ from eco_planner_pkg.ocp import (
     IpoptBackend,
     OcpSettings,
     OcpTargets,
-    QpBackend,
     arrival_step,
+    qp_backend,
 )
 from eco_planner_pkg.plugin_api import (
     META_CASE,
@@ -127,7 +127,7 @@ class OptimizationPlanner(PlannerPlugin):
             self.backend = IpoptBackend(self.problem, tol=float(p['tol']),
                                         max_iter=int(p['iter_max']))
         else:
-            self.backend = QpBackend(self.problem)
+            self.backend = qp_backend(self.problem)
         self.reset()
 
     def reset(self):
