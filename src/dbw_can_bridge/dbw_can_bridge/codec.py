@@ -242,9 +242,10 @@ class _Layout:
     sends at 10-100 Hz. cantools stays the definition: the fields come from its parsed
     signals and conversions, and the packing is tested byte for byte against
     `Message.encode`/`decode` on random values of every frame of every profile
-    (test_codec.py). Measured: ~4x faster than cantools' generic path per frame, which was
-    about a third of a lockstep run. Frames with multiplexed, float or container signals
-    keep cantools' path (`for_message` returns None)."""
+    (test_codec.py). Measured (timeit, 5 × 50,000 calls, THROTTLE_CMD and VEHICLE_STATE):
+    pack 2.2-2.5 µs against cantools' encode(strict=False) 3.5-3.8 µs, unpack 1.5-1.7 µs
+    against decode 2.7-3.4 µs. Frames with multiplexed, float or container signals keep
+    cantools' path (`for_message` returns None)."""
 
     def __init__(self, message: cantools.database.Message):
         fields = []

@@ -36,15 +36,21 @@ def bench_codec():
     codec = DbwCodec()
     message = codec.db.get_message_by_name('THROTTLE_CMD')
     signals = {'PEDAL_CMD': 12.5, 'ENABLE': 1}
-    full = {'PEDAL_CMD': 12.5, 'ENABLE': 1, 'CLEAR': 0, 'COUNTER': 3, 'CRC': 0}
+    # every signal of the frame, as cantools needs them (the codec fills the owned ones)
+    full = {sig.name: 0 for sig in message.signals} | {'PEDAL_CMD': 12.5, 'ENABLE': 1,
+                                                        'COUNTER': 3}
     frame = codec.encode('THROTTLE_CMD', signals, 3)
+    data = bytes(frame.data)
     n = 20000
     ours_enc = timeit.timeit(lambda: codec.encode('THROTTLE_CMD', signals, 3), number=n) / n
     base_enc = timeit.timeit(lambda: message.encode(full), number=n) / n
+    loose_enc = timeit.timeit(lambda: message.encode(full, strict=False), number=n) / n
     ours_dec = timeit.timeit(lambda: codec.decode(frame), number=n) / n
-    base_dec = timeit.timeit(lambda: message.decode(bytes(frame.data)), number=n) / n
-    print(f'codec encode   {ours_enc * 1e6:6.1f} us/frame   (bare cantools encode {base_enc * 1e6:5.1f} us)')
-    print(f'codec decode   {ours_dec * 1e6:6.1f} us/frame   (bare cantools decode {base_dec * 1e6:5.1f} us)')
+    base_dec = timeit.timeit(lambda: message.decode(data), number=n) / n
+    print(f'codec encode   {ours_enc * 1e6:6.1f} us/frame incl. range checks, counter, CRC   '
+          f'(bare cantools encode {base_enc * 1e6:5.1f} us, strict=False {loose_enc * 1e6:5.1f} us)')
+    print(f'codec decode   {ours_dec * 1e6:6.1f} us/frame incl. CRC, ranges   '
+          f'(bare cantools decode {base_dec * 1e6:5.1f} us)')
 
 
 def bench_core():

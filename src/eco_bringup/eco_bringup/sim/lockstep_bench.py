@@ -2,6 +2,14 @@
 
     python -m eco_bringup.sim.lockstep_bench [--repeats 3] [--planners optimization analytical]
                                              [--campaign-runs 10000 --cores 64]
+                                             [--baseline-tree DIR]
+
+With --baseline-tree (another checkout of this workspace, e.g. `git worktree add /tmp/base
+<commit>`), every repeat runs in two fresh processes, one on that tree's sources and one on
+this one's, alternating, so both see the same host load; the table then has a row per tree
+and says whether the runs' results (indicator, crossing, plan count, RMSE) are identical.
+Each process makes one cold run (imports done, caches empty) and one steady-state run, the
+one a sweep worker makes after its first; the speed-up is the steady-state one.
 
 A full-graph run takes its test time in wall time (plus start-up), so the simulated test
 time of each run is the baseline. The split (planner calls, from the planner's own solve
@@ -14,9 +22,13 @@ at this load average.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 from eco_bringup.sim.lockstep import PHYSICS_DT_S, LockstepConfig, run_lockstep, to_run_data
 
@@ -43,6 +55,74 @@ def measure(planner: str, red_extension: float, repeats: int) -> dict:
             'tick_ms': (wall - solve - ev) / ticks * 1e3, 'plans': n_plans}
 
 
+# Runs in a fresh interpreter on either tree, so it uses only APIs both have.
+_WORKER = '''
+import json, sys, time
+from eco_bringup.sim.lockstep import LockstepConfig, run_lockstep, to_run_data
+from eval_recorder.evaluate import EvalOptions, evaluate_run
+import eco_bringup
+planner, extension = sys.argv[1], float(sys.argv[2])
+card = {'planner': {'plugin': planner}, 'scenario': {'red_extension': {'seconds': extension}}}
+runs = []
+for _ in range(2):
+    started = time.perf_counter()
+    r = run_lockstep(LockstepConfig.from_card(card), evaluate=False)
+    report = evaluate_run(to_run_data(r), EvalOptions())
+    wall = time.perf_counter() - started
+    solve = sum(float(st['solve_ms']) for _t, st in r.planner_status) / 1e3
+    runs.append({'wall': wall, 'sim': r.sim_time_s, 'solve': solve, 'plans': len(r.plans),
+                 'result': [report.indicators[0].value if report.indicators else None,
+                            r.crossing.t if r.crossing else None,
+                            len(r.plans), report.tracking.rmse_s]})
+print(json.dumps({'source': eco_bringup.__file__, 'cold': runs[0], 'warm': runs[1]}))
+'''
+
+PACKAGES = ('eco_common', 'spat_sim', 'dbw_can_bridge', 'eco_planner_pkg', 'eco_control_pkg',
+            'eval_recorder', 'eco_bringup')
+
+
+def _run_worker(tree: Path | None, planner: str, extension: float) -> dict:
+    env = dict(os.environ)
+    if tree is not None:
+        paths = [str(tree / 'src' / pkg) for pkg in PACKAGES if (tree / 'src' / pkg).is_dir()]
+        env['PYTHONPATH'] = os.pathsep.join(paths + [env.get('PYTHONPATH', '')])
+    done = subprocess.run([sys.executable, '-c', _WORKER, planner, str(extension)], env=env,
+                          capture_output=True, text=True, timeout=600)
+    if done.returncode != 0:
+        raise SystemExit(f'lockstep_bench: the worker on {tree or "this tree"} failed: '
+                         f'{done.stderr.strip().splitlines()[-1:]}')
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def compare_trees(baseline: Path, planner: str, extension: float, repeats: int) -> dict:
+    """{'baseline': [...], 'current': [...]} worker results, alternating per repeat."""
+    out: dict[str, list[dict]] = {'baseline': [], 'current': []}
+    for _ in range(repeats):
+        out['baseline'].append(_run_worker(baseline, planner, extension))
+        out['current'].append(_run_worker(None, planner, extension))
+    return out
+
+
+def _tree_rows(planner: str, results: dict) -> list[str]:
+    lines = []
+    for tree, runs in results.items():
+        warm = [r['warm']['wall'] for r in runs]
+        cold = [r['cold']['wall'] for r in runs]
+        solve = statistics.median(r['warm']['solve'] for r in runs)
+        sim = runs[0]['warm']['sim']
+        wall = statistics.median(warm)
+        ticks = sim / PHYSICS_DT_S
+        lines.append(f"| {planner} | {tree} | {sim:.2f} | {wall:.2f} ({min(warm):.2f}-"
+                     f"{max(warm):.2f}) | {sim / wall:.1f}× ({sim / max(warm):.1f}-"
+                     f"{sim / min(warm):.1f}) | {statistics.median(cold):.2f} | {solve:.2f} | "
+                     f"{(wall - solve) / ticks * 1e3:.3f} |")
+    same = all(r['warm']['result'] == r['cold']['result'] == results['baseline'][0]['warm'][
+        'result'] for runs in results.values() for r in runs)
+    lines.append(f"| {planner} | results | identical in every run: **{'yes' if same else 'NO'}**"
+                 f" | | | | | |")
+    return lines
+
+
 def main(args=None) -> int:
     p = argparse.ArgumentParser(prog='python -m eco_bringup.sim.lockstep_bench')
     p.add_argument('--repeats', type=int, default=3)
@@ -50,8 +130,29 @@ def main(args=None) -> int:
     p.add_argument('--red-extension', type=float, default=0.0)
     p.add_argument('--campaign-runs', type=int, default=10000)
     p.add_argument('--cores', type=int, default=64)
+    p.add_argument('--baseline-tree', type=Path, default=None,
+                   help='another checkout to measure beside this one, alternating')
     opts = p.parse_args(args)
     load = os.getloadavg()[0]
+    if opts.baseline_tree is not None:
+        if not (opts.baseline_tree / 'src' / 'eco_bringup').is_dir():
+            p.error(f'--baseline-tree {opts.baseline_tree}: no src/eco_bringup there')
+        print(f'host: {os.cpu_count()} CPUs, load average {load:.2f} at start; {opts.repeats} '
+              'pairs of fresh processes per planner (baseline, this tree, alternating); '
+              'steady-state run: median (min-max)')
+        print('| planner | tree | test time (s) | wall time (s) | × real time | cold first run '
+              '(s) | planner calls (s) | rest per 10 ms tick incl. evaluation (ms) |')
+        print('|---|---|---|---|---|---|---|---|')
+        for planner in opts.planners:
+            results = compare_trees(opts.baseline_tree.resolve(), planner, opts.red_extension,
+                                    opts.repeats)
+            sources = {tree: {r['source'] for r in runs} for tree, runs in results.items()}
+            for line in _tree_rows(planner, results):
+                print(line, flush=True)
+            if sources['baseline'] & sources['current']:
+                raise SystemExit('lockstep_bench: the baseline ran this tree\'s sources')
+        print(f'load average {os.getloadavg()[0]:.2f} at the end')
+        return 0
     print(f'host: {os.cpu_count()} CPUs, load average {load:.2f} at start; '
           f'{opts.repeats} runs per planner (median, min-max)')
     print('| planner | test time (s) | wall time (s) | speed-up vs real time | planner calls (s) '
