@@ -33,7 +33,19 @@ from eco_planner_pkg.plugins.optimization import targets_for
 from eco_planner_pkg.registry import load_planner
 from eco_planner_pkg.scenarios import reference_spat
 
-DEFAULT_SEED = pathlib.Path('..') / 'shared' / 'anchors' / 'seed_style_planner.py'
+_SEED_RELATIVE = pathlib.Path('..') / 'shared' / 'anchors' / 'seed_style_planner.py'
+
+
+def default_seed_path() -> pathlib.Path:
+    """../shared/anchors/seed_style_planner.py beside the workspace this module is in (a
+    symlinked colcon install resolves to src/), else beside the working directory."""
+    here = pathlib.Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / 'src' / 'eco_planner_pkg').is_dir():
+            candidate = parent / _SEED_RELATIVE
+            if candidate.exists():
+                return candidate.resolve()
+    return _SEED_RELATIVE
 
 
 @dataclass
@@ -194,7 +206,8 @@ def main(args=None) -> int:
     for name in ('planner', 'all'):
         p = sub.add_parser(name, help='planner replan-time benchmark' if name == 'planner'
                            else 'every benchmark (for now: planner)')
-        p.add_argument('--seed-path', default=os.environ.get('ECO_SEED_PLANNER', str(DEFAULT_SEED)),
+        p.add_argument('--seed-path', default=os.environ.get('ECO_SEED_PLANNER',
+                                                             str(default_seed_path())),
                        help='seed_style_planner.py (default ../shared/anchors/...)')
         p.add_argument('--seed-every', type=int, default=10,
                        help='time the seed-style baseline on every k-th replanning state')
