@@ -64,9 +64,10 @@ else
 	else echo "no $(ROS2_VENDOR)/install.sh: the launch tests will be skipped"; fi
 endif
 
-# The whole suite runs inside a private, loopback-only network namespace.
-test: setup ros2-tools
-	$(ENV) && tools/netns-run python -m pytest $(PYTEST_ARGS)
+# The whole suite runs inside a private, loopback-only network namespace. It installs the
+# optional Ray group too, so the Ray backend's test runs (and fails, not skips, without it).
+test: setup ros2-tools setup-ray
+	$(ENV) && ECO_REQUIRE_RAY=1 tools/netns-run python -m pytest $(PYTEST_ARGS)
 
 lint: setup
 	$(ENV) && ruff check src tests tools

@@ -116,7 +116,14 @@ def test_a_row_does_not_depend_on_the_runs_before_it_in_the_process():
 
 
 def test_ray_backend_gives_the_local_rows(tmp_path, capsys):
-    pytest.importorskip('ray', reason='ray is the optional group (make setup-ray)')
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        # `make test` installs the group and sets ECO_REQUIRE_RAY=1: CI must not skip this
+        if os.environ.get('ECO_REQUIRE_RAY') == '1':
+            pytest.fail('ECO_REQUIRE_RAY=1 but ray is not importable (make setup-ray)',
+                        pytrace=False)
+        pytest.skip('ray is the optional group (make setup-ray)')
     local, remote = tmp_path / 'local', tmp_path / 'ray'
     assert _sweep(local, '--workers', '1', '--red-extension', '0', '4') == 0, \
         capsys.readouterr().err
