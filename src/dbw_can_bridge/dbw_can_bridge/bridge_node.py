@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eco_common.node_main import run_node
 from eco_common.params import ParamSpec, declare_all
 from eco_common.realtime import ensure_thread_rt_priority
+from eco_common.shutdown import uninterrupted
 from eco_common.time_util import to_time_msg
 from eco_common.trajectory import OdomSample
 from geometry_msgs.msg import AccelStamped
@@ -196,14 +197,16 @@ class DbwBridgeNode(Node):
         if seen is not None:
             # another sender (the tracker) uses SYSTEM_CMD too: continue its sequence
             self._system_counter.continue_after(seen)
-        counter = self._system_counter.next()
-        try:
-            msg = self.codec.encode('SYSTEM_CMD', {'REQUEST': int(request)}, counter)
-            self.bus.send(msg)
-        except (can.CanError, EncodeError) as err:
-            raise RuntimeError(f'cannot send SYSTEM_CMD: {err}') from err
-        with self._lock:
-            self.core.last_system_cmd_counter = counter
+        # the frame and the record of its counter are one step (as the tracker's commands)
+        with uninterrupted():
+            counter = self._system_counter.next()
+            try:
+                msg = self.codec.encode('SYSTEM_CMD', {'REQUEST': int(request)}, counter)
+                self.bus.send(msg)
+            except (can.CanError, EncodeError) as err:
+                raise RuntimeError(f'cannot send SYSTEM_CMD: {err}') from err
+            with self._lock:
+                self.core.last_system_cmd_counter = counter
 
     def _on_enable(self, request, response):
         want = bool(request.data)

@@ -14,8 +14,32 @@ from __future__ import annotations
 import os
 import signal
 import threading
+from contextlib import contextmanager
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+# Per thread: how deep in `uninterrupted()` blocks it is, and whether a KeyboardInterrupt
+# is owed. Python runs signal handlers in the main thread, so the guard reads the main
+# thread's entry; another thread's block never delays the main thread's interrupt.
+_blocks = threading.local()
+
+
+@contextmanager
+def uninterrupted():
+    """A block the first signal's KeyboardInterrupt must not split, e.g. a CAN frame handed
+    to the bus and its rolling counter committed: split there, the frame is out, the counter
+    is not, and the shutdown frames repeat it, which the ECU takes for a second sender
+    (COUNTER_CONFLICT, FAULT) instead of an orderly disable. The interrupt is raised when
+    the outermost block ends."""
+    depth = getattr(_blocks, 'depth', 0)
+    _blocks.depth = depth + 1
+    try:
+        yield
+    finally:
+        _blocks.depth = depth
+        if depth == 0 and getattr(_blocks, 'owed', False):
+            _blocks.owed = False
+            raise KeyboardInterrupt
 
 
 def _say(text: str) -> None:
@@ -60,6 +84,9 @@ class ShutdownGuard:
             self.first_signal = signum
             self.begin()
             if self.raise_first:
+                if getattr(_blocks, 'depth', 0):
+                    _blocks.owed = True  # raised when the uninterrupted block ends
+                    return
                 raise KeyboardInterrupt
             return
         _say(f'[{self.name}] {signal.Signals(signum).name} ignored: shutting down '

@@ -21,6 +21,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, declare_all
 from eco_common.plan_msg import msg_to_trajectory
+from eco_common.shutdown import uninterrupted
 from eco_common.spat_codec import SpatError
 from eco_common.spat_codec import decode as decode_spat
 from eco_common.time_util import to_sec, to_time_msg
@@ -267,12 +268,15 @@ class EcoTrackerNode(Node):
         for i, msg in enumerate(frames):
             if gap and i:
                 time.sleep(gap)
-            try:
-                self.bus.send(msg)
-            except can.CanError:
-                self.send_errors += 1  # the counter is not consumed: the next frame reuses it
-                continue
-            self.core.frames.commit(msg)
+            # a Ctrl-C between the send and the commit would make the shutdown frames
+            # repeat this frame's counter (eco_common.shutdown.uninterrupted)
+            with uninterrupted():
+                try:
+                    self.bus.send(msg)
+                except can.CanError:
+                    self.send_errors += 1  # the counter is not consumed: the next frame reuses it
+                    continue
+                self.core.frames.commit(msg)
 
     def _make_status_msg(self):
         status = DiagnosticStatus(name='tracker', hardware_id='eco_tracker')
