@@ -233,6 +233,8 @@ class _Field:
     shift: int           # of the signal's least significant bit in that word
     mask: int
     signed: bool
+    raw_min: int         # the raw values the field's bits hold (two's complement if signed)
+    raw_max: int
     to_raw: object       # cantools' own conversion (scaling, rounding) of this signal
     to_scaled: object
 
@@ -242,10 +244,10 @@ class _Layout:
     sends at 10-100 Hz. cantools stays the definition: the fields come from its parsed
     signals and conversions, and the packing is tested byte for byte against
     `Message.encode`/`decode` on random values of every frame of every profile
-    (test_codec.py). Measured (timeit, 5 × 50,000 calls, THROTTLE_CMD and VEHICLE_STATE):
-    pack 2.2-2.5 µs against cantools' encode(strict=False) 3.5-3.8 µs, unpack 1.5-1.7 µs
-    against decode 2.7-3.4 µs. Frames with multiplexed, float or container signals keep
-    cantools' path (`for_message` returns None)."""
+    (test_codec.py). Measured (timeit, 5 × 50,000 calls, THROTTLE_CMD and VEHICLE_STATE,
+    medians): pack 1.8-2.1 µs against cantools' encode(strict=False) 3.2-3.6 µs, unpack
+    1.4-1.6 µs against decode 2.4-2.6 µs (docs/benchmarks/dbw_can_bridge.md). Frames with
+    multiplexed, float or container signals keep cantools' path (`for_message` is None)."""
 
     def __init__(self, message: cantools.database.Message):
         fields = []
@@ -253,8 +255,10 @@ class _Layout:
         for sig in message.signals:
             little = sig.byte_order == 'little_endian'
             shift = sig.start if little else bits - start_bit(sig) - sig.length
-            fields.append(_Field(sig.name, little, shift, (1 << sig.length) - 1,
-                                 sig.is_signed, sig.conversion.numeric_scaled_to_raw,
+            mask = (1 << sig.length) - 1
+            raw_min, raw_max = (-(mask >> 1) - 1, mask >> 1) if sig.is_signed else (0, mask)
+            fields.append(_Field(sig.name, little, shift, mask, sig.is_signed, raw_min,
+                                 raw_max, sig.conversion.numeric_scaled_to_raw,
                                  sig.conversion.raw_to_scaled))
         self.fields = tuple(fields)
         self.length = message.length
@@ -270,8 +274,7 @@ class _Layout:
         little = big = 0
         for f in self.fields:
             raw = f.to_raw(values[f.name])
-            limit = f.mask >> 1 if f.signed else f.mask
-            if not (-limit - 1 if f.signed else 0) <= raw <= limit:
+            if not f.raw_min <= raw <= f.raw_max:
                 raise ValueError(f'{f.name}: raw value {raw} does not fit its '
                                  f'{f.mask.bit_length()} bits')
             if f.little_endian:
@@ -287,7 +290,7 @@ class _Layout:
         out = {}
         for f in self.fields:
             raw = ((little if f.little_endian else big) >> f.shift) & f.mask
-            if f.signed and raw > f.mask >> 1:
+            if raw > f.raw_max:     # signed: the upper half of the bits is negative
                 raw -= f.mask + 1
             out[f.name] = f.to_scaled(raw, False)
         return out

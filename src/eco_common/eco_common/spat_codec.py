@@ -197,6 +197,12 @@ def document_size(text: str | bytes, limit: int) -> int:
     return len(text)
 
 
+def within_limit(text: str | bytes, max_bytes: int) -> bool:
+    """The document is no larger than `max_bytes` (UTF-8): the rule `decode` applies first,
+    for a consumer that has the text and its own limit (the lockstep's planner and tracker)."""
+    return document_size(text, max_bytes) <= max_bytes
+
+
 def decode(text: str | bytes, max_bytes: int = MAX_DOCUMENT_BYTES) -> SpatDocument:
     """Parse and validate a JSON SPaT document of at most `max_bytes` bytes (UTF-8).
 
@@ -204,10 +210,9 @@ def decode(text: str | bytes, max_bytes: int = MAX_DOCUMENT_BYTES) -> SpatDocume
     """
     if not isinstance(text, (str, bytes, bytearray)):
         raise SpatError('document', f'must be JSON text, got {type(text).__name__}')
-    size = document_size(text, max_bytes)
-    if size > max_bytes:
-        raise SpatError('document', f'too large: at least {size} bytes, the limit is '
-                        f'{max_bytes} (spat_max_bytes)')
+    if not within_limit(text, max_bytes):
+        raise SpatError('document', f'too large: at least {document_size(text, max_bytes)} '
+                        f'bytes, the limit is {max_bytes} (spat_max_bytes)')
     try:
         obj = json.loads(text, parse_constant=_reject_constant)
     except SpatError:

@@ -283,7 +283,7 @@ class QpBackend:
 # Building the conic solver and its input functions takes ~60 ms, as long as 30 solves; a
 # lockstep sweep configures a planner per run, mostly with the same problem. A solver is a
 # pure function of its inputs (each call gets its bounds, weights and warm start), so runs
-# share one per (limits, fuel model, settings); test_lockstep checks that a run's row does
+# share one per (limits, fuel model, settings); test_sweep.py checks that a run's row does
 # not depend on the runs before it in the process.
 _QP_BACKENDS: dict[tuple, QpBackend] = {}
 

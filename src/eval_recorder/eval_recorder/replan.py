@@ -130,6 +130,17 @@ class PlanFacts:
     signal_at_arrival: str | None   # by the recorded SPaT; None: no arrival / no SPaT
 
 
+def crosses_on_red(signal_at_arrival: str | None) -> bool:
+    """A plan whose arrival meets anything but green (the bench's violation check); no
+    arrival, or no SPaT to judge it by, is not a crossing."""
+    return signal_at_arrival is not None and signal_at_arrival != 'green'
+
+
+def made_from(t0: float | None, stamp: float) -> bool:
+    """Made from the recording's t0 on (every plan counts when there is no t0)."""
+    return t0 is None or stamp >= t0
+
+
 @dataclass(frozen=True)
 class CycleRow:
     new: PlanFacts
@@ -155,8 +166,7 @@ class CycleRow:
 
     @property
     def on_red(self) -> bool:
-        state = self.new.signal_at_arrival
-        return state is not None and state != 'green'
+        return crosses_on_red(self.new.signal_at_arrival)
 
 
 def _percentile(values: list[float], q: float) -> float | None:
@@ -194,17 +204,14 @@ class Comparison:
         d = self.arrival_compared
         return sum(abs(x) <= self.tolerance_s for x in d) / len(d) if d else None
 
-    def _from_t0(self, stamp: float) -> bool:
-        return self.t0 is None or stamp >= self.t0
-
     @property
     def on_red(self) -> list[CycleRow]:
         """New plans from t0 on that cross on red by the recorded SPaT."""
-        return [r for r in self.rows if r.on_red and self._from_t0(r.new.stamp)]
+        return [r for r in self.rows if r.on_red and made_from(self.t0, r.new.stamp)]
 
     @property
     def on_red_before_t0(self) -> list[CycleRow]:
-        return [r for r in self.rows if r.on_red and not self._from_t0(r.new.stamp)]
+        return [r for r in self.rows if r.on_red and not made_from(self.t0, r.new.stamp)]
 
     def summary(self) -> dict:
         d_arr = [abs(x) for x in self.arrival_compared]
@@ -413,8 +420,8 @@ def compare(new_plans: list[Trajectory], new_status: list, recorded_plans: list[
         if window is not None and not window[0] <= plan.stamp <= window[1]:
             continue
         arrival = plan_facts(plan, stop_line, cfg, spat, None, group_id).signal_at_arrival
-        if arrival is not None and arrival != 'green':
-            if t0 is None or plan.stamp >= t0:
+        if crosses_on_red(arrival):
+            if made_from(t0, plan.stamp):
                 recorded_on_red += 1
             else:
                 recorded_on_red_before_t0 += 1

@@ -282,11 +282,11 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
             wire = spat_codec.encode(doc)
             received = spat_codec.decode(wire)
             received_spat.append((now, received))
-            if spat_codec.document_size(wire, planner_spat_limit) <= planner_spat_limit:
+            if spat_codec.within_limit(wire, planner_spat_limit):
                 cycle.on_spat(received)
             else:
                 cycle.on_spat_rejected()
-            if spat_codec.document_size(wire, tracker_spat_limit) <= tracker_spat_limit:
+            if spat_codec.within_limit(wire, tracker_spat_limit):
                 tracker.on_spat(received)
 
         if now >= next_replan - _EPS:

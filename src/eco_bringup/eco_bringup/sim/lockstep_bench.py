@@ -22,6 +22,7 @@ at this load average.
 from __future__ import annotations
 
 import argparse
+import inspect
 import json
 import os
 import statistics
@@ -30,51 +31,51 @@ import sys
 import time
 from pathlib import Path
 
-from eco_bringup.sim.lockstep import PHYSICS_DT_S, LockstepConfig, run_lockstep, to_run_data
+from eco_bringup.sim.lockstep import PHYSICS_DT_S
+
+
+def measured_run(planner: str, red_extension: float) -> dict:
+    """One timed lockstep run of the default card and its evaluation. Its source also runs
+    as is in a fresh interpreter on a baseline tree (`--baseline-tree`), so it imports and
+    calls only what both trees have."""
+    from eval_recorder.evaluate import EvalOptions, evaluate_run
+
+    from eco_bringup.sim.lockstep import LockstepConfig, run_lockstep, to_run_data
+    card = {'planner': {'plugin': planner},
+            'scenario': {'red_extension': {'seconds': red_extension}}}
+    r = run_lockstep(LockstepConfig.from_card(card), evaluate=False)
+    started = time.perf_counter()
+    report = evaluate_run(to_run_data(r), EvalOptions())
+    evaluation = time.perf_counter() - started
+    return {'wall': r.wall_time_s + evaluation, 'eval': evaluation, 'sim': r.sim_time_s,
+            'solve': sum(float(st['solve_ms']) for _t, st in r.planner_status) / 1e3,
+            'plans': len(r.plans),
+            'result': [report.indicators[0].value if report.indicators else None,
+                       r.crossing.t if r.crossing else None, len(r.plans),
+                       report.tracking.rmse_s]}
 
 
 def measure(planner: str, red_extension: float, repeats: int) -> dict:
-    card = {'planner': {'plugin': planner},
-            'scenario': {'red_extension': {'seconds': red_extension}}}
-    walls, sims, solves, evals, n_plans = [], [], [], [], 0
-    for _ in range(repeats):
-        r = run_lockstep(LockstepConfig.from_card(card), evaluate=False)
-        t = time.perf_counter()
-        from eval_recorder.evaluate import EvalOptions, evaluate_run
-        evaluate_run(to_run_data(r), EvalOptions())
-        evals.append(time.perf_counter() - t)
-        walls.append(r.wall_time_s + evals[-1])
-        sims.append(r.sim_time_s)
-        solves.append(sum(float(st['solve_ms']) for _t, st in r.planner_status) / 1e3)
-        n_plans = len(r.plans)
-    wall, sim = statistics.median(walls), statistics.median(sims)
-    solve, ev = statistics.median(solves), statistics.median(evals)
+    runs = [measured_run(planner, red_extension) for _ in range(repeats)]
+    walls = [r['wall'] for r in runs]
+    wall, sim = statistics.median(walls), statistics.median(r['sim'] for r in runs)
+    solve = statistics.median(r['solve'] for r in runs)
+    ev = statistics.median(r['eval'] for r in runs)
     ticks = sim / PHYSICS_DT_S
     return {'planner': planner, 'sim': sim, 'wall': wall, 'min': min(walls),
             'max': max(walls), 'solve': solve, 'eval': ev,
-            'tick_ms': (wall - solve - ev) / ticks * 1e3, 'plans': n_plans}
+            'tick_ms': (wall - solve - ev) / ticks * 1e3, 'plans': runs[-1]['plans']}
 
 
-# Runs in a fresh interpreter on either tree, so it uses only APIs both have.
-_WORKER = '''
-import json, sys, time
-from eco_bringup.sim.lockstep import LockstepConfig, run_lockstep, to_run_data
-from eval_recorder.evaluate import EvalOptions, evaluate_run
+# A fresh interpreter on either tree: measured_run's own source, a cold run, then the
+# steady-state run a sweep worker makes from its second job on.
+_WORKER = 'import time\n' + inspect.getsource(measured_run) + '''
+import json, sys
 import eco_bringup
 planner, extension = sys.argv[1], float(sys.argv[2])
-card = {'planner': {'plugin': planner}, 'scenario': {'red_extension': {'seconds': extension}}}
-runs = []
-for _ in range(2):
-    started = time.perf_counter()
-    r = run_lockstep(LockstepConfig.from_card(card), evaluate=False)
-    report = evaluate_run(to_run_data(r), EvalOptions())
-    wall = time.perf_counter() - started
-    solve = sum(float(st['solve_ms']) for _t, st in r.planner_status) / 1e3
-    runs.append({'wall': wall, 'sim': r.sim_time_s, 'solve': solve, 'plans': len(r.plans),
-                 'result': [report.indicators[0].value if report.indicators else None,
-                            r.crossing.t if r.crossing else None,
-                            len(r.plans), report.tracking.rmse_s]})
-print(json.dumps({'source': eco_bringup.__file__, 'cold': runs[0], 'warm': runs[1]}))
+cold = measured_run(planner, extension)
+warm = measured_run(planner, extension)
+print(json.dumps({'source': eco_bringup.__file__, 'cold': cold, 'warm': warm}))
 '''
 
 PACKAGES = ('eco_common', 'spat_sim', 'dbw_can_bridge', 'eco_planner_pkg', 'eco_control_pkg',

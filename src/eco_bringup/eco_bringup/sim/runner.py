@@ -43,8 +43,9 @@ def _local(run_job: Callable, jobs: list, workers: int) -> Iterator:
             yield run_job(job)
         return
     # forkserver, not fork: a fork of a process that has threads (DDS, a Timer, casadi's
-    # pool) can inherit a held lock and hang. The server imports the job's module once, so
-    # the workers start with casadi and the cores loaded.
+    # pool) can inherit a held lock and hang. The server imports the job's module once and
+    # the workers fork from it with that module loaded; what the job imports lazily (the
+    # planner plugin and casadi, cantools) each worker imports on its first job.
     ctx = multiprocessing.get_context('forkserver')
     ctx.set_forkserver_preload([run_job.__module__])
     pool = ctx.Pool(min(workers, len(jobs)), initializer=_worker_init)
