@@ -8,6 +8,11 @@ planning period (the two timers have their own phases). Compared per cycle:
 - planned U: U over the evaluation window (METHOD.md weights, fuel model, window from the
   card), from where the plan starts; none when the plan does not reach the window's end;
 - solve time: the planner's own solve_ms of that cycle (/planning/status);
+- fallback: whether the plugin fell back in that cycle (/planning/status). A cycle where
+  either side fell back compares another planner's plan (the fallback's) with this one's,
+  so it is left out of the arrival comparison and counted on its own: a live solve that
+  missed its wall-clock deadline (or failed) in the recording says nothing about whether
+  the replayed inputs reproduce the planner;
 - the signal at the new plan's arrival by the recorded SPaT: the last document received
   before that moment (the last one of the run when it is later), likely timing. Anything
   but green counts as crossing on red, like the bench's violation check.
@@ -128,6 +133,7 @@ class PlanFacts:
     utility: float | None
     solve_ms: float | None
     signal_at_arrival: str | None   # by the recorded SPaT; None: no arrival / no SPaT
+    fallback: bool = False          # the plugin fell back in this cycle
 
 
 def crosses_on_red(signal_at_arrival: str | None) -> bool:
@@ -155,6 +161,11 @@ class CycleRow:
     @property
     def d_arrival(self) -> float | None:
         return self._diff('arrival')
+
+    @property
+    def fallback(self) -> bool:
+        """Either side's plan is its plugin's fallback."""
+        return self.new.fallback or (self.recorded is not None and self.recorded.fallback)
 
     @property
     def d_v_arrival(self) -> float | None:
@@ -197,7 +208,13 @@ class Comparison:
 
     @property
     def arrival_compared(self) -> list[float]:
-        return [r.d_arrival for r in self.rows if r.d_arrival is not None]
+        """Arrival differences of the matched cycles in which neither side fell back."""
+        return [r.d_arrival for r in self.rows if r.d_arrival is not None and not r.fallback]
+
+    @property
+    def arrival_skipped_fallback(self) -> int:
+        """Matched cycles with both arrivals, left out because a side fell back."""
+        return sum(1 for r in self.rows if r.d_arrival is not None and r.fallback)
 
     @property
     def within_share(self) -> float | None:
@@ -226,6 +243,7 @@ class Comparison:
             # the two timers' phases differ; plans sample on their own stamp + k·dt grid
             'stamp_offset_p50_s': _percentile(offsets, 50),
             'arrival_compared': len(d_arr),
+            'arrival_skipped_fallback': self.arrival_skipped_fallback,
             'arrival_tolerance_s': self.tolerance_s,
             'arrival_within_tolerance_share': self.within_share,
             'arrival_abs_diff_p50_s': _percentile(d_arr, 50),
@@ -278,7 +296,9 @@ class Comparison:
         lines = [
             f"cycles: {s['new_plans']} new plans, {s['recorded_plans']} recorded, "
             f"{s['matched_cycles']} matched (new stamps {f(s['stamp_offset_p50_s'], 3)} s "
-            f"from the recorded ones, median), {s['arrival_compared']} with an arrival in both",
+            f"from the recorded ones, median), {s['arrival_compared']} with an arrival in both"
+            + (f" ({s['arrival_skipped_fallback']} more left out: a side fell back)"
+               if s['arrival_skipped_fallback'] else ''),
             f"arrival: {f(None if share is None else 100 * share, 1)} % within "
             f"{self.tolerance_s:g} s; |Δ| p50 {f(s['arrival_abs_diff_p50_s'], 3)} s, "
             f"p95 {f(s['arrival_abs_diff_p95_s'], 3)} s, max {f(s['arrival_abs_diff_max_s'], 3)} s",
@@ -339,7 +359,7 @@ def signal_at(spat: list[tuple[float, SpatDocument]], t: float,
 
 def plan_facts(plan: Trajectory, stop_line: float, cfg: M.EvalConfig,
                spat: list[tuple[float, SpatDocument]], solve_ms: float | None,
-               group_id: int | None = None) -> PlanFacts:
+               group_id: int | None = None, fallback: bool = False) -> PlanFacts:
     arrival = v_arrival = None
     if len(plan) and plan.s[0] < stop_line:
         arrival = M.crossing_time(plan.t, plan.s, stop_line)
@@ -352,14 +372,19 @@ def plan_facts(plan: Trajectory, stop_line: float, cfg: M.EvalConfig,
     except M.EvaluationError:
         pass
     state = signal_at(spat, arrival, group_id) if arrival is not None else None
-    return PlanFacts(plan.stamp, arrival, v_arrival, utility, solve_ms, state)
+    return PlanFacts(plan.stamp, arrival, v_arrival, utility, solve_ms, state, fallback)
+
+
+def fallback_stamps(status: list[tuple[float, dict[str, str]]]) -> set[float]:
+    """Status stamps (to the ms, as solve_times) of the cycles whose plugin fell back."""
+    return {round(stamp, 3) for stamp, values in status if values.get('fallback') == 'true'}
 
 
 def fallbacks(status: list[tuple[float, dict[str, str]]],
               window: tuple[float, float] | None = None) -> int:
     """Cycles whose plugin fell back (e.g. its solver missed its wall-clock deadline)."""
-    return sum(1 for stamp, values in status if values.get('fallback') == 'true'
-               and (window is None or window[0] <= stamp <= window[1]))
+    return sum(1 for stamp in fallback_stamps(status)
+               if window is None or window[0] <= stamp <= window[1])
 
 
 def solve_times(status: list[tuple[float, dict[str, str]]]) -> dict[float, float]:
@@ -397,6 +422,7 @@ def compare(new_plans: list[Trajectory], new_status: list, recorded_plans: list[
     recording's evaluation start): plans made before it are not counted as crossing on red.
     """
     new_solve, rec_solve = solve_times(new_status), solve_times(recorded_status)
+    new_fell_back, rec_fell_back = fallback_stamps(new_status), fallback_stamps(recorded_status)
     if window is not None:
         new_plans = [p for p in new_plans if window[0] <= p.stamp <= window[1]]
     recorded_plans = sorted(recorded_plans, key=lambda p: p.stamp)
@@ -404,15 +430,17 @@ def compare(new_plans: list[Trajectory], new_status: list, recorded_plans: list[
     rec_facts: dict[int, PlanFacts] = {}
     rows = []
     for plan in sorted(new_plans, key=lambda p: p.stamp):
-        facts = plan_facts(plan, stop_line, cfg, spat, new_solve.get(round(plan.stamp, 3)),
-                           group_id)
+        key = round(plan.stamp, 3)
+        facts = plan_facts(plan, stop_line, cfg, spat, new_solve.get(key), group_id,
+                           key in new_fell_back)
         j = _nearest(rec_stamps, plan.stamp)
         matched = None
         if j is not None and abs(rec_stamps[j] - plan.stamp) <= 0.5 * period + 1e-6:
             if j not in rec_facts:
-                rec = recorded_plans[j]
-                rec_facts[j] = plan_facts(rec, stop_line, cfg, spat,
-                                          rec_solve.get(round(rec.stamp, 3)), group_id)
+                rec_key = round(recorded_plans[j].stamp, 3)
+                rec_facts[j] = plan_facts(recorded_plans[j], stop_line, cfg, spat,
+                                          rec_solve.get(rec_key), group_id,
+                                          rec_key in rec_fell_back)
             matched = rec_facts[j]
         rows.append(CycleRow(facts, matched))
     recorded_on_red = recorded_on_red_before_t0 = 0

@@ -66,7 +66,10 @@ def test_compare_matches_cycles_by_stamp_and_flags_red_crossings():
     assert first.recorded.stamp == pytest.approx(0.03)
     assert first.d_arrival == pytest.approx(-0.03, abs=1e-9)
     s = cmp.summary()
-    assert s['arrival_within_tolerance_share'] == pytest.approx(0.5)
+    # the new plan 3 fell back: its cycle compares another planner's plan, so it is left
+    # out (9 of the other 19 cycles are within the tolerance)
+    assert s['arrival_compared'] == 19 and s['arrival_skipped_fallback'] == 1
+    assert s['arrival_within_tolerance_share'] == pytest.approx(9 / 19)
     assert s['new_plans_on_red'] == 10 and s['recorded_plans_on_red'] == 0
     assert s['first_on_red_at_s'] == pytest.approx(1.0)
     assert s['solve_ms_new_p50'] == 2.0 and s['solve_ms_new_p99'] == 2.0
@@ -76,6 +79,27 @@ def test_compare_matches_cycles_by_stamp_and_flags_red_crossings():
     md = cmp.markdown('t')
     assert md.count('| RED |') == 10 and 'crossing on red by the recorded SPaT: 10 new' in md
     assert len(cmp.csv().splitlines()) == 21
+
+
+def test_a_recorded_fallback_cycle_is_not_held_against_the_replan():
+    # the recording fell back in two cycles (a live solve over its deadline gave the
+    # analytical plan, arriving 2.5 s later): a re-plan that solves in time differs there,
+    # and says nothing about whether the replayed inputs reproduce the planner
+    spat = [(0.0, doc(5.0))]
+    recorded = [plan(k * 0.1, 8.0 if k not in (4, 5) else 6.7) for k in range(20)]
+    rec_status = [(p.stamp, {'solve_ms': '3.0', 'status': 'ok'}) for p in recorded]
+    for k in (4, 5):
+        rec_status[k][1].update(fallback='true', status='fallback:deadline(31.0ms)')
+    new = [plan(k * 0.1, 8.0) for k in range(20)]
+    cmp = R.compare(new, [], recorded, rec_status, spat, STOP, CFG, 0.1, 0.0)
+    s = cmp.summary()
+    assert (s['fallbacks_recorded'], s['arrival_skipped_fallback']) == (2, 2)
+    assert s['arrival_compared'] == 18
+    assert s['arrival_within_tolerance_share'] == 1.0
+    assert s['arrival_abs_diff_max_s'] == pytest.approx(0.0, abs=1e-9)
+    assert '2 more left out: a side fell back' in cmp.markdown('t')
+    # counted without the rule, the two cycles would be outside the tolerance
+    assert sum(abs(r.d_arrival) > R.ARRIVAL_TOLERANCE_S for r in cmp.rows) == 2
 
 
 def test_plans_made_before_t0_under_provisional_spat_are_not_counted_on_red():
