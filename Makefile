@@ -14,7 +14,7 @@ PKG_INPUTS := $(shell find src -name package.xml -o -name setup.py -o -name setu
 PYTEST_ARGS ?=
 CARD ?= src/eco_bringup/config/cards/default.yaml
 
-.PHONY: setup setup-ray venv build test lint demo campaigns bench clean ros2-tools
+.PHONY: setup setup-ray venv build test lint params demo campaigns bench clean ros2-tools
 
 setup: $(VENV)/.stamp install/.stamp
 
@@ -71,6 +71,10 @@ test: setup ros2-tools setup-ray
 
 lint: setup
 	$(ENV) && ruff check src tests tools
+
+# Regenerate every node's config/*.yaml from its ParamSpecs (the check runs in make test).
+params: setup
+	$(ENV) && eco-params --write
 
 demo: setup
 	$(ENV) && tools/netns-run eco-run $(CARD)

@@ -5,9 +5,16 @@
   and ROS packages by name, third-party modules by their rosdep key, and PyPI-only ones
   (no rosdep key) in a comment pointing to requirements.txt, where they are pinned.
   An import inside `try: ... except ImportError` is optional: it need not be declared.
+- Every directory under src/ is a package, and every package has a role (MAY_IMPORT).
 - The package DAG of docs/ARCHITECTURE.md holds: a package imports only the packages its
-  role allows, in its own code and in its tests.
-- No import cycles between modules of src/ (module-level imports: what runs on import).
+  role allows, in its own code and in its tests, at module level and inside functions;
+  the FORBIDDEN pairs stay forbidden, each for its reason.
+- A ROS-free package (eco_bag) reaches no ROS runtime module (rclpy, rosidl, ...) through
+  any import of its own or of the modules it imports.
+- No import cycles between modules of src/: every import counts, those inside functions
+  too (an import deferred into a function only hides a circle) and the modules a plugin
+  table names as 'module:Class' (the registry imports them); only imports under
+  `if TYPE_CHECKING:` do not (they never run).
 - One card-to-parameters path: one `set_path`, and no lockstep_card module.
 """
 from __future__ import annotations
@@ -63,20 +70,43 @@ ROS_NOT_IN_VENV = {'launch', 'launch_ros', 'launch_pytest'}
 WORKSPACE_TOOLS = {'eco_isolation', 'eco_ros2'}
 
 # The package DAG (docs/ARCHITECTURE.md, "Package DAG"): what each package may import.
+# A package under src/ that is not in this table fails with its name (give it a role here).
 MAY_IMPORT = {
     'eco_common': set(),
+    'eco_bag': {'eco_common'},
     'spat_sim': {'eco_common'},
     'dbw_can_bridge': {'eco_common'},
     'eco_planner_pkg': {'eco_common'},
     'eco_control_pkg': {'eco_common', 'dbw_can_bridge'},
-    'eval_recorder': {'eco_common', 'dbw_can_bridge', 'eco_planner_pkg'},
+    'eval_recorder': {'eco_common', 'eco_bag', 'dbw_can_bridge'},
+    'eco_eval': {'eco_common', 'eco_bag', 'eco_planner_pkg', 'eval_recorder'},
     'eco_bringup': set(PACKAGES) - {'eco_bringup'},
 }
-# The acceptance pairs of issue 11, named on their own so a failure reads as the issue.
-FORBIDDEN = [('eval_recorder', 'eco_control_pkg'), ('eval_recorder', 'eco_bringup'),
-             ('eco_control_pkg', 'eco_planner_pkg'), ('eco_planner_pkg', 'spat_sim')]
+# Pairs that stay forbidden even if a row above is widened, each with its reason.
+FORBIDDEN = {
+    ('eval_recorder', 'eco_control_pkg'): 'the recorder records the tracker, it does not run it',
+    ('eval_recorder', 'eco_bringup'): 'the recorder is composed by eco_bringup, not the reverse',
+    ('eval_recorder', 'eco_planner_pkg'): 'only the offline evaluation (eco_eval) needs the '
+                                          'planner; the nodes must not carry it',
+    ('eval_recorder', 'eco_eval'): 'the recorder and replay nodes sit below the evaluation',
+    ('eco_eval', 'dbw_can_bridge'): 'the evaluation reads bags; only the nodes speak CAN',
+    ('eco_bag', 'dbw_can_bridge'): 'the bag library is ROS-free and knows no CAN',
+    ('eco_control_pkg', 'eco_planner_pkg'): 'the tracker follows any plan message; its '
+                                            'closed-loop tests with real planners are eco_bringup\'s',
+    ('eco_planner_pkg', 'spat_sim'): 'the planner reads /spat documents (eco_common.spat_codec), '
+                                     'not the signal generator',
+}
+# Packages that must run without ROS: none of their modules, nor any module of src/ they
+# reach (imports inside functions included), imports a ROS runtime module. Their tests may
+# (they compare with rclpy's serialisation).
+ROS_FREE = {
+    'eco_bag': 'the bag library: bags are read, written, checked and recovered on machines '
+               'without a ROS install',
+}
+ROS_RUNTIME = re.compile(r'^(rclpy|rosidl\w*|rosbag2\w*|rmw\w*)$')
 
 ROS_TYPE = re.compile(r'^([a-z][a-z0-9_]*)/(?:msg|srv|action)/[A-Z]\w*$')
+PLUGIN_REF = re.compile(r'^([a-z_]\w*(?:\.[a-z_]\w*)*):[A-Za-z_]\w*(?:\.\w+)*$')
 PIP_COMMENT = re.compile(r'^\s*(exec|test)_depend (?:optional )?\(pip, no rosdep key, pinned in '
                          r'requirements[\w-]*\.txt\):\s*(.+?)\s*$', re.S)
 
@@ -88,6 +118,7 @@ class Import:
     top_level: bool  # runs when the module is imported (not inside a function)
     line: int
     optional: bool = False  # inside a `try:` that catches ImportError
+    type_only: bool = False  # under `if TYPE_CHECKING:` (never runs)
 
 
 @dataclass
@@ -99,6 +130,7 @@ class SourceFile:
     imports: list[Import] = field(default_factory=list)
     named_packages: dict[str, int] = field(default_factory=dict)  # {package: line}
     named_types: set[str] = field(default_factory=set)  # message packages named by type
+    plugin_refs: dict[str, int] = field(default_factory=dict)  # {'module' in 'module:Class': line}
 
 
 def _module_name(path: Path, package: str) -> str | None:
@@ -133,24 +165,35 @@ def _imports(tree: ast.AST, module: str | None, is_package: bool) -> list[Import
             names |= {k.id for k in kinds if isinstance(k, ast.Name)}
         return bool(names & {'ImportError', 'ModuleNotFoundError'})
 
-    def visit(node, top_level, optional):
+    def type_checking(node) -> bool:
+        test = node.test
+        return isinstance(test, ast.Name) and test.id == 'TYPE_CHECKING' or \
+            isinstance(test, ast.Attribute) and test.attr == 'TYPE_CHECKING'
+
+    def visit(node, top_level, optional, type_only=False):
         for child in ast.iter_child_nodes(node):
             if isinstance(child, ast.Import):
-                out.extend(Import(a.name, (), top_level, child.lineno, optional)
+                out.extend(Import(a.name, (), top_level, child.lineno, optional, type_only)
                            for a in child.names)
             elif isinstance(child, ast.ImportFrom):
                 out.append(Import(_resolve(child, module, is_package),
                                   tuple(a.name for a in child.names), top_level, child.lineno,
-                                  optional))
+                                  optional, type_only))
             guarded = optional
             if isinstance(child, ast.Try) and catches_import_error(child):
                 for stmt in child.body:
-                    visit(ast.Module(body=[stmt], type_ignores=[]), top_level, True)
+                    visit(ast.Module(body=[stmt], type_ignores=[]), top_level, True, type_only)
                 for rest in (*child.handlers, *child.orelse, *child.finalbody):
-                    visit(ast.Module(body=[rest], type_ignores=[]), top_level, optional)
+                    visit(ast.Module(body=[rest], type_ignores=[]), top_level, optional,
+                          type_only)
+                continue
+            if isinstance(child, ast.If) and type_checking(child):
+                visit(ast.Module(body=child.body, type_ignores=[]), top_level, optional, True)
+                visit(ast.Module(body=child.orelse, type_ignores=[]), top_level, optional,
+                      type_only)
                 continue
             visit(child, top_level and not isinstance(
-                child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda), guarded)
+                child, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda), guarded, type_only)
 
     visit(tree, True, False)
     return out
@@ -168,23 +211,31 @@ def sources() -> tuple[SourceFile, ...]:
             if '__pycache__' in path.parts:
                 continue
             module = None if test else _module_name(path, package)
-            src = SourceFile(path, package, test, module)
-            tree = ast.parse(path.read_text(), str(path))
-            src.imports = _imports(tree, module, path.name == '__init__.py')
-            # A workspace package named by a string (its share/ directory or executables
-            # through the ament index, a node started as a process) is used at run time.
-            # A message package named by a type string ('pkg/msg/Type') may be: such a
-            # declared dependency is not unused (the recorder loads types by name).
-            for node in ast.walk(tree):
-                if not isinstance(node, ast.Constant) or not isinstance(node.value, str):
-                    continue
-                m = ROS_TYPE.match(node.value)
-                if m:
-                    src.named_types.add(m.group(1))
-                elif node.value in PACKAGES and node.value != package:
-                    src.named_packages.setdefault(node.value, node.lineno)
-            files.append(src)
+            files.append(parse_source(SourceFile(path, package, test, module), path.read_text()))
     return tuple(files)
+
+
+def parse_source(src: SourceFile, text: str) -> SourceFile:
+    """Fill in what `src` imports and names, from its text."""
+    tree = ast.parse(text, str(src.path))
+    src.imports = _imports(tree, src.module, src.path.name == '__init__.py')
+    # A workspace package named by a string (its share/ directory or executables
+    # through the ament index, a node started as a process) is used at run time.
+    # A message package named by a type string ('pkg/msg/Type') may be: such a
+    # declared dependency is not unused (the recorder loads types by name).
+    # A 'package.module:Class' string is a plugin table's entry: its registry imports it.
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Constant) or not isinstance(node.value, str):
+            continue
+        m = ROS_TYPE.match(node.value)
+        ref = PLUGIN_REF.match(node.value)
+        if m:
+            src.named_types.add(m.group(1))
+        elif node.value in PACKAGES and node.value != src.package:
+            src.named_packages.setdefault(node.value, node.lineno)
+        elif ref:  # the graph keeps those that name a module of src/
+            src.plugin_refs.setdefault(ref.group(1), node.lineno)
+    return src
 
 
 def _where(src: SourceFile, imp: Import) -> str:
@@ -327,33 +378,94 @@ def workspace_imports(package: str) -> dict[str, list[str]]:
     return out
 
 
+def role_of(package: str) -> set[str]:
+    """What `package` may import; a package with no row in MAY_IMPORT fails here, by name."""
+    if package not in MAY_IMPORT:
+        pytest.fail(f'src/{package} has no role in the package DAG: add a MAY_IMPORT row '
+                    f'(tests/test_layout.py) and a row in docs/ARCHITECTURE.md "Package DAG" '
+                    f'saying what it may import and why')
+    return MAY_IMPORT[package]
+
+
+def test_every_directory_under_src_is_a_package():
+    """colcon skips a directory without package.xml silently, and so would every check here."""
+    plain = sorted(d.name for d in SRC.iterdir() if d.is_dir() and not d.name.startswith(('.', '_'))
+                   and not (d / 'package.xml').is_file() and not (d / 'COLCON_IGNORE').exists())
+    assert not plain, f'directories under src/ without package.xml: {plain}'
+
+
 def test_the_dag_table_names_every_package():
-    assert set(MAY_IMPORT) == set(PACKAGES)
+    stale = sorted(set(MAY_IMPORT) - set(PACKAGES))
+    assert not stale, f'MAY_IMPORT names packages that are not under src/: {stale}'
+    for package in PACKAGES:
+        role_of(package)
+    for package in ROS_FREE:
+        assert package in PACKAGES, f'ROS_FREE names {package}, which is not under src/'
+    for a, b in FORBIDDEN:
+        assert {a, b} <= set(PACKAGES), f'FORBIDDEN names {a} -> {b}: not both under src/'
 
 
 @pytest.mark.parametrize('package', PACKAGES)
 def test_package_imports_only_what_its_role_allows(package):
-    bad = {dep: where for dep, where in workspace_imports(package).items()
-           if dep not in MAY_IMPORT[package]}
-    assert not bad, f'{package} may import {sorted(MAY_IMPORT[package])}, but imports:\n  ' + \
+    allowed = role_of(package)
+    bad = {dep: where for dep, where in workspace_imports(package).items() if dep not in allowed}
+    assert not bad, f'{package} may import {sorted(allowed)}, but imports:\n  ' + \
         '\n  '.join(f'{dep} at {", ".join(where)}' for dep, where in sorted(bad.items()))
 
 
 @pytest.mark.parametrize('package, forbidden', FORBIDDEN, ids=[f'{a}-not-{b}' for a, b in FORBIDDEN])
-def test_acceptance_import_graph(package, forbidden):
+def test_forbidden_package_imports(package, forbidden):
     where = workspace_imports(package).get(forbidden, [])
-    assert not where, f'{package} imports {forbidden} at ' + ', '.join(where)
+    assert not where, f'{package} imports {forbidden} ({FORBIDDEN[package, forbidden]}) at ' + \
+        ', '.join(where)
 
 
-def module_graph() -> dict[str, set[str]]:
-    """Module-level imports between the modules of src/ (what runs on import)."""
-    modules = {s.module: s for s in sources() if s.module is not None}
+def ros_imports_reached(package: str, files=None) -> list[str]:
+    """Every ROS runtime import that importing any module of `package` can run: in its
+    modules and in every module of src/ they reach, inside functions too (TYPE_CHECKING
+    imports never run). Each as 'module (file:line) via a -> b -> ...'."""
+    files = sources() if files is None else files
+    graph = module_graph(files)
+    by_module = {s.module: s for s in files if s.module is not None}
+    starts = sorted(m for m, s in by_module.items() if s.package == package)
+    via = {m: [m] for m in starts}
+    todo = list(starts)
+    while todo:
+        current = todo.pop()
+        for nxt in sorted(graph[current]):
+            if nxt not in via:
+                via[nxt] = via[current] + [nxt]
+                todo.append(nxt)
+    found = []
+    for module, path in sorted(via.items()):
+        src = by_module[module]
+        for imp in src.imports:
+            if imp.module and not imp.type_only and ROS_RUNTIME.match(imp.module.split('.')[0]):
+                found.append(f'{imp.module} ({_where(src, imp)}) via {" -> ".join(path)}')
+    return found
+
+
+@pytest.mark.parametrize('package', sorted(ROS_FREE))
+def test_ros_free_packages_reach_no_ros_runtime(package):
+    assert any(s.package == package and s.module for s in sources()), \
+        f'{package} has no modules: nothing was checked'
+    found = ros_imports_reached(package)
+    assert not found, f'{package} must stay ROS-free ({ROS_FREE[package]}), but imports:\n  ' + \
+        '\n  '.join(found)
+
+
+def module_graph(files=None) -> dict[str, set[str]]:
+    """Imports between the modules of src/: at module level, inside functions, and the
+    modules a plugin table names; not those under `if TYPE_CHECKING:`."""
+    modules = {s.module: s for s in (sources() if files is None else files)
+               if s.module is not None}
     graph: dict[str, set[str]] = {m: set() for m in modules}
     for name, src in modules.items():
-        for imp in src.imports:
-            if not imp.top_level or not imp.module:
-                continue
-            targets = [imp.module] + [f'{imp.module}.{n}' for n in imp.names]
+        imported = [(imp.module, imp.names) for imp in src.imports
+                    if imp.module and not imp.type_only]
+        imported += [(ref, ()) for ref in src.plugin_refs]
+        for module, names in imported:
+            targets = [module] + [f'{module}.{n}' for n in names]
             for target in targets:
                 # importing a.b.c runs a and a.b first
                 parts = target.split('.')
@@ -430,8 +542,61 @@ def test_no_import_cycles_between_modules():
     graph = module_graph()
     assert len(graph) > 50  # the walk found the packages' modules
     cycles = find_cycles(graph)
-    assert not cycles, 'import cycles (module-level imports):\n  ' + '\n  '.join(
-        ' -> '.join(cycle_path(graph, c)) for c in cycles)
+    assert not cycles, 'import cycles (imports in functions and plugin tables count):\n  ' + \
+        '\n  '.join(' -> '.join(cycle_path(graph, c)) for c in cycles)
+
+
+def test_the_cycle_check_sees_imports_in_functions_and_plugin_tables_not_type_checking():
+    """The ECU circle as it was: the core loaded its default profile through an import
+    inside __init__, the registry names pacmod3, pacmod3 imported DriveMode from the core.
+    profile_api's `if TYPE_CHECKING:` import of the core never runs: no edge."""
+    texts = {
+        'pkg/ecu.py': ('from pkg.api import Profile\n'
+                       'class EcuCore:\n'
+                       '    def __init__(self):\n'
+                       '        from pkg.profiles import load_profile\n'),
+        'pkg/api.py': ('from typing import TYPE_CHECKING\n'
+                       'if TYPE_CHECKING:\n'
+                       '    from pkg.ecu import EcuCore\n'),
+        'pkg/profiles/__init__.py': ('from pkg.api import Profile\n'
+                                     "BUILTIN = {'p3': 'pkg.profiles.p3:P3Profile'}\n"),
+        'pkg/profiles/p3.py': 'from pkg.ecu import DriveMode\n',
+    }
+
+    def graph_of(texts):
+        return module_graph([parse_source(SourceFile(
+            Path(path), 'pkg', False,
+            path.removesuffix('.py').removesuffix('/__init__').replace('/', '.')), text)
+            for path, text in texts.items()])
+
+    graph = graph_of(texts)
+    assert graph['pkg.api'] == set() and 'pkg.profiles.p3' in graph['pkg.profiles']
+    assert find_cycles(graph) == [['pkg.ecu', 'pkg.profiles', 'pkg.profiles.p3']]
+    # what opened it: the core is given its profile, DriveMode lives in a lower module
+    texts['pkg/ecu.py'] = 'from pkg.api import Profile\n'
+    texts['pkg/profiles/p3.py'] = 'from pkg.protocol import DriveMode\n'
+    assert find_cycles(graph_of(texts)) == []
+
+
+def test_the_ros_free_check_follows_imports_into_functions_and_other_packages():
+    """A bag module calling a helper of another package that imports rclpy inside a
+    function is not ROS-free; the same import under TYPE_CHECKING is."""
+    def files_of(helper_text):
+        texts = {('bag', 'bag/reader.py'): 'from common.util import helper\n',
+                 ('common', 'common/util.py'): helper_text}
+        return [parse_source(SourceFile(SRC / pkg / path, pkg, False,
+                                        path.removesuffix('.py').replace('/', '.')), text)
+                for (pkg, path), text in texts.items()]
+
+    found = ros_imports_reached('bag', files_of('def helper():\n    import rclpy.qos\n'))
+    assert found == ['rclpy.qos (src/common/common/util.py:2) via bag.reader -> common.util']
+    assert ros_imports_reached('bag', files_of(
+        'from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import rclpy\n')) == []
+
+
+def test_a_package_without_a_role_fails_by_name():
+    with pytest.raises(pytest.fail.Exception, match='src/eco_new has no role in the package DAG'):
+        role_of('eco_new')
 
 
 def test_import_reader_sees_function_level_and_relative_imports():

@@ -15,7 +15,7 @@ PACKAGES = sorted(p.parent for p in (ROOT / 'src').glob('*/package.xml'))
 def test_expected_packages_exist():
     names = {p.name for p in PACKAGES}
     assert {'spat_sim', 'eco_planner_pkg', 'eco_control_pkg', 'dbw_can_bridge',
-            'eval_recorder', 'eco_bringup', 'eco_common'} <= names
+            'eco_bag', 'eval_recorder', 'eco_eval', 'eco_bringup', 'eco_common'} <= names
 
 
 @pytest.mark.parametrize('pkg', PACKAGES, ids=lambda p: p.name)

@@ -13,7 +13,9 @@
   <exec_depend>dbw_can_bridge</exec_depend>
   <exec_depend>eco_planner_pkg</exec_depend>
   <exec_depend>eco_control_pkg</exec_depend>
+  <exec_depend>eco_bag</exec_depend>
   <exec_depend>eval_recorder</exec_depend>
+  <exec_depend>eco_eval</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
@@ -24,11 +26,12 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-rich</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- exec_depend (pip, no rosdep key, pinned in requirements.txt): mcap mcap-ros2-support -->
+  <!-- exec_depend (pip, no rosdep key, pinned in requirements.txt): mcap-ros2-support -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>std_srvs</test_depend>
   <test_depend>launch_pytest</test_depend>
+  <!-- test_depend (pip, no rosdep key, pinned in requirements.txt): mcap -->
 
   <export>
     <build_type>ament_python</build_type>

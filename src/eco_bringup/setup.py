@@ -29,6 +29,8 @@ setup(
             'eco-campaign = eco_bringup.campaign:main',
             'eco-soak = eco_bringup.soak:main',
             'eco-sweep = eco_bringup.sim.sweep_cli:main',
+            'eco-params = eco_bringup.param_files:main',
+            'eco-bench = eco_bringup.benchmarks.cli:main',
         ],
     },
 )

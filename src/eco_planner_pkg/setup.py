@@ -23,7 +23,6 @@ setup(
     entry_points={
         'console_scripts': [
             'eco_planner_node = eco_planner_pkg.node:main',
-            'eco-bench = eco_planner_pkg.bench:main',
         ],
         'eco_planner.planners': [
             'stop_and_go = eco_planner_pkg.plugins.stop_and_go:StopAndGoPlanner',

@@ -3,14 +3,14 @@
 <package format="3">
   <name>eval_recorder</name>
   <version>0.1.0</version>
-  <description>rosbag2-compatible MCAP recorder, offline R/G evaluator with tables and plots, replay.</description>
+  <description>The recorder node (every topic to a rosbag2-compatible MCAP, CAN trace) and the replay node.</description>
   <maintainer email="bench@eco-driving.invalid">Eco-driving test bench team</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>eco_common</exec_depend>
+  <exec_depend>eco_bag</exec_depend>
   <exec_depend>dbw_can_bridge</exec_depend>
-  <exec_depend>eco_planner_pkg</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
@@ -19,13 +19,11 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-can</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- exec_depend (pip, no rosdep key, pinned in requirements.txt): lz4 mcap mcap-ros2-support zstandard -->
 
   <test_depend>python3-pytest</test_depend>
-  <!-- test_depend (pip, no rosdep key, pinned in requirements.txt): rosbags -->
+  <!-- test_depend (pip, no rosdep key, pinned in requirements.txt): mcap mcap-ros2-support rosbags -->
 
   <export>
     <build_type>ament_python</build_type>

@@ -18,15 +18,12 @@ setup(
     zip_safe=True,
     maintainer='Eco-driving test bench team',
     maintainer_email='bench@eco-driving.invalid',
-    description='rosbag2-compatible MCAP recorder, offline R/G evaluator with tables and plots, replay.',
+    description='The recorder node (every topic to a rosbag2 MCAP, CAN trace) and the replay node.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'eval_recorder_node = eval_recorder.recorder_node:main',
-            'eco-eval = eval_recorder.evaluate_cli:main',
             'eco-replay = eval_recorder.replay:main',
-            'eco-replan = eval_recorder.replan_cli:main',
-            'eco-bag = eval_recorder.bag_cli:main',
         ],
     },
 )

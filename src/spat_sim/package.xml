@@ -3,7 +3,7 @@
 <package format="3">
   <name>spat_sim</name>
   <version>0.1.0</version>
-  <description>Signal plan model, actuated red extension, V2X degradation and the eco_spat/1 SPaT codec; publishes /spat.</description>
+  <description>Signal plan model, actuated red extension, V2X degradation and the SPaT generator; publishes /spat (eco_spat/1, codec in eco_common.spat_codec).</description>
   <maintainer email="bench@eco-driving.invalid">Eco-driving test bench team</maintainer>
   <license>Apache-2.0</license>
 

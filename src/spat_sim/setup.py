@@ -18,7 +18,7 @@ setup(
     zip_safe=True,
     maintainer='Eco-driving test bench team',
     maintainer_email='bench@eco-driving.invalid',
-    description='Signal plan model, actuated red extension, V2X degradation and the eco_spat/1 SPaT codec; publishes /spat.',
+    description='Signal plan model, actuated red extension, V2X degradation and the SPaT generator; publishes /spat (eco_spat/1, codec in eco_common.spat_codec).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -15,6 +15,7 @@ from eco_common.trajectory import OdomSample
 
 from dbw_can_bridge.codec import CounterCheck, DbwCodec, Decoded, Rejected, RejectReason
 from dbw_can_bridge.profile_api import STATUS_COUNT_KEYS, EcuStatus
+from dbw_can_bridge.profiles import load_profile
 from dbw_can_bridge.protocol import EcuState
 
 LEVEL_OK, LEVEL_WARN, LEVEL_ERROR = 0, 1, 2
@@ -67,8 +68,6 @@ class BridgeCore:
     def __init__(self, codec: DbwCodec | None = None, distance_offset_m: float = 0.0,
                  vehicle_state_timeout_s: float = 0.05, system_report_timeout_s: float = 0.5,
                  profile=None, start_s: float = -10.0):
-        from dbw_can_bridge.profiles import load_profile
-
         self.profile = profile if profile is not None else load_profile()
         self.codec = codec or self.profile.codec()
         self.interpreter = self.profile.interpreter(start_s)
@@ -210,8 +209,6 @@ def make_bridge_core(values, profile=None) -> BridgeCore:
     """The BridgeCore dbw_bridge_node runs, from its parameter values (the node and the
     lockstep simulator build it here). A report timeout of 0 means five of the profile's
     report periods."""
-    from dbw_can_bridge.profiles import load_profile
-
     profile = profile if profile is not None else load_profile(values['dbw_profile'])
     return BridgeCore(profile.codec(), values['distance_offset_m'],
                       values['vehicle_state_timeout_s'] or profile.motion_timeout_s(),

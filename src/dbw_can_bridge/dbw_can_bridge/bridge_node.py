@@ -38,6 +38,7 @@ from dbw_can_bridge.transport import (
 )
 from eco_common import topics
 
+NODE_NAME = 'dbw_bridge'
 PARAMS = (
     ParamSpec('dbw_profile', DEFAULT_PROFILE, 'DBW profile: the CAN interface of the vehicle '
               '(entry-point group eco_bench.dbw_profiles: eco_dbw, pacmod3, ...)', read_only=True),
@@ -75,7 +76,7 @@ _LEVELS = {LEVEL_OK: DiagnosticStatus.OK, LEVEL_WARN: DiagnosticStatus.WARN,
 
 class DbwBridgeNode(Node):
     def __init__(self):
-        super().__init__('dbw_bridge')
+        super().__init__(NODE_NAME)
         self.params = declare_all(self, PARAMS)
         self.transport = resolve_transport(self.params['can_interface'],
                                            self.params['can_channel'])
@@ -99,17 +100,18 @@ class DbwBridgeNode(Node):
                             callback_group=MutuallyExclusiveCallbackGroup())
         self.create_timer(1.0 / self.params['status_rate_hz'], self._publish_status)
         self._running = True
-        # issue 13, the bridge stall: under normal scheduling the receive thread waited on
-        # the CPU run queue for up to ~480 ms on a loaded host; at eco-run's SCHED_RR 10 it
-        # still waited for the GIL while a thread holding it was preempted by other
-        # processes' work at that level. Set here, in the thread that will spin, it is
-        # inherited by the receive thread and the executor's workers, which start later;
-        # the middleware's threads (already running, never holding the GIL) keep theirs.
+        # /vehicle/odom stalled for 334 ms while CAN frames kept arriving: under normal
+        # scheduling the receive thread waited on the CPU run queue for up to ~480 ms on a
+        # loaded host; at eco-run's SCHED_RR 10 it still waited for the GIL while a thread
+        # holding it was preempted by other processes' work at that level. Set here, in the
+        # thread that will spin, it is inherited by the receive thread and the executor's
+        # workers, which start later; the middleware's threads (already running, never
+        # holding the GIL) keep theirs.
         self.scheduling = ensure_thread_rt_priority(int(self.params['rx_rt_priority']))
         self._rx_thread = threading.Thread(target=self._receive_loop, name='dbw_can_rx',
                                            daemon=True)
         self._rx_thread.start()
-        # issue 13, the bridge stall: one GIL hand-off in 1 ms rather than 5 ms, and the
+        # The same stall: one GIL hand-off in 1 ms rather than 5 ms, and the
         # start-up objects (rclpy, cantools) out of the full collections, which took
         # 60-67 ms here under load when they traversed them.
         sys.setswitchinterval(0.001)

@@ -6,7 +6,11 @@ The process wrapper (ecu_sim) supplies a bus and the clock; tests supply simulat
 
 The CAN side is the DBW profile's `EcuPort` (which frames mean what, which reports go
 out); the state machine, the vehicle model, the safe stop and the driver are shared by
-every profile. The rules below are the bench profile's (eco_dbw); pacmod3 documents its own.
+every profile. The core emulates the profile it is given (`EcuCore(..., profile=...)`)
+and never loads one itself: the profile registry imports the profiles, and the profiles
+import this package's lower modules (protocol, profile_api, codec, vehicle_model), so a
+registry lookup from here would close a circle (ecu -> profiles -> pacmod3 -> ecu). The
+rules below are the bench profile's (eco_dbw); pacmod3 documents its own.
 
 Safety rules (after production DBW systems, see docs/packages/dbw_can_bridge.md):
 - MANUAL -> READY on a valid THROTTLE_CMD/BRAKE_CMD with ENABLE=0, or on a CLEAR.
@@ -27,9 +31,9 @@ import heapq
 import math
 import random
 from dataclasses import dataclass, field, fields
-from enum import Enum
 
 import can
+from eco_common.dataclass_mapping import dataclass_from_mapping
 
 from dbw_can_bridge import protocol as p
 from dbw_can_bridge.codec import (
@@ -40,7 +44,8 @@ from dbw_can_bridge.codec import (
     RejectReason,
     RollingCounter,
 )
-from dbw_can_bridge.protocol import EcuState, Reason, Request
+from dbw_can_bridge.profile_api import DbwProfile
+from dbw_can_bridge.protocol import DriveMode, EcuState, Reason, Request
 from dbw_can_bridge.vehicle_model import (
     STANDSTILL_SPEED,
     Disturbances,
@@ -95,18 +100,7 @@ class EcuConfig:
 
     @classmethod
     def from_mapping(cls, data) -> EcuConfig:
-        data = dict(data or {})
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f'unknown ECU keys {unknown}; known: {sorted(known)}')
-        return cls(**data)
-
-
-class DriveMode(Enum):
-    DBW = 'dbw'  # ACTIVE: the controller's commands drive the actuators
-    SAFE_STOP = 'safe_stop'  # disengaged: throttle cut, brake stops and holds the car
-    DRIVER = 'driver'  # the simulated driver holds the speed it had when it took over
+        return dataclass_from_mapping(cls, data, 'ECU')
 
 
 @dataclass
@@ -153,14 +147,19 @@ class _Pending:
 
 
 class EcuCore:
+    """The ECU emulating `profile` (required: load it by name with
+    `dbw_can_bridge.profiles.load_profile`, as `ecu_sim.make_ecu_core` does); `codec`
+    defaults to the profile's."""
+
     def __init__(self, vehicle_params: VehicleParams, config: EcuConfig | None = None,
                  disturbances: Disturbances | None = None, codec: DbwCodec | None = None,
-                 t0: float = 0.0, profile=None):
-        from dbw_can_bridge.profiles import load_profile
-
+                 t0: float = 0.0, *, profile: DbwProfile):
+        if not isinstance(profile, DbwProfile):
+            raise TypeError('EcuCore needs a DbwProfile (dbw_can_bridge.profiles.load_profile'
+                            f'(name)), got {profile!r}')
         self.config = config or EcuConfig()
         self.disturbances = disturbances or Disturbances()
-        self.profile = profile if profile is not None else load_profile('eco_dbw')
+        self.profile = profile
         self.codec = codec or self.profile.codec()
         self.port = self.profile.ecu_port(self.codec)
         cfg = self.config

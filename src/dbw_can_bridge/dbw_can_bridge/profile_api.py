@@ -30,6 +30,7 @@ from eco_common.trajectory import OdomSample
 
 from dbw_can_bridge.codec import INTEGRITY_CRC8_COUNTER, DbwCodec, Decoded, Rejected
 from dbw_can_bridge.protocol import EcuState, Reason, Request
+from dbw_can_bridge.resources import package_file
 
 if TYPE_CHECKING:
     from dbw_can_bridge.ecu import EcuCore
@@ -166,7 +167,6 @@ class DbwProfile:
         path = Path(self.dbc_file)
         if path.is_absolute():
             return path
-        from dbw_can_bridge.resources import package_file
         return package_file('dbc', self.dbc_file)
 
     def codec(self, auth_key: bytes | None = None) -> DbwCodec:

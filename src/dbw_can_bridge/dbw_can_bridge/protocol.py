@@ -2,10 +2,12 @@
 
 The DBC file is the byte-exact definition; this module names the values that code
 reasons about (states, reasons, requests) so no caller compares against bare integers.
+It is the bottom of the package: the ECU core and the profiles share their terms from
+here (`DriveMode` too), so a profile never imports the ECU core.
 """
 from __future__ import annotations
 
-from enum import IntEnum
+from enum import Enum, IntEnum
 
 THROTTLE_CMD = 0x1A0
 BRAKE_CMD = 0x1A1
@@ -69,3 +71,10 @@ class Request(IntEnum):
     NONE = 0
     ENABLE = 1
     DISABLE = 2
+
+
+class DriveMode(Enum):
+    """Who drives the simulated vehicle: the ECU core sets it, profiles' reports read it."""
+    DBW = 'dbw'  # ACTIVE: the controller's commands drive the actuators
+    SAFE_STOP = 'safe_stop'  # disengaged: throttle cut, brake stops and holds the car
+    DRIVER = 'driver'  # the simulated driver holds the speed it had when it took over

@@ -9,9 +9,11 @@ from dataclasses import dataclass, field
 
 from dbw_can_bridge.codec import CounterCheck, DbwCodec, Decoded
 from dbw_can_bridge.ecu import EcuConfig, EcuCore
+from dbw_can_bridge.profiles import load_profile
 from dbw_can_bridge.protocol import Request
 from dbw_can_bridge.vehicle_model import Disturbances, load_vehicle_params
 
+PROFILE = load_profile('eco_dbw')  # the frames below are eco_dbw's
 CODEC = DbwCodec()
 PARAMS = load_vehicle_params()
 TICK = 0.01
@@ -25,7 +27,8 @@ class SimHarness:
     codec: DbwCodec = CODEC  # e.g. one with an authentication key
 
     def __post_init__(self):
-        self.ecu = EcuCore(PARAMS, self.config, self.disturbances, self.codec, t0=self.now)
+        self.ecu = EcuCore(PARAMS, self.config, self.disturbances, self.codec, t0=self.now,
+                           profile=PROFILE)
         self.counters = {name: self.codec.new_counter(name) for name in
                          ('THROTTLE_CMD', 'BRAKE_CMD', 'SYSTEM_CMD', 'DRIVER_OVERRIDE_TEST')}
         self.reports = []  # (time, can.Message)

@@ -20,6 +20,7 @@ from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 
 import yaml
+from eco_common.dataclass_mapping import dataclass_from_mapping
 
 from dbw_can_bridge.resources import package_file
 
@@ -214,12 +215,7 @@ class Disturbances:
 
     @classmethod
     def from_mapping(cls, data: Mapping | None) -> Disturbances:
-        data = dict(data or {})
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise ValueError(f'unknown disturbance keys {unknown}; known: {sorted(known)}')
-        return cls(**data)
+        return dataclass_from_mapping(cls, data, 'disturbance')
 
 
 @dataclass(frozen=True)

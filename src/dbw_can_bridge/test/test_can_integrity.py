@@ -1,4 +1,4 @@
-"""CAN command integrity (issue 13): the attacks on the ECU core, kept as tests.
+"""CAN command integrity: the attacks that once passed the ECU core, kept as tests.
 
 - counter-following injection: frames with a valid CRC and the tracker's counter + 1;
 - a re-enabling attacker: after each fault it clears, enables and commands 80 %;

@@ -2,9 +2,10 @@ import math
 
 import pytest
 from dbw_can_bridge.codec import CounterCheck, Decoded, RejectReason
-from dbw_can_bridge.ecu import DriveMode, EcuConfig
-from dbw_can_bridge.protocol import EcuState, Reason, Request
-from dbw_can_bridge.sim_harness import CODEC
+from dbw_can_bridge.ecu import EcuConfig, EcuCore
+from dbw_can_bridge.profiles import load_profile
+from dbw_can_bridge.protocol import DriveMode, EcuState, Reason, Request
+from dbw_can_bridge.sim_harness import CODEC, PARAMS
 from dbw_can_bridge.sim_harness import SimHarness as Harness
 from dbw_can_bridge.vehicle_model import Disturbances
 
@@ -308,3 +309,20 @@ def test_after_a_stall_only_the_newest_report_of_each_id_goes_out():
     assert 0x1B2 in ids and h.ecu.counts.reports_dropped > dropped
     odometry = next(m for m in burst if m.arbitration_id == 0x1B3)
     assert odometry.timestamp == pytest.approx(h.now + 0.04)
+
+
+def test_the_core_emulates_the_profile_it_is_given_and_loads_none_itself():
+    # loading a default inside EcuCore had closed ecu -> profiles -> pacmod3 -> ecu
+    with pytest.raises(TypeError, match='profile'):
+        EcuCore(PARAMS)
+    with pytest.raises(TypeError, match='DbwProfile'):
+        EcuCore(PARAMS, profile='pacmod3')
+    pacmod3 = load_profile('pacmod3')
+    ecu = EcuCore(PARAMS, profile=pacmod3)
+    assert ecu.profile is pacmod3 and ecu.codec.dbc_path == pacmod3.dbc_path()
+
+
+def test_unknown_config_keys_are_refused_with_the_known_ones():
+    with pytest.raises(ValueError, match=r"unknown ECU keys \['bogus'\]; known: .*'s0'"):
+        EcuConfig.from_mapping({'bogus': 1, 's0': 0.0})
+    assert EcuConfig.from_mapping(None) == EcuConfig()

@@ -1,7 +1,7 @@
 """The simulated vehicle survives a full disk: its status lines are dropped, not fatal.
 
 On main, dbw_ecu_sim exited 1 on `OSError: [Errno 28]` from its once-a-second status print
-when the run directory's disk was full (issue 13). /dev/full gives a real ENOSPC on every
+when the run directory's disk was full. /dev/full gives a real ENOSPC on every
 write, as a full tmpfs does.
 """
 from __future__ import annotations

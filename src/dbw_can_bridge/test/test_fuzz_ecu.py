@@ -2,8 +2,7 @@
 and a safe state at the end."""
 import can
 from dbw_can_bridge.codec import Decoded, compute_crc
-from dbw_can_bridge.ecu import DriveMode
-from dbw_can_bridge.protocol import EcuState
+from dbw_can_bridge.protocol import DriveMode, EcuState
 from dbw_can_bridge.sim_harness import SimHarness
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st

@@ -1,11 +1,8 @@
 """ECU sim and bridge as separate processes, with a probe as tracker, in an isolated namespace."""
 import json
 import sys
-from pathlib import Path
 
 import pytest
-
-PROBE = str(Path(__file__).with_name('bridge_probe.py'))
 
 
 def _run_pair(net, interface, channel):
@@ -14,7 +11,7 @@ def _run_pair(net, interface, channel):
                     stdout=None, stderr=None)
     bridge = net.popen(net.python('-m', 'dbw_can_bridge.bridge_node'), env=env)
     try:
-        probe = net.run(net.python(PROBE), env=env, timeout=120)
+        probe = net.run(net.python('-m', 'dbw_can_bridge.bridge_probe'), env=env, timeout=120)
         assert probe.returncode == 0, probe.stderr[-3000:]
         assert ecu.poll() is None and bridge.poll() is None, 'a process died'
         return json.loads(probe.stdout.strip().splitlines()[-1])

@@ -15,9 +15,9 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from eval_recorder.report import format_value
+from eco_common.formatting import format_value
 
-# Where eval_recorder's report.json keeps each column (eval_recorder owns the format).
+# Where eco-eval's report.json keeps each column (eco_eval owns the format).
 COLUMNS = {
     'U(J)': ('utility', 'executed'),
     'U(J^B)': ('utility', 'benchmark'),

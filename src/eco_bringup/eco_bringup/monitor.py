@@ -25,7 +25,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from eco_bringup.lifecycle import Lifecycle
-from eco_bringup.outcome import dbw_reason, ecu_timeouts, tracker_note
+from eco_bringup.outcome import Exit, Outcome, dbw_reason, ecu_timeouts, judge_checks, tracker_note
 from eco_common import topics
 
 
@@ -148,7 +148,8 @@ MONITOR_FILE = 'monitor.json'
 RECORDED_BEFORE_START = ('/vehicle/odom', '/spat', '/dbw/status', '/planning/status',
                          '/planning/trajectory', '/control/status')
 # After a fault or a crash: keep the graph running until the vehicle has stood still this
-# long, or at most ENDING_MAX_S, so the bag shows the safe stop (issue 13).
+# long, or at most ENDING_MAX_S, so the bag shows the safe stop (a bag that ends at the
+# fault cannot show whether the vehicle stopped safely).
 STANDSTILL_S = 1.0
 STANDSTILL_SPEED = 0.05      # m/s
 ENDING_MAX_S = 10.0
@@ -254,7 +255,6 @@ class Judge:
     # -- one pass ------------------------------------------------------------------------
     def step(self) -> bool:
         """Advance; True when the monitor is done (outcome final, ending over)."""
-        from eco_bringup.outcome import Exit, Outcome
         now = self.clock()
         seen = self.monitor.seen
         limits = self.card.run.limits
@@ -280,7 +280,6 @@ class Judge:
         return self._ending(now, seen)
 
     def _check(self, now, seen, limits):
-        from eco_bringup.outcome import Exit, Outcome, judge_checks
         if self.stage in ('starting', 'engaging'):
             if now - self._last_graph < GRAPH_PERIOD_S:
                 return None
@@ -292,13 +291,7 @@ class Judge:
                 self.timings['nodes_up_s'] = round(now - self.t_start, 2)
                 emit('ready', after_s=round(now - self.t_start, 2))
                 return None
-            if seen.dbw_state == 'FAULT':
-                return Outcome(Exit.ECU_FAULT, 'ECU FAULT during start-up: '
-                               + dbw_reason(seen.dbw))
-            if now - self.t_start > limits.ready_s:
-                return Outcome(Exit.TIMEOUT, f'start-up timeout after {limits.ready_s:.0f} s: '
-                               'waiting for ' + ', '.join(missing))
-            return None
+            return self._start_up_failure(now, seen, limits, ', '.join(missing))
         if self.stage == 'engaging':
             was_active = any(state == 'ACTIVE' for _, state in seen.dbw_states)
             if was_active and seen.dbw_state not in ('ACTIVE', ''):
@@ -311,20 +304,24 @@ class Judge:
                 self.baseline_timeouts = ecu_timeouts(seen.dbw)
                 emit('testing', after_s=round(now - self.t_start, 2))
                 return None
-            if seen.dbw_state == 'FAULT':
-                return Outcome(Exit.ECU_FAULT, 'ECU FAULT during start-up: '
-                               + dbw_reason(seen.dbw))
-            if now - self.t_start > limits.ready_s:
-                what = f'ECU state {seen.dbw_state}, never ACTIVE (the tracker enables it)' \
-                    if seen.dbw_state else 'ecu (no ECU state on /dbw/status yet)'
-                return Outcome(Exit.TIMEOUT, f'start-up timeout after {limits.ready_s:.0f} s: '
-                               f'waiting for {what}')
-            return None
+            return self._start_up_failure(
+                now, seen, limits,
+                f'ECU state {seen.dbw_state}, never ACTIVE (the tracker enables it)'
+                if seen.dbw_state else 'ecu (no ECU state on /dbw/status yet)')
         return judge_checks(self.card, self.monitor.lifecycle, seen, self.baseline_timeouts,
                            now - self.test_start)
 
+    def _start_up_failure(self, now, seen, limits, waiting_for: str):
+        """Before the test: an ECU FAULT, or the start-up time limit passed while still
+        `waiting_for` something; None while neither."""
+        if seen.dbw_state == 'FAULT':
+            return Outcome(Exit.ECU_FAULT, 'ECU FAULT during start-up: ' + dbw_reason(seen.dbw))
+        if now - self.t_start > limits.ready_s:
+            return Outcome(Exit.TIMEOUT, f'start-up timeout after {limits.ready_s:.0f} s: '
+                           f'waiting for {waiting_for}')
+        return None
+
     def _settle(self, now, found):
-        from eco_bringup.outcome import Exit
         if found.code in (Exit.PASS, Exit.RED_LIGHT, Exit.TIMEOUT):
             self.outcome = found  # facts of the odometry or the clock: no race to settle
             return
@@ -336,7 +333,6 @@ class Judge:
             self.outcome = found
 
     def _ending(self, now, seen) -> bool:
-        from eco_bringup.outcome import Exit
         if self.outcome.code in (Exit.PASS, Exit.TIMEOUT) and not self.crash_reported:
             return True
         if not seen.odom_count:
@@ -372,7 +368,7 @@ def write_result(run_dir, result: dict) -> None:
     import sys
     from pathlib import Path
 
-    from eval_recorder.mcap_bag import atomic_write_text
+    from eco_common.files import atomic_write_text
     text = json.dumps(result, indent=2, default=str)
     try:
         atomic_write_text(Path(run_dir) / MONITOR_FILE, text)
@@ -396,7 +392,6 @@ def main(args=None) -> int:
 
     from eco_bringup.card import CardError, load_card
     from eco_bringup.nodeset import node_set
-    from eco_bringup.outcome import Exit
 
     parser = argparse.ArgumentParser(prog='eco-monitor', description=__doc__.split('\n')[0])
     parser.add_argument('--run-dir', required=True,

@@ -159,8 +159,9 @@ def node_set(card: Card, run_dir: Path, write: bool = True) -> list[ProcessSpec]
         env=env, ready_check=ReadyCheck('ecu_reporting'), stop_order=40,
         params_file=str(ecu_file), nice=card.run.control_nice,
         rt_priority=card.run.control_rt_priority, start_stage=1)
-    # --- issue 14: the monitor that judges the test (eco_bringup.monitor), the same for
-    # eco-run and the launch file. It ends by itself with the outcome, before the stop.
+    # --- the monitor that judges the test (eco_bringup.monitor): one process, so eco-run
+    # and the launch file give the same verdict from the same code. It ends by itself with
+    # the outcome, before the stop.
     monitor_spec = ProcessSpec(
         name=MONITOR, package='eco_bringup', executable='eco-monitor',
         argv=(resolve_executable('eco_bringup', 'eco-monitor'), '--run-dir', str(run_dir)),
@@ -168,4 +169,4 @@ def node_set(card: Card, run_dir: Path, write: bool = True) -> list[ProcessSpec]
     return [ros_specs[0], ecu_spec, *ros_specs[1:], monitor_spec]
 
 
-MONITOR = 'monitor'  # issue 14: the name of the monitor process in the node set
+MONITOR = 'monitor'  # the name of the monitor process in the node set

@@ -24,12 +24,16 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from eco_common.files import describe_os_error
+
 from eco_bringup.card import Card, CardError, dump_card, load_card, resolve
 from eco_bringup.nodeset import node_set
 from eco_bringup.outcome import Exit, Outcome
 
 REQUIRED_TOPICS = ('/vehicle/odom', '/spat', '/planning/trajectory', '/control/status',
                    '/dbw/status')
+# where eco-run's file operations happen, for describe_os_error's text
+IN_RUN_DIR = 'in the run directory'
 
 
 def network_refusal(interface: str, env, allow_network: bool) -> str | None:
@@ -231,14 +235,14 @@ def evaluate(card: Card, run_dir: Path, timeout_s: float = 600.0) -> tuple[Outco
     exe = shutil.which('eco-eval')
     if exe is None:
         from eco_bringup.nodeset import resolve_executable
-        exe = resolve_executable('eval_recorder', 'eco-eval')
+        exe = resolve_executable('eco_eval', 'eco-eval')
     argv = [exe, str(run_dir), '--kind', card.run.kind,
             '--w1', str(card.evaluation.w1), '--w2', str(card.evaluation.w2)]
     log = run_dir / 'logs' / 'eco-eval.log'
     try:
         proc = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s)
     except FileNotFoundError:
-        return Outcome(Exit.NO_REPORT, 'eco-eval is not installed (eval_recorder); '
+        return Outcome(Exit.NO_REPORT, 'eco-eval is not installed (eco_eval); '
                        'source tools/eco_env.sh'), ''
     except subprocess.TimeoutExpired:
         return Outcome(Exit.NO_REPORT, f'eco-eval did not finish in {timeout_s:.0f} s'), ''
@@ -255,7 +259,7 @@ def evaluate(card: Card, run_dir: Path, timeout_s: float = 600.0) -> tuple[Outco
 
 def write_summary(result: RunResult, card: Card) -> bool:
     """eco-run.json, atomically; on stderr when the disk refuses it. True if written."""
-    from eval_recorder.mcap_bag import atomic_write_text
+    from eco_common.files import atomic_write_text
 
     from eco_bringup.outcome import RUN_SUMMARY
     summary = {
@@ -272,18 +276,14 @@ def write_summary(result: RunResult, card: Card) -> bool:
         atomic_write_text(result.run_dir / RUN_SUMMARY, text)
         return True
     except OSError as err:
-        print(f'eco-run: cannot write {RUN_SUMMARY}: {describe_os_error(err)}; the summary '
+        print(f'eco-run: cannot write {RUN_SUMMARY}: {describe_os_error(err, IN_RUN_DIR)}; the summary '
               f'follows on stderr\n{text}', file=sys.stderr)
         return False
 
 
-def describe_os_error(err: OSError) -> str:
-    from eval_recorder.recording import describe_os_error as describe
-    return describe(err, 'in the run directory')
-
-
 # What one second of a full-graph run puts on disk, with a margin: the MCAP (zstd chunks),
-# can.log and the logs; measured on the default card (docs/BENCHMARKS.md, issue 14).
+# can.log and the logs; measured on the default card (docs/BENCHMARKS.md, "Whole tests
+# under ros2 launch").
 RUN_BYTES_PER_S = 400_000
 RUN_BYTES_FIXED = 2_000_000  # card, parameters, report, plots
 
@@ -316,9 +316,9 @@ def space_problem(card: Card, run_dir: Path) -> str | None:
 
 def check_bag(run_dir: Path, outcome: Outcome, result: RunResult) -> str:
     """Recover a bag the recorder did not finish; note what the file holds; its problem."""
-    from eval_recorder.bag_recover import RecoverError, is_complete, recover_bag
-
-    from eco_bringup.bagcheck import check_mcap, find_bag
+    from eco_bag.bag_check import check_mcap, find_bag
+    from eco_bag.bag_reader import is_complete
+    from eco_bag.bag_recover import RecoverError, recover_bag
     bag = find_bag(run_dir)
     if bag is None:
         return 'no run.mcap in the run directory (see logs/recorder.log)'
@@ -468,7 +468,7 @@ def main(args=None) -> int:
         run_dir.mkdir(parents=True, exist_ok=True)
         dump_card(card, run_dir / 'card.yaml')
     except OSError as err:
-        print(f'eco-run: cannot create the run directory {run_dir}: {describe_os_error(err)}',
+        print(f'eco-run: cannot create the run directory {run_dir}: {describe_os_error(err, IN_RUN_DIR)}',
               file=sys.stderr)
         return Exit.DISK_FULL if err.errno == errno.ENOSPC else Exit.ERROR
     print(f'eco-run: card {card.name}, planner {card.planner.plugin}, CAN '
@@ -480,7 +480,7 @@ def main(args=None) -> int:
         try:
             result = supervise(card, run_dir, interrupt)
         except OSError as err:
-            print(f'eco-run: {describe_os_error(err)}', file=sys.stderr)
+            print(f'eco-run: {describe_os_error(err, IN_RUN_DIR)}', file=sys.stderr)
             return Exit.DISK_FULL if err.errno == errno.ENOSPC else Exit.ERROR
         except RuntimeError as err:
             print(f'eco-run: {err}', file=sys.stderr)

@@ -78,15 +78,16 @@ def can_frames(can_log: Path) -> dict[int, np.ndarray]:
 
 
 def bag_status(bag: Path) -> dict[str, list[tuple[float, dict]]]:
+    from eco_bag.bag_reader import decode, read_raw
     from eco_common.time_util import to_sec
-    from mcap_ros2.reader import read_ros2_messages
 
     from eco_bringup.monitor import diagnostics_to_dict
     wanted = ('/control/status', '/planning/status', '/dbw/status')
     out: dict[str, list] = {t: [] for t in wanted}
-    for m in read_ros2_messages(str(bag), topics=list(wanted)):
-        out[m.channel.topic].append((to_sec(m.ros_msg.header.stamp),
-                                     diagnostics_to_dict(m.ros_msg)))
+    messages, _metadata, _torn = read_raw(Path(bag), topics=wanted)
+    for raw in messages:
+        msg = decode(raw)
+        out[raw.topic].append((to_sec(msg.header.stamp), diagnostics_to_dict(msg)))
     return out
 
 

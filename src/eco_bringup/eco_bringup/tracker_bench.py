@@ -1,6 +1,7 @@
 """Closed-loop figures of the tracker beside a textbook baseline, from one run (no ROS).
 
-    python -m eco_bringup.tracker_bench            # prints the Markdown table of the docs
+    eco-bench tracker [--no-rolling]               # prints the Markdown table of the docs
+    python -m eco_bringup.tracker_bench [--no-rolling]   # the same
 
 Tracker: config/tracker.yaml as shipped. Baseline: the same pedal mapping and actuator
 rules, but a textbook speed P loop (a = kp_v·(v_ref − v), kp_v = 1.0): no feed-forward,
@@ -19,6 +20,7 @@ import time
 
 import numpy as np
 from dbw_can_bridge.vehicle_model import Disturbances, LongitudinalVehicle, load_vehicle_params
+from eco_common.bench_figures import Headline, Stat
 from eco_common.trajectory import EgoState, Trajectory
 from eco_control_pkg.closed_loop import ClosedLoopLog, ReissuedPlan, run_closed_loop
 from eco_control_pkg.controller import LongitudinalController
@@ -103,10 +105,14 @@ def figures(log: ClosedLoopLog) -> dict:
             'overshoot': float(np.max(log.s[before_green]) - STOP_LINE)}
 
 
-def main(args=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def add_arguments(ap: argparse.ArgumentParser) -> argparse.ArgumentParser:
     ap.add_argument('--no-rolling', action='store_true', help='skip the rolling-horizon rows')
-    opts = ap.parse_args(args)
+    return ap
+
+
+def run_bench(opts) -> list[Headline]:
+    """Prints the table; returns the nominal and delayed optimization-plan figures beside
+    the textbook baseline (simulated time: one deterministic run each)."""
     tuned = load_tracker_yaml()
     base = baseline_values(tuned)
     fixed = {name: scenario1_planner_plan(name) for name in ('optimization', 'stop_and_go')}
@@ -120,14 +126,40 @@ def main(args=None) -> int:
     print('| plan | extra delay | tracker RMSE s / v | tracker max abs e_s | tracker stop-line '
           'margin | baseline RMSE s / v | baseline max abs e_s | baseline stop-line margin |')
     print('|---|---|---|---|---|---|---|---|')
+    measured = {}
     for label, delay, make_source in cases:
         row = [figures(run(vals, make_source(), delay)) for vals in (tuned, base)]
+        measured[label, delay] = row
         cells = []
         for f in row:
             cells += [f'{f["rmse_s"]:.3f} m / {f["rmse_v"]:.3f} m/s', f'{f["max_e_s"]:.2f} m',
                       f'{f["overshoot"]:+.2f} m']
         print(f'| {label} | {delay:.1f} s | ' + ' | '.join(cells) + ' |')
     print('\nstop-line margin: max s before green − 160 m (> 0 is an overshoot on red).')
+
+    def stat(value: float, unit: str, label: str = '', digits: int = 3) -> Stat:
+        return Stat.value(value, unit, label=label, digits=digits,
+                          n_of='run (simulated time, deterministic)')
+
+    out = []
+    for delay, what in ((0.0, 'nominal'), (0.3, '+0.3 s actuator delay')):
+        ours, textbook = measured['optimization plan (fixed)', delay]
+        out.append(Headline('tracker', f'position RMSE, optimization plan, {what}',
+                            stat(ours['rmse_s'], 'm'), stat(textbook['rmse_s'], 'm', 'speed-P')))
+        out.append(Headline('tracker', f'speed RMSE, optimization plan, {what}',
+                            stat(ours['rmse_v'], 'm/s'),
+                            stat(textbook['rmse_v'], 'm/s', 'speed-P')))
+    ours, textbook = measured['stop_and_go plan (fixed)', 0.0]
+    out.append(Headline('tracker', 'stop-line margin, planned red stop, nominal',
+                        stat(ours['overshoot'], 'm', digits=2),
+                        stat(textbook['overshoot'], 'm', 'speed-P', digits=2)))
+    return out
+
+
+def main(args=None) -> int:
+    ap = add_arguments(argparse.ArgumentParser(prog='python -m eco_bringup.tracker_bench',
+                                               description=__doc__.splitlines()[0]))
+    run_bench(ap.parse_args(args))
     return 0
 
 

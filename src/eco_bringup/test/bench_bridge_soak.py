@@ -11,7 +11,7 @@ the ECU is ACTIVE as in a test run, and watches two streams:
 - VEHICLE_STATE on CAN, by kernel receive time: the baseline, what the bridge was fed.
 An odom gap over --gap-ms with no VEHICLE_STATE gap around it is the bridge's own stall.
 
---trace starts the bridge through a bootstrap with probes (the diagnosis of issue 13):
+--trace starts the bridge through a bootstrap with probes (how the 334 ms stall was diagnosed):
 garbage collections, and each late publication with the receive thread's CPU run-queue
 wait, the publish time and the collection time since the previous one.
 Prints one JSON document on stdout (the last line).
@@ -41,7 +41,7 @@ COMMAND_PERIOD_S = 0.02
 HOLD_DECEL = 1.0  # m/s^2: the stand-in tracker holds the (frozen) car while ACTIVE
 
 TRACE_BOOTSTRAP = r'''
-# The bridge with probes (issue 13 diagnosis): garbage collections, and every VEHICLE_STATE
+# The bridge with probes (the stall diagnosis): garbage collections, and every VEHICLE_STATE
 # published late. For each late one: how long the receive thread waited on the CPU run
 # queue (/proc schedstat) since the previous frame, how long the publish itself took, and
 # whether a collection ran meanwhile. Waiting on the run queue means the host did not
@@ -208,7 +208,7 @@ def _start(name: str, argv: list[str], log_path: str | None,
     return proc
 
 
-# A busy process at the control path's priority: the contention of issue 13's stall
+# A busy process at the control path's priority: the contention behind the bridge stall
 # (another SCHED_RR thread of equal priority holding a CPU, e.g. a tracker converting a plan
 # or collecting garbage, or another bench's control path on the same host).
 HOG = r'''

@@ -1,7 +1,7 @@
 """The bridge soak, short: 60 s of dbw_ecu_sim + dbw_bridge_node at the control path's
 real-time priority, with contention, and no /vehicle/odom gap over 50 ms of the bridge's own.
 
-The 10-minute acceptance run of issue 13 is the same script, outside `make test`:
+The 10-minute acceptance run (no gap in 10 min) is the same script, outside `make test`:
     tools/netns-run python src/eco_bringup/test/bench_bridge_soak.py --duration 600
 (figures in docs/BENCHMARKS.md, "Bridge soak").
 """

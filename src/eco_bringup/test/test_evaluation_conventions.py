@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import pytest
 from eco_bringup.sim.lockstep import LockstepConfig, run_lockstep, to_run_data
-from eval_recorder.evaluate import EvalOptions, evaluate_run
-from eval_recorder.metrics import DIRECTION
+from eco_eval.evaluate import EvalOptions, evaluate_run
+from eco_eval.metrics import DIRECTION
 
-from eval_recorder import report as rep
+from eco_eval import report as rep
 
 
 @pytest.fixture(scope='module')

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from eco_bringup.bagcheck import check_mcap
+from eco_bag.bag_check import check_mcap
 from eco_bringup.campaign_report import metrics
 from eco_bringup.run_cli import REQUIRED_TOPICS
 

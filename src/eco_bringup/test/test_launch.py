@@ -19,8 +19,8 @@ from pathlib import Path
 
 import pytest
 import yaml
+from eco_bag.bag_recover import TRUNCATED_SUFFIX
 from eco_ros2 import NO_ROS2, ros2_env
-from eval_recorder.bag_recover import TRUNCATED_SUFFIX
 from mcap.reader import make_reader
 
 pytestmark = [pytest.mark.multiprocess, pytest.mark.slow]
@@ -28,8 +28,8 @@ pytestmark = [pytest.mark.multiprocess, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[3]
 DEFAULT = Path(__file__).resolve().parents[1] / 'config' / 'cards' / 'default.yaml'
 ECO_RUN = [sys.executable, '-m', 'eco_bringup.run_cli']
-ECO_EVAL = [sys.executable, '-m', 'eval_recorder.evaluate_cli']
-ECO_BAG = [sys.executable, '-m', 'eval_recorder.bag_cli']
+ECO_EVAL = [sys.executable, '-m', 'eco_eval.evaluate_cli']
+ECO_BAG = [sys.executable, '-m', 'eco_bag.bag_cli']
 
 needs_ros2_launch = pytest.mark.skipif(ros2_env() is None, reason=NO_ROS2)
 

@@ -1,4 +1,4 @@
-"""eco-replay and eco-replan on a real full-graph recording (issue 16 acceptance).
+"""eco-replay and eco-replan on a real full-graph recording (the replay and re-planning acceptance).
 
 One short optimization run is recorded once per module with eco-run (all six processes,
 real DDS and CAN-over-UDP in an isolated namespace, ~30 s) and reused by every test:
@@ -8,7 +8,7 @@ real DDS and CAN-over-UDP in an isolated namespace, ~30 s) and reused by every t
   for >= 95 % of the cycles); --planner analytical writes the comparison table;
 - at --rate 4 (eco-replan always publishes /clock) the new plans are stamped in recorded
   time and the comparison holds.
-Run: tools/netns-run python -m pytest src/eval_recorder/test/test_replay_recorded_run.py
+Run: tools/netns-run python -m pytest src/eco_bringup/test/test_replay_recorded_run.py
 (ECO_REPLAY_SOURCE_RUN=<run dir> runs the same tests on an existing eco-run recording.)
 """
 from __future__ import annotations
@@ -22,10 +22,9 @@ import time
 from pathlib import Path
 
 import pytest
+from eco_bag.bag_reader import load_run, read_raw
+from eco_eval.replan import MATCH_SHARE
 from eco_isolation import IsolatedNetwork, IsolationUnavailable
-from eval_recorder.bag_reader import load_run
-from eval_recorder.replan import MATCH_SHARE
-from mcap.reader import make_reader
 
 pytestmark = [pytest.mark.multiprocess, pytest.mark.slow]
 
@@ -36,7 +35,7 @@ CARD = Path(__file__).resolve().parents[2] / 'eco_bringup' / 'config' / 'cards' 
 # one live solve missed the 25 ms deadline and fell back).
 SHORT = ('scenario.stop_line=60', 'scenario.signal.red_s=15', 'scenario.signal.green_s=30',
          'scenario.exit_distance=10', 'planner.plugin_params.deadline_ms=500.0')
-REPLAN = [sys.executable, '-m', 'eval_recorder.replan_cli']
+REPLAN = [sys.executable, '-m', 'eco_eval.replan_cli']
 # The optimization plugin falls back when a solve misses its 25 ms wall-clock deadline, and
 # on this shared 2-core machine a re-plan beside other jobs does (p99 up to 90 ms) where the
 # recorded run did not (p99 9 ms). The fidelity tests are about the replayed inputs, so they
@@ -67,9 +66,8 @@ def recorded_run(tmp_path_factory) -> Path:
 
 def _messages(path: Path) -> dict[str, list[bytes]]:
     out: dict[str, list[bytes]] = {}
-    with open(path, 'rb') as handle:
-        for _s, channel, message in make_reader(handle).iter_messages(log_time_order=True):
-            out.setdefault(channel.topic, []).append(bytes(message.data))
+    for message in read_raw(path)[0]:
+        out.setdefault(message.topic, []).append(message.data)
     return out
 
 

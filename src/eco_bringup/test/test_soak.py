@@ -1,5 +1,5 @@
 """The soak figures from a run directory written the way eco-run writes one: a candump
-can.log, a rosbag2 MCAP of the status topics (real CDR, through eval_recorder's
+can.log, a rosbag2 MCAP of the status topics (real CDR, through eco_bag's
 BagWriter), the node parameter files and eco-run.json."""
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 import yaml
 from dbw_can_bridge.protocol import THROTTLE_CMD, VEHICLE_STATE
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from eco_bag.mcap_bag import BagWriter, TopicInfo
 from eco_bringup.soak import SoakFigures, analyse, can_frames, render
 from eco_common.time_util import to_time_msg
-from eval_recorder.mcap_bag import BagWriter, TopicInfo
 from rclpy.serialization import serialize_message
 
 from eco_common import topics

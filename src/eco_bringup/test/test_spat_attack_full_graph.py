@@ -1,4 +1,4 @@
-"""Issue 13 acceptance: a second /spat publisher with forged green during a full-graph run.
+"""SPaT trust, end to end: a second /spat publisher with forged green during a full-graph run.
 
 eco-run runs the default card (the real spat_sim: red for the first 34.8 s) in the
 isolated namespace while an attacker on the same ROS domain answers every real document

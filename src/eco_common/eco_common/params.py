@@ -3,20 +3,19 @@
 Every node lists its parameters as ParamSpec rows. `declare_all` declares each with a
 ParameterDescriptor (description, range, read_only), checks the start-up values and
 installs a callback that rejects invalid runtime changes with a reason.
+
+ParamSpec is the one parameter spec type: node parameters and planner plugin parameters
+(a plugin's `parameters`, declared as '<plugin>.<name>') alike. Each node's
+config/<file>.yaml is generated from its specs (`eco-params --write`), so a default is
+written once, in the spec. The module imports ROS only inside `descriptor` and
+`declare_all`: ParamSpec and `resolve_values` stay ROS-free, so the planner plugins (whose
+API is ROS-free) and the lockstep simulator use them without rclpy.
 """
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
-
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
 
 class ParameterError(ValueError):
@@ -34,7 +33,9 @@ class ParamSpec:
     choices: tuple[str, ...] | None = None
     check: Callable[[Any], str | None] | None = None  # returns a reason when invalid
 
-    def descriptor(self) -> ParameterDescriptor:
+    def descriptor(self):
+        """The rcl_interfaces ParameterDescriptor: description, range, read_only, choices."""
+        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
         desc = ParameterDescriptor(description=self.description, read_only=self.read_only)
         if self.choices:
             desc.additional_constraints = 'one of: ' + ', '.join(self.choices)
@@ -85,6 +86,8 @@ def declare_all(node, specs: Iterable[ParamSpec], prefix: str = '') -> dict[str,
     Raises ParameterError, naming every invalid parameter, when a start-up value is bad.
     Later `ros2 param set` calls are checked by the same rules and refused with the reason.
     """
+    from rcl_interfaces.msg import SetParametersResult
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     specs = list(specs)
     by_name = {prefix + s.name: s for s in specs}
     values: dict[str, Any] = {}

@@ -2,14 +2,15 @@
 
 Planners (eco_planner_pkg.registry) and DBW profiles (dbw_can_bridge.profiles) are both
 classes registered under an entry-point group, with a versioned base class. A plugin that
-fails to import, is not a subclass of the base, or has another API version is logged and
-skipped, so one broken third-party plugin does not take a node down; asking for it by name
-then fails with the list of the ones that do load.
+fails to import, is not a subclass of the base, has another API version or is refused by the
+registry's `check` is logged and skipped, so one broken third-party plugin does not take a
+node down; asking for it by name then fails with the list of the ones that do load.
 """
 from __future__ import annotations
 
 import logging
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib.metadata import EntryPoint, entry_points
 
@@ -52,6 +53,8 @@ class PluginRegistry:
     kind: str                # 'planner', 'DBW profile': for messages
     builtin: dict[str, str] = field(default_factory=dict)  # name -> 'module:Class' fallback
     error: type[UnknownPluginError] = UnknownPluginError
+    check: Callable[[type], str | None] | None = None  # why a loaded class is unusable, or None
+    compatible: tuple[int, ...] = ()  # older API versions that still load (bumped compatibly)
 
     def available(self) -> dict[str, EntryPoint]:
         """Every registered plugin by name, not yet imported (entry points override the
@@ -73,10 +76,15 @@ class PluginRegistry:
             _warn(logger, f'{self.kind} plugin {ep.name!r} ({ep.value}) is not a '
                           f'{self.base.__name__}; skipped')
             return None
-        if getattr(cls, 'api_version', None) != self.api_version:
-            _warn(logger, f'{self.kind} plugin {ep.name!r} has API version '
-                          f'{getattr(cls, "api_version", None)}, expected {self.api_version}; '
-                          'skipped')
+        version = getattr(cls, 'api_version', None)
+        if version != self.api_version and version not in self.compatible:
+            expected = ' or '.join(str(v) for v in (self.api_version, *self.compatible))
+            _warn(logger, f'{self.kind} plugin {ep.name!r} has API version {version}, '
+                          f'expected {expected}; skipped')
+            return None
+        problem = self.check(cls) if self.check else None
+        if problem:
+            _warn(logger, f'{self.kind} plugin {ep.name!r} ({ep.value}): {problem}; skipped')
             return None
         return cls
 

@@ -1,8 +1,8 @@
 """Real-time priority for one thread (Linux): the thread that carries a periodic stream.
 
 Under normal scheduling a thread that wakes for each CAN frame can wait on the CPU run
-queue behind everything else on a loaded host (issue 13: the bridge's receive thread
-waited up to ~480 ms while its process was runnable). With sched_autogroup (on by
+queue behind everything else on a loaded host (the bridge's receive thread waited up to
+~480 ms while its process was runnable, and /vehicle/odom stalled). With sched_autogroup (on by
 default), each session is one scheduling group and a process's niceness does not count
 against other sessions; a real-time policy does. eco-run starts the control path with
 SCHED_RR at the card's `control_rt_priority`, and every thread inherits it: the

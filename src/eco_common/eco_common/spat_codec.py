@@ -16,7 +16,7 @@ SCHEMA = 'eco_spat/1'
 STATES = ('red', 'yellow', 'green', 'dark', 'flashing_red', 'flashing_yellow')
 GO_STATES = frozenset({'green'})  # protected and permissive green are both 'green'
 # A two-cycle document is ~1 KiB; 64 KiB leaves room for many groups and long horizons
-# while a 10 MB document (issue 13: it doubled the tracker's command gap) is refused
+# while a 10 MB document (three of them doubled the tracker's command gap) is refused
 # before any parsing. Consumers take their limit from a `spat_max_bytes` parameter.
 MAX_DOCUMENT_BYTES = 64 * 1024
 

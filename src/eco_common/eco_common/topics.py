@@ -17,17 +17,18 @@ from rclpy.qos import (
     qos_profile_sensor_data,
 )
 
-SPAT = '/spat'
-ODOM = '/vehicle/odom'
-ACCEL = '/vehicle/accel'
-TRAJECTORY = '/planning/trajectory'
-PLANNING_STATUS = '/planning/status'
-CONTROL_STATUS = '/control/status'
-DBW_STATUS = '/dbw/status'
-CLOCK = '/clock'
-DBW_ENABLE_SERVICE = '/dbw/enable'
-
-APPROACH_FRAME = 'approach'
+from eco_common.topic_names import (  # noqa: F401 - the names are part of this table
+    ACCEL,
+    APPROACH_FRAME,
+    CLOCK,
+    CONTROL_STATUS,
+    DBW_ENABLE_SERVICE,
+    DBW_STATUS,
+    ODOM,
+    PLANNING_STATUS,
+    SPAT,
+    TRAJECTORY,
+)
 
 SENSOR = qos_profile_sensor_data
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,

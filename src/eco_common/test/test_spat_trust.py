@@ -1,4 +1,4 @@
-"""SPaT trust (issue 13): one consistent source, the size limit, and the remembered reds."""
+"""SPaT trust: one consistent source, the size limit, and the remembered reds."""
 from __future__ import annotations
 
 import json
@@ -38,7 +38,7 @@ def real(stamp: float, revision: int = 3, red_end: float = 130.0) -> SpatDocumen
 
 
 def forged_green(stamp: float, revision: int = 3) -> SpatDocument:
-    """The attacker's document of issue 13: green for 60 s from now."""
+    """The attacker's forged document: green for 60 s from now."""
     ev = SignalEvent('green', stamp, stamp + 60, stamp + 60, stamp + 60)
     return SpatDocument(7, revision, stamp, 160.0, (SignalGroup(1, (ev,)),))
 

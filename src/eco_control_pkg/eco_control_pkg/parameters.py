@@ -1,8 +1,10 @@
 """The tracker's parameters: one ParamSpec table, and its conversion to the core's configs.
 
-config/tracker.yaml holds the values (ros__parameters under eco_tracker_node); the spec
-defaults equal them (a test checks it), so a node started without the file behaves the
-same. `load_tracker_yaml` gives the ROS-free harnesses the very same values.
+The spec defaults are the one place the values are written: config/tracker.yaml
+(ros__parameters under eco_tracker_node) is generated from them (`eco-params --write`), so
+a node started without the file behaves the same. A new tracker parameter is one more
+ParamSpec in SPECS, then `eco-params --write`. `load_tracker_yaml` gives the ROS-free
+harnesses the very same values.
 """
 from __future__ import annotations
 

@@ -1,29 +1,19 @@
-"""config/tracker.yaml against the ParamSpec table; command frames and the CAN state."""
+"""config/tracker.yaml reaches the core; command frames and the CAN state.
+
+(That tracker.yaml is what the ParamSpecs generate: tests/test_param_files.py.)
+"""
 from __future__ import annotations
 
-import yaml
 from dbw_can_bridge.codec import CounterCheck, DbwCodec, Decoded
 from dbw_can_bridge.protocol import SPEED_INVALID, Request
 from eco_control_pkg.frames import CommandFrames
 from eco_control_pkg.parameters import (
-    NODE_NAME,
-    SPECS,
     controller_config,
-    default_yaml_path,
     load_tracker_yaml,
 )
 from eco_control_pkg.tracker import CanStateEstimate
 
 CODEC = DbwCodec()
-
-
-def test_tracker_yaml_sets_every_parameter_to_its_spec_default():
-    raw = yaml.safe_load(default_yaml_path().read_text())[NODE_NAME]['ros__parameters']
-    assert set(raw) == {s.name for s in SPECS}
-    for spec in SPECS:
-        assert raw[spec.name] == spec.default, spec.name  # one source of truth, checked
-        assert spec.problem(raw[spec.name]) is None, spec.name
-        assert spec.description
 
 
 def test_yaml_values_reach_the_controller_config():

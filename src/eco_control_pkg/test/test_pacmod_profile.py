@@ -1,10 +1,10 @@
 """The tracker on the PACMod 3 profile against the emulated PACMod ECU, in simulated time.
 
 Every frame goes through the real codec of the profile's DBC; the same rig runs the
-bench profile (eco_dbw) for comparison. The safety cases of issue 15: tracker silence,
-driver override, garbage on the command IDs; the encoding checks: every frame the tracker
-sends decodes with the DBC (cantools), byte layouts against hand-computed frames, a
-candump log of the run decodes with cantools.
+bench profile (eco_dbw) for comparison. The safety cases a commercial DBW kit must pass:
+tracker silence, driver override, garbage on the command IDs; the encoding checks: every
+frame the tracker sends decodes with the DBC (cantools), byte layouts against hand-computed
+frames, a candump log of the run decodes with cantools.
 """
 from __future__ import annotations
 

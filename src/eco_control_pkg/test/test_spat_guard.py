@@ -1,4 +1,5 @@
-"""The tracker's stop-line guard keeps its own view of the signal (issue 13).
+"""The tracker's stop-line guard keeps its own view of the signal (it
+once trusted the same forged document as the planner).
 
 It accepts SPaT through its own SpatTrust and remembers every red an accepted document
 announced, so a later document (even a consistent one with a revision bump) cannot turn

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from dbw_can_bridge.codec import CounterCheck, DbwCodec, Decoded
 from dbw_can_bridge.ecu import EcuCore
+from dbw_can_bridge.profiles import load_profile
 from dbw_can_bridge.protocol import EcuState, Reason, Request
 from dbw_can_bridge.vehicle_model import load_vehicle_params
 from eco_control_pkg.closed_loop import ReissuedPlan
@@ -23,6 +24,7 @@ from eco_control_pkg.reference_plans import synthetic_eco_plan
 from eco_control_pkg.tracker import CanStateEstimate, TrackerCore
 
 CODEC = DbwCodec()
+PROFILE = load_profile('eco_dbw')
 PARAMS = load_vehicle_params('default')
 DT = 0.02
 
@@ -31,7 +33,7 @@ class Rig:
     """ECU core + tracker core, stepped in 10 ms ticks of simulated time."""
 
     def __init__(self, plan_source=None):
-        self.ecu = EcuCore(PARAMS, codec=CODEC)
+        self.ecu = EcuCore(PARAMS, codec=CODEC, profile=PROFILE)
         values = load_tracker_yaml()
         self.tracker = TrackerCore(make_controller(values), CommandFrames(CODEC),
                                    EnableHandshake(system_period_s=0.1, enable_retry_s=0.5))

@@ -192,7 +192,7 @@ def test_tracker_node_follows_plans_on_bridge_odometry_and_reports_its_status(is
     assert final[1] == 'DISABLE_CMD', context  # shutdown disabled it
 
 
-# --- PACMod 3 profile across processes (issue 15): the tracker node and the ECU sim
+# --- PACMod 3 profile across processes: the tracker node and the ECU sim
 # emulating PACMod close the loop; SIGKILL of the tracker makes the ECU disengage on its
 # command timeout; a driver override makes the tracker yield.
 

@@ -1,7 +1,8 @@
-"""eco-bench: planner benchmarks.
+"""Planner replan-time benchmark (`eco-bench planner`, eco_bringup's front door).
 
-    eco-bench planner [--seed-every 10] [--seed-path ../shared/anchors/seed_style_planner.py]
-    eco-bench all
+    eco-bench planner [--seed-every 10] [--fuel-every 25] [--no-ipopt]
+                      [--seed-path ../shared/anchors/seed_style_planner.py]
+    python -m eco_planner_pkg.bench planner [the same options]
 
 `planner` drives the reference experiment (s = 0 at 5 m/s, red 34.8 s from t0) with
 perfect tracking, replanning every 0.1 s until the vehicle passes exit_s, for every plugin,
@@ -24,6 +25,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from eco_common.bench_figures import Headline, Stat
 from eco_common.trajectory import EgoState
 
 from eco_planner_pkg import arrival as arr
@@ -148,16 +150,19 @@ def fuel_check(opt_planner, states, view, limits, every: int):
     return worst, n
 
 
-def run_planner_bench(args) -> int:
+def run_planner_bench(args) -> list[Headline]:
+    """Prints the detailed table; returns the headline figures: the QP replan time beside
+    the seed-style baseline, and the fuel difference to the tight IPOPT solve."""
     limits = PlannerLimits()
     view = SignalView(reference_spat())
     rows: list[Timing] = []
     opt_states = None
     opt_planner = None
-    for name, params in (('stop_and_go', {}), ('analytical', {}),
-                         ('optimization', {'qp_solver': 'hpipm'}),
-                         ('optimization', {'qp_solver': 'ipopt', 'tol': 1e-6,
-                                           'iter_max': 3000, 'deadline_ms': 1e4})):
+    variants = [('stop_and_go', {}), ('analytical', {}), ('optimization', {'qp_solver': 'hpipm'})]
+    if not args.no_ipopt:
+        variants.append(('optimization', {'qp_solver': 'ipopt', 'tol': 1e-6, 'iter_max': 3000,
+                                          'deadline_ms': 1e4}))
+    for name, params in variants:
         timing, states, planner = closed_loop(name, params, view, limits)
         if name == 'optimization' and params['qp_solver'] == 'ipopt':
             timing.label = 'optimization, built-once IPOPT (tol 1e-6)'
@@ -197,24 +202,44 @@ def run_planner_bench(args) -> int:
           f'({opt.cpu_p99:.2f} ms); >= 50x faster than seed-style (median): wall '
           f'{ratio:.0f}x, CPU {cpu_ratio:.0f}x; fuel within 0.5 %: '
           f'{"yes" if worst <= 0.005 else "NO"} ({worst * 100:.4f} %)')
-    return 0
+    seed_stat = (Stat.median_p99(seed_row.ms, 'ms', label='seed-style, rebuilt per call',
+                                 n_of='calls') if seed_row else None)
+    return [
+        Headline('planner', 'optimization (QP) replan, wall',
+                 Stat.median_p99(opt.ms, 'ms', n_of='replans'), seed_stat,
+                 note=(f'{ratio:.0f}× faster, medians' if seed_row
+                       else f'seed-style baseline not found at {seed_path}')),
+        Headline('planner', 'optimization (QP) replan, CPU of the thread',
+                 Stat.median_p99(opt.cpu_ms, 'ms', n_of='replans'),
+                 Stat.median_p99(seed_row.cpu_ms, 'ms', label='seed-style', n_of='calls')
+                 if seed_row else None,
+                 note=f'{cpu_ratio:.0f}× faster, medians' if seed_row else ''),
+        Headline('planner', 'QP fuel vs IPOPT tol 1e-8, max rel. difference',
+                 Stat.value(worst * 100, '%', n=n_fuel, n_of='states', digits=4)),
+    ]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    p.add_argument('--seed-path', default=os.environ.get('ECO_SEED_PLANNER',
+                                                         str(default_seed_path())),
+                   help='seed_style_planner.py (default ../shared/anchors/...)')
+    p.add_argument('--seed-every', type=int, default=10,
+                   help='time the seed-style baseline on every k-th replanning state')
+    p.add_argument('--fuel-every', type=int, default=25,
+                   help='compare fuel with the IPOPT reference on every k-th state')
+    p.add_argument('--no-ipopt', action='store_true',
+                   help='leave out the built-once IPOPT row (its closed loop is most of the '
+                        'run time; the quick size)')
+    return p
 
 
 def main(args=None) -> int:
-    parser = argparse.ArgumentParser(prog='eco-bench', description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(prog='python -m eco_planner_pkg.bench',
+                                     description=__doc__.split('\n\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
-    for name in ('planner', 'all'):
-        p = sub.add_parser(name, help='planner replan-time benchmark' if name == 'planner'
-                           else 'every benchmark (for now: planner)')
-        p.add_argument('--seed-path', default=os.environ.get('ECO_SEED_PLANNER',
-                                                             str(default_seed_path())),
-                       help='seed_style_planner.py (default ../shared/anchors/...)')
-        p.add_argument('--seed-every', type=int, default=10,
-                       help='time the seed-style baseline on every k-th replanning state')
-        p.add_argument('--fuel-every', type=int, default=25,
-                       help='compare fuel with the IPOPT reference on every k-th state')
-    ns = parser.parse_args(args)
-    return run_planner_bench(ns)
+    add_arguments(sub.add_parser('planner', help='planner replan-time benchmark'))
+    run_planner_bench(parser.parse_args(args))
+    return 0
 
 
 if __name__ == '__main__':

@@ -19,11 +19,11 @@ from dataclasses import dataclass
 from typing import Any
 
 from eco_common.params import ParameterError, resolve_values
-from eco_common.spat_codec import MAX_DOCUMENT_BYTES, SpatDocument
-from eco_common.spat_trust import DEFAULT_CLEAR_AFTER_S, SpatTrust, Verdict
+from eco_common.spat_codec import SpatDocument
+from eco_common.spat_trust import SpatTrust, Verdict
 from eco_common.trajectory import EgoState, Trajectory
 
-from eco_planner_pkg.parameters import LIMIT_KEYS, NODE_PARAMS, plugin_spec
+from eco_planner_pkg.parameters import LIMIT_KEYS, NODE_PARAMS
 from eco_planner_pkg.plugin_api import (
     META_CASE,
     META_FALLBACK,
@@ -40,19 +40,24 @@ from eco_planner_pkg.status import PlannerReport
 OK, WARN, ERROR = 0, 1, 2
 
 
+_DEFAULT = {s.name: s.default for s in NODE_PARAMS}
+
+
 @dataclass(frozen=True)
 class CycleSettings:
-    """What the node decides around the plugin call (NODE_PARAMS, by name)."""
-    replan_period: float = 0.1
-    spat_timeout: float = 1.0
-    ego_timeout: float = 0.5
-    signal_group: int = -1
-    conservative: bool = False
-    stop_dwell: float = 2.0
-    green_start_margin: float = 0.3
-    continuity: ContinuityConfig = ContinuityConfig()
-    spat_fault_hold: float = DEFAULT_CLEAR_AFTER_S
-    spat_max_bytes: int = MAX_DOCUMENT_BYTES  # the node decodes /spat with this limit
+    """What the node decides around the plugin call (NODE_PARAMS, by name; their defaults)."""
+    replan_period: float = _DEFAULT['replan_period']
+    spat_timeout: float = _DEFAULT['spat_timeout']
+    ego_timeout: float = _DEFAULT['ego_timeout']
+    signal_group: int = _DEFAULT['signal_group']
+    conservative: bool = _DEFAULT['conservative']
+    stop_dwell: float = _DEFAULT['stop_dwell']
+    green_start_margin: float = _DEFAULT['green_start_margin']
+    continuity: ContinuityConfig = ContinuityConfig(
+        _DEFAULT['continuity.enabled'], _DEFAULT['continuity.max_position_error'],
+        _DEFAULT['continuity.max_speed_error'])
+    spat_fault_hold: float = _DEFAULT['spat_fault_hold']
+    spat_max_bytes: int = _DEFAULT['spat_max_bytes']  # the node decodes /spat with this limit
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> CycleSettings:
@@ -198,7 +203,7 @@ def make_planner_cycle(values: Mapping[str, Any], logger=None) -> PlannerCycle:
     node_names = {s.name for s in NODE_PARAMS}
     node_values = resolve_values(NODE_PARAMS, {k: v for k, v in flat.items()
                                                if k in node_names})
-    plugin_values = resolve_values([plugin_spec(p) for p in cls.parameters],
+    plugin_values = resolve_values(cls.parameters,
                                    {k: v for k, v in flat.items() if k not in node_names
                                     and k.startswith(name + '.')}, prefix=name + '.')
     other = sorted(k for k in flat if k not in node_names and '.' not in k)

@@ -39,7 +39,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from eco_common import topics
 from eco_planner_pkg.cycle import CycleSettings, PlannerCycle, configure_plugin
-from eco_planner_pkg.parameters import NODE_NAME, NODE_PARAMS, plugin_spec
+from eco_planner_pkg.parameters import NODE_NAME, NODE_PARAMS
 from eco_planner_pkg.registry import UnknownPlannerError, planner_class
 from eco_planner_pkg.status import PlannerReport, report_to_msg
 
@@ -53,8 +53,7 @@ class EcoPlannerNode(Node):
             cls = planner_class(name, self.get_logger())
         except UnknownPlannerError as err:
             raise ParameterError(f'planner: {err}') from None
-        plugin_cfg = declare_all(self, [plugin_spec(p) for p in cls.parameters],
-                                 prefix=name + '.')
+        plugin_cfg = declare_all(self, cls.parameters, prefix=name + '.')
         t0 = time.perf_counter()
         try:
             plugin = configure_plugin(cls, self.cfg, plugin_cfg)

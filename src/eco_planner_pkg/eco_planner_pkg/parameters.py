@@ -1,7 +1,9 @@
-"""eco_planner_node's parameters: one ParamSpec table (defaults in config/planner.yaml).
+"""eco_planner_node's parameters: one ParamSpec table, the one place their defaults are written.
 
-The node declares them; the ROS-free planner cycle (cycle.py) and the lockstep simulator
-read the same table, so a setting means the same thing with and without ROS.
+The node declares them, and the chosen plugin's `parameters` (read-only ParamSpec rows too)
+under '<plugin>.'; the ROS-free planner cycle (cycle.py) and the lockstep simulator read the
+same tables, so a setting means the same thing with and without ROS. config/planner.yaml is
+generated from NODE_PARAMS and the shipped plugins' tables (`eco-params --write`).
 """
 from __future__ import annotations
 
@@ -9,15 +11,18 @@ from eco_common.params import ParamSpec
 from eco_common.spat_codec import MAX_DOCUMENT_BYTES
 from eco_common.spat_trust import DEFAULT_CLEAR_AFTER_S
 
-from eco_planner_pkg.plugin_api import DEFAULT_GREEN_START_MARGIN, PluginParam
+from eco_planner_pkg.plugin_api import DEFAULT_GREEN_START_MARGIN, PlannerLimits
 
 NODE_NAME = 'eco_planner_node'
 
+# The limits' defaults are PlannerLimits' (METHOD.md), which a plugin built without the node
+# gets too; v_max is -1.0 here (a ROS parameter cannot be None), meaning v_exp + 1 as there.
 NODE_PARAMS = (
     ParamSpec('planner', 'optimization', 'planner plugin (entry point in eco_planner.planners)',
               read_only=True),
     ParamSpec('replan_period', 0.1, 'δ: time between two plans (s)', 0.01, 10.0, read_only=True),
-    ParamSpec('dt', 0.1, 'Δt: sample step of the plans (s)', 0.01, 1.0, read_only=True),
+    ParamSpec('dt', PlannerLimits.dt, 'Δt: sample step of the plans (s)', 0.01, 1.0,
+              read_only=True),
     ParamSpec('spat_timeout', 1.0, 'a SPaT document older than this (s, by its stamp) is stale',
               0.05, 60.0),
     ParamSpec('spat_max_bytes', MAX_DOCUMENT_BYTES, 'a /spat document larger than this (bytes, '
@@ -39,23 +44,23 @@ NODE_PARAMS = (
     ParamSpec('green_start_margin', DEFAULT_GREEN_START_MARGIN, 'plan to cross no earlier '
               'than this after green begins (s): keeps a tracking lead from crossing on red',
               0.0, 5.0),
-    ParamSpec('v_exp', 10.0, 'expected (cruise) speed (m/s)', 0.5, 60.0, read_only=True),
+    ParamSpec('v_exp', PlannerLimits.v_exp, 'expected (cruise) speed (m/s)', 0.5, 60.0,
+              read_only=True),
     ParamSpec('v_max', -1.0, 'speed limit (m/s); <= 0 means v_exp + 1', -1.0, 70.0,
               read_only=True),
-    ParamSpec('a_min', -2.0, 'deceleration limit (m/s²)', -10.0, -0.1, read_only=True),
-    ParamSpec('a_max', 2.0, 'acceleration limit (m/s²)', 0.1, 10.0, read_only=True),
-    ParamSpec('j_min', -0.5, 'jerk lower limit (m/s³)', -20.0, -0.01, read_only=True),
-    ParamSpec('j_max', 0.5, 'jerk upper limit (m/s³)', 0.01, 20.0, read_only=True),
-    ParamSpec('stop_line', 160.0, 'stop line position s (m)', 1.0, 10000.0, read_only=True),
-    ParamSpec('exit_s', 190.0, 'end of the test (s of the far side, m)', 1.0, 10000.0,
+    ParamSpec('a_min', PlannerLimits.a_min, 'deceleration limit (m/s²)', -10.0, -0.1,
               read_only=True),
+    ParamSpec('a_max', PlannerLimits.a_max, 'acceleration limit (m/s²)', 0.1, 10.0,
+              read_only=True),
+    ParamSpec('j_min', PlannerLimits.j_min, 'jerk lower limit (m/s³)', -20.0, -0.01,
+              read_only=True),
+    ParamSpec('j_max', PlannerLimits.j_max, 'jerk upper limit (m/s³)', 0.01, 20.0,
+              read_only=True),
+    ParamSpec('stop_line', PlannerLimits.stop_line, 'stop line position s (m)', 1.0, 10000.0,
+              read_only=True),
+    ParamSpec('exit_s', PlannerLimits.exit_s, 'end of the test (s of the far side, m)', 1.0,
+              10000.0, read_only=True),
 )
 
 # The PlannerLimits fields among the node parameters; they are passed to the plugin.
 LIMIT_KEYS = ('v_exp', 'v_max', 'a_min', 'a_max', 'j_min', 'j_max', 'stop_line', 'exit_s', 'dt')
-
-
-def plugin_spec(p: PluginParam) -> ParamSpec:
-    """A plugin parameter as the node declares it (under '<plugin>.')."""
-    return ParamSpec(p.name, p.default, p.description, p.min, p.max, read_only=True,
-                     choices=p.choices)

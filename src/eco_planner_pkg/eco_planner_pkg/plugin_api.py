@@ -24,10 +24,15 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
+from eco_common.params import ParamSpec
 from eco_common.spat_codec import SpatDocument
 from eco_common.trajectory import EgoState, Trajectory
 
-PLANNER_API_VERSION = 1
+# 2: `parameters` are eco_common.params.ParamSpec rows with read_only=True: one parameter
+# spec type for nodes and plugins. Version 1 plugins still load (PLANNER_API_COMPATIBLE):
+# their PluginParam rows are built as ParamSpec by the PluginParam constructor below.
+PLANNER_API_VERSION = 2
+PLANNER_API_COMPATIBLE = (1,)
 
 GO = 'go'
 STOP = 'stop'
@@ -228,15 +233,27 @@ class SignalView:
         return None
 
 
-@dataclass(frozen=True)
-class PluginParam:
-    """One plugin parameter: the node declares it as <plugin>.<name> with this range."""
-    name: str
-    default: Any
-    description: str
-    min: float | None = None
-    max: float | None = None
-    choices: tuple[str, ...] | None = None
+def PluginParam(name: str, default: Any, description: str, min: float | None = None,  # noqa: N802
+                max: float | None = None, choices: tuple[str, ...] | None = None) -> ParamSpec:
+    """API v1's parameter row, kept so that v1 plugins load unchanged: it is not a second
+    spec type, it builds the read-only ParamSpec that v2 plugins write themselves."""
+    return ParamSpec(name, default, description, min, max, read_only=True, choices=choices)
+
+
+def parameter_problem(cls: type[PlannerPlugin]) -> str | None:
+    """Why a plugin's `parameters` cannot be declared by the node, or None.
+
+    Each must be an `eco_common.params.ParamSpec` (the one parameter spec type of the bench,
+    which the node declares with its description and range) and read-only: configure()
+    reads a plugin's parameters once, so a runtime change would be accepted and ignored.
+    """
+    for p in cls.parameters:
+        if not isinstance(p, ParamSpec):
+            return f'parameter {p!r} is not an eco_common.params.ParamSpec'
+        if not p.read_only:
+            return (f'parameter {p.name!r} is not read_only (configure() reads it once, so '
+                    'a runtime change would be ignored)')
+    return None
 
 
 class PlannerPlugin(ABC):
@@ -250,7 +267,7 @@ class PlannerPlugin(ABC):
     """
     api_version: ClassVar[int] = PLANNER_API_VERSION
     name: ClassVar[str] = ''
-    parameters: ClassVar[tuple[PluginParam, ...]] = ()
+    parameters: ClassVar[tuple[ParamSpec, ...]] = ()  # declared as '<plugin>.<name>', read-only
 
     def __init__(self):
         self.limits = PlannerLimits()

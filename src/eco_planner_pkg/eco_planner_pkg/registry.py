@@ -1,6 +1,7 @@
 """Find planner plugins through the 'eco_planner.planners' entry-point group and load one.
 
-A plugin that fails to import (or has the wrong API version) is logged and skipped, so one
+A plugin that fails to import, has the wrong API version or parameters the node cannot
+declare (plugin_api.parameter_problem) is logged and skipped, so one
 broken third-party plugin does not take the planner down; asking for it by name then fails
 with the list of the ones that do load.
 """
@@ -11,7 +12,12 @@ from typing import Any
 
 from eco_common.plugins import PluginRegistry, UnknownPluginError
 
-from eco_planner_pkg.plugin_api import PLANNER_API_VERSION, PlannerPlugin
+from eco_planner_pkg.plugin_api import (
+    PLANNER_API_COMPATIBLE,
+    PLANNER_API_VERSION,
+    PlannerPlugin,
+    parameter_problem,
+)
 
 GROUP = 'eco_planner.planners'
 
@@ -21,12 +27,20 @@ class UnknownPlannerError(UnknownPluginError):
 
 
 REGISTRY = PluginRegistry(GROUP, PlannerPlugin, PLANNER_API_VERSION, 'planner',
-                          error=UnknownPlannerError)
+                          error=UnknownPlannerError, check=parameter_problem,
+                          compatible=PLANNER_API_COMPATIBLE)
 
 
 def available_planners() -> dict[str, EntryPoint]:
     """Every entry point registered in the group, by name (not yet imported)."""
     return REGISTRY.available()
+
+
+def shipped_planners() -> dict[str, EntryPoint]:
+    """The planners this package registers itself (config/planner.yaml holds their
+    parameters); third-party plugins' entry points are left out."""
+    return {name: ep for name, ep in available_planners().items()
+            if ep.module.split('.')[0] == __name__.split('.')[0]}
 
 
 def load_plugin_class(ep: EntryPoint, logger=None) -> type[PlannerPlugin] | None:

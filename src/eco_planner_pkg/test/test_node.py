@@ -9,6 +9,7 @@ from eco_common.plan_msg import msg_to_trajectory
 from eco_common.spat_codec import encode
 from eco_common.time_util import to_time_msg
 from eco_planner_pkg.node import EcoPlannerNode
+from eco_planner_pkg.plugins.optimization import OptimizationPlanner
 from eco_planner_pkg.scenarios import reference_spat
 from eco_planner_pkg.status import msg_to_values
 from geometry_msgs.msg import AccelStamped
@@ -109,6 +110,20 @@ def test_plugin_parameters_are_declared_under_its_prefix(context):
     try:
         assert node.get_parameter('optimization.horizon_steps').value == 120
         assert node.plugin.problem.N == 120
+    finally:
+        node.destroy_node()
+
+
+def test_plugin_parameters_are_declared_with_their_param_spec_descriptor(context):
+    spec, = (p for p in OptimizationPlanner.parameters if p.name == 'horizon_steps')
+    node = planner_node(context, planner='optimization')
+    try:
+        desc, = node.describe_parameters(['optimization.horizon_steps'])
+        assert desc.description == spec.description and desc.read_only
+        rng, = desc.integer_range
+        assert (rng.from_value, rng.to_value) == (spec.min, spec.max)
+        result, = node.set_parameters([Parameter('optimization.horizon_steps', value=200)])
+        assert not result.successful   # read once by configure(): refused at runtime
     finally:
         node.destroy_node()
 

@@ -1,4 +1,5 @@
-"""Issue 13 attacks on /spat against a real eco_planner_node process, over real DDS.
+"""Attacks on /spat (a second publisher, forged green, oversize) against a real
+eco_planner_node process, over real DDS.
 
 The planner runs as its own process in the isolated namespace; spat_attack_probe.py is the
 real source, the ego vehicle and the recorder; the attacker is a third process. With a
@@ -15,7 +16,7 @@ PROBE = str(Path(__file__).with_name('spat_attack_probe.py'))
 PLANNER = ('-m', 'eco_planner_pkg.node', '--ros-args', '-p', 'planner:=optimization')
 WARN = 1
 
-# The attacker of issue 13: a valid document saying "green for 60 s", either right after
+# The attacker: a valid document saying "green for 60 s", either right after
 # every real document (it listens to /spat) or at 50 Hz.
 ATTACKER = r'''
 import sys, time, rclpy

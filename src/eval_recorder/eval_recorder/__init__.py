@@ -1,1 +1,1 @@
-"""rosbag2-compatible MCAP recorder, offline R/G evaluator with tables and plots, replay."""
+"""The recorder node (every topic to a rosbag2 MCAP, CAN trace beside it) and the replay node."""

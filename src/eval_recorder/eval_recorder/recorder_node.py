@@ -1,6 +1,6 @@
 """eval_recorder_node: records the graph's topics to a rosbag2-compatible MCAP bag.
 
-Thin node over `recording.RecordingThread` and `mcap_bag.BagWriter`:
+Thin node over `recording.RecordingThread` and `eco_bag.mcap_bag.BagWriter`:
 - raw subscriptions: the CDR bytes go to disk as received, never re-encoded;
 - discovery every 0.5 s picks up new topics (all of them when `topics` is empty);
 - the subscription QoS is adapted to the publishers' offers like rosbag2 does (reliable /
@@ -25,15 +25,15 @@ import time
 from pathlib import Path
 
 import yaml
+from eco_bag.mcap_bag import COMPRESSIONS, BagError, BagOptions, BagWriter, TopicInfo
+from eco_bag.msg_definitions import DefinitionError, message_class, message_definition
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, ParamSpec, declare_all
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from eval_recorder import qos_yaml
-from eval_recorder.mcap_bag import COMPRESSIONS, BagError, BagOptions, BagWriter, TopicInfo
-from eval_recorder.msg_definitions import DefinitionError, message_class, message_definition
+from eval_recorder.qos_profiles import profile_to_dict
 from eval_recorder.recording import WRITE_FAILED_EXIT, RecordingThread, SequenceGaps
 
 
@@ -62,6 +62,7 @@ PARAMS = [
               min=0, max=1 << 50),
     ParamSpec('max_bag_duration_s', 0.0, 'Split the bag after this long (0: never)',
               min=0.0, max=1e7),
+    # 10000: 2 s of a 5 kHz topic, which rides out scheduling stalls
     ParamSpec('subscription_depth', 10000, 'History depth of the recording subscriptions',
               min=1, max=100000),
     ParamSpec('max_queue', 200000, 'Messages buffered for the writer before drops',
@@ -215,7 +216,7 @@ class EvalRecorderNode(Node):
                 continue
             profiles = [o.qos_profile for o in offers]
             info = TopicInfo(topic, definition.type_name,
-                             tuple(qos_yaml.profile_to_dict(p) for p in profiles),
+                             tuple(profile_to_dict(p) for p in profiles),
                              definition.type_hash)
             self.recording.add_topic(info)
             qos = adapted_qos(profiles, self.cfg['subscription_depth'])

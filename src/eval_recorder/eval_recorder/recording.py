@@ -13,11 +13,11 @@ counted in write_errors and does not stop the others.
 from __future__ import annotations
 
 import collections
-import errno
 import threading
 from dataclasses import dataclass, field
 
-from eval_recorder.mcap_bag import BagWriter, TopicInfo
+from eco_bag.mcap_bag import BagWriter, TopicInfo
+from eco_common.files import describe_os_error
 
 
 class SequenceGaps:
@@ -78,14 +78,6 @@ class RecordingStats:
 # Exit code of a recorder whose file failed (disk full, I/O error); documented in
 # docs/packages/eval_recorder.md and read by eco-run.
 WRITE_FAILED_EXIT = 3
-
-
-def describe_os_error(err: OSError, what: str) -> str:
-    """'ENOSPC (No space left on device) writing run.mcap in /runs/x' style text."""
-    name = errno.errorcode.get(err.errno, 'OSError') if err.errno else type(err).__name__
-    where = f' ({err.filename})' if err.filename else ''
-    return f'{name} ({err.strerror or err}) {what}{where}'
-
 
 
 class RecordingThread:

@@ -3,7 +3,7 @@
 Messages go out as recorded (raw CDR, never re-encoded) at the recorded spacing: message
 k is published at start + (log_time_k - log_time_0) / rate of wall time.
 
-QoS: each topic is offered the way `ros2 bag play` offers it (qos_yaml.playback_profile):
+QoS: each topic is offered the way `ros2 bag play` offers it (qos_profiles.playback_profile):
 the recorded reliability and durability (so /spat stays transient-local), keep-last 10
 history (discovery does not carry the original one), deadline, lifespan and liveliness only
 where the recording had them set. `--qos-profile-overrides-path FILE` (rosbag2's format:
@@ -25,16 +25,16 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import IntEnum
-from pathlib import Path
 
+from eco_bag.bag_reader import RawMessage, RunLoadError, channel_offers, read_raw, resolve_files
+from eco_bag.msg_definitions import DefinitionError, message_class
+from eco_bag.qos_yaml import QosYamlError
 from eco_common.node_main import run_node
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
 from eco_common import topics as T
-from eval_recorder import bag_reader, qos_yaml
-from eval_recorder.bag_reader import RawMessage, RunLoadError, read_raw, resolve_files
-from eval_recorder.msg_definitions import DefinitionError, message_class
+from eval_recorder import qos_profiles
 
 CLOCK_STEP_NS = 10_000_000       # /clock is republished once data runs 10 ms ahead of it
 CLOCK_FILL_PERIOD_S = 0.01       # ... and at 100 Hz of wall time between messages
@@ -61,9 +61,8 @@ class CliError(Exception):
 
 def run_load_failure(err: RunLoadError, run: str) -> CliError:
     """The CLI error for a bag that cannot be read; a torn file names the repair."""
-    torn = getattr(bag_reader, 'TruncatedBagError', None)
     text = str(err)
-    if (torn is not None and isinstance(err, torn)) or 'truncated MCAP' in text:
+    if 'truncated MCAP' in text:
         if 'eco-bag recover' not in text:  # bag_reader names the repair itself
             text += f'; repair it with `eco-bag recover {run}` (or pass --allow-truncated)'
         return CliError(Exit.TRUNCATED, text)
@@ -99,39 +98,6 @@ def schedule(messages: list[RawMessage], rate: float) -> list[float]:
     return [(m.log_time_ns - first) * 1e-9 / rate for m in messages]
 
 
-def _channel_offers(path: Path) -> dict[str, list[dict]]:
-    """Recorded QoS offers per topic, from the summary or, in a torn file, record by record."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-    from mcap.records import Channel
-    from mcap.stream_reader import StreamReader
-
-    with open(path, 'rb') as handle:
-        try:
-            summary = make_reader(handle).get_summary()
-        except (McapError, ValueError, EOFError):
-            summary = None
-        if summary is not None:
-            channels = list(summary.channels.values())
-        else:
-            handle.seek(0)
-            channels = []
-            try:
-                for record in StreamReader(handle, emit_chunks=False).records:
-                    if isinstance(record, Channel):
-                        channels.append(record)
-            except (McapError, ValueError, EOFError):
-                pass  # the torn tail
-    out: dict[str, list[dict]] = {}
-    for ch in channels:
-        try:
-            offers = qos_yaml.load_profiles(ch.metadata.get('offered_qos_profiles', ''))
-        except qos_yaml.QosYamlError as err:
-            raise CliError(Exit.ERROR, f'{path}: topic {ch.topic}: {err}') from None
-        out.setdefault(ch.topic, offers)
-    return out
-
-
 def parse_remaps(items: list[str] | None) -> dict[str, str]:
     out = {}
     for item in items or []:
@@ -157,10 +123,12 @@ def load_replay(path: str, topics: list[str] | None = None, allow_truncated: boo
                 notes.append(f'{f.name} is truncated: replaying its {len(msgs)} readable '
                              'messages')
             messages.extend(msgs)
-            for topic, offered in _channel_offers(f).items():
+            for topic, offered in channel_offers(f).items():
                 offers.setdefault(topic, offered)
     except RunLoadError as err:
         raise run_load_failure(err, path) from None
+    except QosYamlError as err:
+        raise CliError(Exit.ERROR, str(err)) from None
     recorded = {m.topic for m in messages} | set(offers)
     missing = [t for t in topics or [] if t not in recorded]
     if missing:
@@ -182,8 +150,8 @@ def load_replay(path: str, topics: list[str] | None = None, allow_truncated: boo
             qos[topic] = overrides.get(topic) or overrides[name]
             continue
         try:
-            qos[topic], warning = qos_yaml.playback_profile(offers.get(topic, []), topic)
-        except qos_yaml.QosYamlError as err:
+            qos[topic], warning = qos_profiles.playback_profile(offers.get(topic, []), topic)
+        except QosYamlError as err:
             raise CliError(Exit.ERROR, f'{path}: {err}') from None
         if warning:
             notes.append(warning)
@@ -381,8 +349,8 @@ def _plan_from_args(ns) -> ReplayPlan:
     overrides = None
     if ns.qos_profile_overrides_path:
         try:
-            overrides = qos_yaml.load_overrides(ns.qos_profile_overrides_path)
-        except qos_yaml.QosYamlError as err:
+            overrides = qos_profiles.load_overrides(ns.qos_profile_overrides_path)
+        except QosYamlError as err:
             raise CliError(Exit.USAGE, f'--qos-profile-overrides-path: {err}') from None
     exclude = set(ns.exclude_topics)
     if ns.clock:

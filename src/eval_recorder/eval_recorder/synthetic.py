@@ -3,7 +3,12 @@
 A reference motion (a function of time) is published as the plans (every `plan_period`
 a plan from the reference over the horizon) and, shifted by `offset_s`, as the executed
 odometry; SPaT is an eco_spat/1 document with one red -> green -> yellow cycle. Nothing
-is mocked: messages go through rclpy.serialization into BagWriter.
+is mocked: messages go through rclpy.serialization into BagWriter, and each topic's offered
+QoS is the one the recorder would store for the bench's QoS table.
+
+It lives beside the recorder because it writes what the recorder writes, with the same
+rclpy conversions (eco_bag itself is ROS-free); eco_eval's tests, eval_recorder's replay tests
+and eco_bringup's evaluator benchmark use it.
 """
 from __future__ import annotations
 
@@ -14,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from eco_bag.mcap_bag import BagOptions, BagWriter, TopicInfo
 from eco_common.plan_msg import trajectory_to_msg
 from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument, encode
 from eco_common.time_util import to_time_msg
@@ -24,8 +30,7 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
 from eco_common import topics as T
-from eval_recorder import qos_yaml
-from eval_recorder.mcap_bag import BagOptions, BagWriter, TopicInfo
+from eval_recorder.qos_profiles import profile_to_dict
 
 Motion = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 
@@ -111,7 +116,7 @@ def _planner_status(stamp: float) -> DiagnosticArray:
 
 
 def _qos(topic: str) -> tuple[dict, ...]:
-    return (qos_yaml.profile_to_dict(T.qos_for(topic)),)
+    return (profile_to_dict(T.qos_for(topic)),)
 
 
 def write_synthetic_run(directory: str | Path, *, duration: float = 40.0, base: float = 1000.0,

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from eval_recorder.qos_yaml import QOS_KEYS
+from eco_bag.qos_yaml import QOS_KEYS
 from mcap.reader import make_reader
 from mcap.records import Chunk, Footer, Message
 from mcap.stream_reader import StreamReader
@@ -211,7 +211,7 @@ def test_sigkill_loses_at_most_the_open_chunk(isolated_net, tmp_path):
 
 
 def _odom_x(data: bytes) -> float:
-    from eval_recorder.fast_cdr import odometry
+    from eco_bag.fast_cdr import odometry
     return odometry(data)[1]
 
 

@@ -5,10 +5,9 @@ import signal
 import time
 
 import pytest
-from eval_recorder.bag_reader import RawMessage
+from eco_bag.bag_reader import RawMessage, read_raw
 from eval_recorder.replay import load_replay, main, schedule
 from eval_recorder.synthetic import cruise, write_synthetic_run
-from mcap.reader import make_reader
 
 
 def test_schedule_keeps_recorded_spacing_scaled_by_rate():
@@ -45,14 +44,13 @@ def test_replay_is_recorded_back_byte_identical(isolated_net, tmp_path):
     assert result.returncode == 0, result.stderr
     time.sleep(0.5)
     assert isolated_net.stop(recorder, signal.SIGINT, timeout=20) == 0
-    with open(out / 'run.mcap', 'rb') as handle:
-        got: dict[str, list[bytes]] = {}
-        clock_times = []
-        for _s, channel, message in make_reader(handle).iter_messages(log_time_order=True):
-            if channel.topic == '/clock':
-                clock_times.append(message.log_time)
-            else:
-                got.setdefault(channel.topic, []).append(bytes(message.data))
+    got: dict[str, list[bytes]] = {}
+    clock_times = []
+    for message in read_raw(out / 'run.mcap')[0]:
+        if message.topic == '/clock':
+            clock_times.append(message.log_time_ns)
+        else:
+            got.setdefault(message.topic, []).append(message.data)
     expected: dict[str, list[bytes]] = {}
     for m in plan.messages:
         # DDS pads a serialized payload to a multiple of 4 bytes on the wire (with zeros)

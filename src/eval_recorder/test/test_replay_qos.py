@@ -1,11 +1,13 @@
-"""Playback QoS as `ros2 bag play` chooses it, and rosbag2's override file format."""
+"""rclpy QoS profiles <-> rosbag2's entries: playback QoS as `ros2 bag play` chooses it,
+rosbag2's override file format, and the recorded form of the bench's profiles."""
 from __future__ import annotations
 
 import pytest
+from eco_bag.qos_yaml import QOS_KEYS, QosYamlError, dump_profiles, load_profiles
 from eco_common.topics import LATCHED, RELIABLE, SENSOR
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, ReliabilityPolicy
 
-from eval_recorder import qos_yaml
+from eval_recorder import qos_profiles
 
 INF = {'sec': 9223372036, 'nsec': 854775807}
 
@@ -20,57 +22,70 @@ def discovered(reliability='reliable', durability='volatile', **extra) -> dict:
     return entry
 
 
+def test_qos_profiles_round_trip_in_jazzy_form():
+    for profile in (SENSOR, RELIABLE, LATCHED):
+        entry = qos_profiles.profile_to_dict(profile)
+        assert list(entry) == list(QOS_KEYS)
+        assert entry['deadline'] == {'sec': 9223372036, 'nsec': 854775807}
+        back = qos_profiles.dict_to_profile(load_profiles(dump_profiles([entry]))[0])
+        assert (back.reliability, back.durability, back.depth) == \
+            (profile.reliability, profile.durability, profile.depth)
+    latched = qos_profiles.profile_to_dict(LATCHED)
+    assert (latched['reliability'], latched['durability'], latched['history']) == \
+        ('reliable', 'transient_local', 'keep_last')
+
+
 def test_unknown_history_becomes_keep_last_with_the_playback_depth():
-    profile, warning = qos_yaml.playback_profile([discovered()], '/planning/trajectory')
+    profile, warning = qos_profiles.playback_profile([discovered()], '/planning/trajectory')
     assert warning is None
     assert profile.history == HistoryPolicy.KEEP_LAST
-    assert profile.depth == qos_yaml.PLAYBACK_DEPTH == 10
+    assert profile.depth == qos_profiles.PLAYBACK_DEPTH == 10
     assert profile.reliability == ReliabilityPolicy.RELIABLE
     assert profile.durability == DurabilityPolicy.VOLATILE
 
 
 def test_reliability_and_durability_follow_the_offer_spat_stays_latched():
-    spat, _ = qos_yaml.playback_profile([discovered('reliable', 'transient_local')], '/spat')
+    spat, _ = qos_profiles.playback_profile([discovered('reliable', 'transient_local')], '/spat')
     assert (spat.reliability, spat.durability) == (ReliabilityPolicy.RELIABLE,
                                                    DurabilityPolicy.TRANSIENT_LOCAL)
-    odom, _ = qos_yaml.playback_profile([discovered('best_effort')], '/vehicle/odom')
+    odom, _ = qos_profiles.playback_profile([discovered('best_effort')], '/vehicle/odom')
     assert odom.reliability == ReliabilityPolicy.BEST_EFFORT
 
 
 def test_durations_stay_unspecified_unless_they_were_set():
-    unset, _ = qos_yaml.playback_profile([discovered()], '/a')
+    unset, _ = qos_profiles.playback_profile([discovered()], '/a')
     assert unset.deadline.nanoseconds == unset.lifespan.nanoseconds == 0
     assert unset.liveliness_lease_duration.nanoseconds == 0
     assert unset.liveliness == LivelinessPolicy.AUTOMATIC
-    rosout, _ = qos_yaml.playback_profile(
+    rosout, _ = qos_profiles.playback_profile(
         [discovered(durability='transient_local', lifespan={'sec': 10, 'nsec': 0})], '/rosout')
     assert rosout.lifespan.nanoseconds == 10 * 10**9
     legacy = discovered(deadline={'sec': 0x7FFFFFFF, 'nsec': 0xFFFFFFFF})
-    assert qos_yaml.dict_to_profile(legacy).deadline.nanoseconds == 0
+    assert qos_profiles.dict_to_profile(legacy).deadline.nanoseconds == 0
 
 
 def test_mixed_offers_fall_back_to_the_default_with_a_reason():
-    profile, warning = qos_yaml.playback_profile(
+    profile, warning = qos_profiles.playback_profile(
         [discovered('reliable'), discovered('best_effort')], '/x')
     assert (profile.reliability, profile.durability, profile.depth) == \
         (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, 10)
     assert '2 recorded publishers offered different QoS' in warning
-    same, warning = qos_yaml.playback_profile([discovered(), discovered(depth=7)], '/y')
+    same, warning = qos_profiles.playback_profile([discovered(), discovered(depth=7)], '/y')
     assert warning is None  # history and depth do not decide matching
 
 
 def test_no_offer_is_the_default_and_recorded_bench_profiles_round_trip():
-    profile, warning = qos_yaml.playback_profile([], '/z')
+    profile, warning = qos_profiles.playback_profile([], '/z')
     assert warning is None and profile.depth == 10
     for bench in (SENSOR, RELIABLE, LATCHED):
-        back, _ = qos_yaml.playback_profile([qos_yaml.profile_to_dict(bench)], '/t')
+        back, _ = qos_profiles.playback_profile([qos_profiles.profile_to_dict(bench)], '/t')
         assert (back.reliability, back.durability) == (bench.reliability, bench.durability)
 
 
 def test_pre_jazzy_integer_policies_are_read():
     entry = discovered()
     entry.update(history=1, depth=4, reliability=2, durability=1, liveliness=1)
-    profile = qos_yaml.dict_to_profile(entry)
+    profile = qos_profiles.dict_to_profile(entry)
     assert (profile.history, profile.depth, profile.reliability, profile.durability) == \
         (HistoryPolicy.KEEP_LAST, 4, ReliabilityPolicy.BEST_EFFORT,
          DurabilityPolicy.TRANSIENT_LOCAL)
@@ -82,7 +97,7 @@ def test_override_file_in_rosbag2_format(tmp_path):
                     '  durability: transient_local\n'
                     '/vehicle/odom:\n  history: keep_last\n  depth: 50\n'
                     '  reliability: reliable\n  deadline:\n    sec: 0\n    nsec: 0\n')
-    got = qos_yaml.load_overrides(path)
+    got = qos_profiles.load_overrides(path)
     assert got['/spat'].history == HistoryPolicy.KEEP_ALL
     assert got['/spat'].durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert (got['/vehicle/odom'].depth, got['/vehicle/odom'].reliability) == \
@@ -101,6 +116,6 @@ def test_override_file_in_rosbag2_format(tmp_path):
 def test_bad_override_files_say_what_is_wrong(tmp_path, text, message):
     path = tmp_path / 'bad.yaml'
     path.write_text(text)
-    with pytest.raises(qos_yaml.QosYamlError, match=message.replace('[', r'\[')
+    with pytest.raises(QosYamlError, match=message.replace('[', r'\[')
                        .replace('{', r'\{').replace('}', r'\}')):
-        qos_yaml.load_overrides(path)
+        qos_profiles.load_overrides(path)

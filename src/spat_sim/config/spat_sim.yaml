@@ -1,33 +1,71 @@
-# spat_sim_node reference defaults: NGSIM Peachtree Street, the reference experiment of
-# docs/METHOD.md. Red begins at t0 (the vehicle crossing s = 0); the actuated red
-# extension fires once, when the vehicle is 50 m before the stop line. Scenarios 1-4 of
-# the resilience campaign set red_extension_s to 0, 2, 4 and 6.
+# GENERATED from the ParamSpecs of spat_sim_node (spat_sim.node:PARAMS): do not edit. To change a
+# default, description or range, edit the spec and run
+#   eco-params --write
+# (`eco-params --check`, run by tests/test_param_files.py, fails while this file is not what the
+# specs generate).
+# Above each parameter: its description; [min, max]; choices; read-only.
+# The defaults are the reference experiment of docs/METHOD.md (NGSIM Peachtree Street): red begins
+# at t0 (the vehicle crossing s = 0); the actuated red extension fires once, 50 m before the stop
+# line; the resilience campaign sets red_extension_s to 0, 2, 4 and 6.
 spat_sim_node:
   ros__parameters:
+    # red duration (s); [0.1, 3600.0]; read-only
     red_s: 34.8
+    # yellow duration (s); [0.1, 3600.0]; read-only
     yellow_s: 3.2
+    # green duration (s); [0.1, 3600.0]; read-only
     green_s: 55.1
+    # red begins this long after the anchor (s); [-3600.0, 3600.0]; read-only
     red_offset: 0.0
+    # stop line position s (m); [0.0, 100000.0]; read-only
     stop_line: 160.0
+    # intersection id in the document; [0, 2147483647]; read-only
     intersection_id: 1
+    # signal group id of the approach; [0, 2147483647]; read-only
     group_id: 1
+    # YAML signal plan (eco_signal_plan/1); empty: use the plan parameters above; read-only
     plan_file: ''
+    # vehicle_entry: cycle anchored at t0 (s = 0 crossing on /vehicle/odom); absolute: anchored at
+    #   cycle_start; one of: vehicle_entry, absolute; read-only
     anchor: vehicle_entry
+    # ROS time (s) of the anchor when anchor is 'absolute'; [-1000000000000.0, 1000000000000.0];
+    #   read-only
     cycle_start: 0.0
+    # a measured t0 within this of the provisional anchor keeps the plan (and revision); [0.0,
+    #   1.0]; read-only
     anchor_tolerance_s: 0.001
+    # the predicted t0 must move by more than this to change the provisional plan; [0.0, 10.0];
+    #   read-only
     provisional_anchor_tolerance_s: 0.05
+    # cycles covered after stamp; [2, 20]; read-only
     horizon_cycles: 2
+    # distance: vehicle reaches stop_line - trigger_distance_m; time: at anchor + trigger_time_s;
+    #   none; one of: distance, time, none; read-only
     trigger_mode: distance
+    # distance before the stop line that triggers the extension (m); [0.0, 100000.0]; read-only
     trigger_distance_m: 50.0
+    # time after the anchor that triggers the extension (s); [0.0, 1000000.0]; read-only
     trigger_time_s: 25.0
+    # red extension when triggered (s); reference 0/2/4/6; [0.0, 30.0]; read-only
     red_extension_s: 0.0
+    # actuated upper bound carried in red max_end (s); [0.0, 30.0]; read-only
     max_extension_s: 6.0
+    # fire once per cycle (time) or per approach pass (distance) instead of once per test;
+    #   read-only
     extension_repeat: false
+    # period of SPaT generation (s); 0.1 = 10 Hz; [0.005, 10.0]; read-only
     publish_period_s: 0.1
+    # added delivery latency (s); stamp keeps generation time; [0.0, 10.0]
     latency_s: 0.0
+    # extra uniform [0, jitter] latency per message (s); [0.0, 10.0]
     latency_jitter_s: 0.0
+    # probability that a publication is dropped; [0.0, 1.0]
     loss_probability: 0.0
+    # std dev of noise on future likely_end (s), clipped to [min_end, max_end]; [0.0, 60.0]
     likely_end_noise_s: 0.0
+    # stop publishing this long after start (s); 0 = never; [0.0, 1000000.0]; read-only
     stale_after_s: 0.0
+    # runtime switch: true stops publishing (stale SPaT)
     stale: false
+    # seed of the degradation random streams; [0, 2147483647]; read-only
     seed: 0

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import random
 import time
-from pathlib import Path
 
 import pytest
 import rclpy
@@ -15,12 +14,10 @@ from eco_common.topics import APPROACH_FRAME, ODOM, SPAT, qos_for
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from spat_sim.node import PARAMS, SpatSimNode, main
+from spat_sim.node import SpatSimNode, main
 from std_msgs.msg import String
 
 from eco_common import spat_codec as codec
-
-PKG = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture
@@ -210,10 +207,3 @@ def test_main_exits_2_on_a_bad_parameter(capsys):
     code = main(['--ros-args', '-p', 'red_extension_s:=7.0'])
     assert code == 2
     assert 'red_extension_s' in capsys.readouterr().err
-
-
-def test_config_file_holds_the_declared_defaults():
-    config = yaml.safe_load((PKG / 'config' / 'spat_sim.yaml').read_text())
-    values = config['spat_sim_node']['ros__parameters']
-    declared = {spec.name: spec.default for spec in PARAMS}
-    assert values == declared

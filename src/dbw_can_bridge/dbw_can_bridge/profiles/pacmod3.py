@@ -32,7 +32,6 @@ import can
 from eco_common.trajectory import OdomSample
 
 from dbw_can_bridge.codec import INTEGRITY_NONE, DbwCodec, Decoded, Rejected
-from dbw_can_bridge.ecu import DriveMode
 from dbw_can_bridge.profile_api import (
     ActuatorReport,
     Commander,
@@ -43,7 +42,7 @@ from dbw_can_bridge.profile_api import (
     ReportInterpreter,
     clamp,
 )
-from dbw_can_bridge.protocol import EcuState, Reason, Request
+from dbw_can_bridge.protocol import DriveMode, EcuState, Reason, Request
 
 GLOBAL_RPT, GLOBAL_CMD = 0x10, 0x80
 ACCEL_CMD, BRAKE_CMD, STEERING_CMD = 0x100, 0x104, 0x12C

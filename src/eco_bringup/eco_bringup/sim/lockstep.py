@@ -13,7 +13,7 @@ Frames go through the real DBW codec (counters, CRC) and the ECU's enable handsh
 the command path is the full graph's. The lifecycle is the full graph's too: the ECU holds
 the car at s0 until the tracker has engaged it, the tracker holds the entry speed until
 s >= 0, t0 is that crossing (the SPaT anchor), the run ends at stop_line + exit_distance or
-the time limit. The evaluation is eval_recorder.evaluate.evaluate_run over a RunData built
+the time limit. The evaluation is eco_eval.evaluate.evaluate_run over a RunData built
 from what a recorder would have stored (odometry, plans, SPaT at receive time), so its
 figures are those eco-eval would give. The configuration is the full graph's too: every core
 is built from `node_params(card)` (the one card mapping) through its package's factory,
@@ -34,6 +34,7 @@ from dbw_can_bridge.codec import CounterCheck, Decoded
 from dbw_can_bridge.ecu import EcuCore
 from dbw_can_bridge.ecu_sim import make_ecu_core, settings_from_mapping
 from dbw_can_bridge.vehicle_model import load_vehicle_params
+from eco_bag.bag_reader import RunData, Series
 from eco_common.params import resolve_values
 from eco_common.spat_codec import SpatDocument
 from eco_common.trajectory import EgoState, OdomSample, Trajectory
@@ -41,10 +42,9 @@ from eco_control_pkg.controller import Mode
 from eco_control_pkg.parameters import SPECS as TRACKER_SPECS
 from eco_control_pkg.parameters import make_tracker_core, profile_values
 from eco_control_pkg.schedule import CommandSchedule, ScheduleConfig
+from eco_eval.evaluate import EvalOptions, RunReport, evaluate_run
 from eco_planner_pkg.cycle import make_planner_cycle
 from eco_planner_pkg.status import report_values
-from eval_recorder.bag_reader import RunData, Series
-from eval_recorder.evaluate import EvalOptions, RunReport, evaluate_run
 from spat_sim.factory import make_spat_core
 
 from eco_bringup.card import Card, apply_overrides, parse_card
@@ -61,7 +61,7 @@ from eco_bringup.node_params import (
 )
 from eco_bringup.schema import CardError
 from eco_common import spat_codec
-from eval_recorder import metrics as M
+from eco_eval import metrics as M
 
 PHYSICS_DT_S = 0.01       # the ECU's physics tick and the VEHICLE_STATE period
 START_TIME_S = 100.0      # simulated ROS time of the start (any epoch works; > 0 like ROS)

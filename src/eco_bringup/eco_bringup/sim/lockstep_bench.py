@@ -1,8 +1,8 @@
 """Wall time of lockstep runs beside their baseline: the same test in real time.
 
-    python -m eco_bringup.sim.lockstep_bench [--repeats 3] [--planners optimization analytical]
-                                             [--campaign-runs 10000 --cores 64]
-                                             [--baseline-tree DIR]
+    eco-bench lockstep [--repeats 3] [--planners optimization analytical]
+                       [--campaign-runs 10000 --cores 64] [--baseline-tree DIR]
+    python -m eco_bringup.sim.lockstep_bench [the same options]
 
 With --baseline-tree (another checkout of this workspace, e.g. `git worktree add /tmp/base
 <commit>`), every repeat runs in two fresh processes, one on that tree's sources and one on
@@ -31,6 +31,8 @@ import sys
 import time
 from pathlib import Path
 
+from eco_common.bench_figures import Headline, Stat
+
 from eco_bringup.sim.lockstep import PHYSICS_DT_S
 
 
@@ -38,7 +40,7 @@ def measured_run(planner: str, red_extension: float) -> dict:
     """One timed lockstep run of the default card and its evaluation. Its source also runs
     as is in a fresh interpreter on a baseline tree (`--baseline-tree`), so it imports and
     calls only what both trees have."""
-    from eval_recorder.evaluate import EvalOptions, evaluate_run
+    from eco_eval.evaluate import EvalOptions, evaluate_run
 
     from eco_bringup.sim.lockstep import LockstepConfig, run_lockstep, to_run_data
     card = {'planner': {'plugin': planner},
@@ -63,7 +65,7 @@ def measure(planner: str, red_extension: float, repeats: int) -> dict:
     ev = statistics.median(r['eval'] for r in runs)
     ticks = sim / PHYSICS_DT_S
     return {'planner': planner, 'sim': sim, 'wall': wall, 'min': min(walls),
-            'max': max(walls), 'solve': solve, 'eval': ev,
+            'max': max(walls), 'walls': walls, 'solve': solve, 'eval': ev,
             'tick_ms': (wall - solve - ev) / ticks * 1e3, 'plans': runs[-1]['plans']}
 
 
@@ -79,7 +81,7 @@ print(json.dumps({'source': eco_bringup.__file__, 'cold': cold, 'warm': warm}))
 '''
 
 PACKAGES = ('eco_common', 'spat_sim', 'dbw_can_bridge', 'eco_planner_pkg', 'eco_control_pkg',
-            'eval_recorder', 'eco_bringup')
+            'eco_bag', 'eval_recorder', 'eco_eval', 'eco_bringup')
 
 
 def _run_worker(tree: Path | None, planner: str, extension: float) -> dict:
@@ -124,20 +126,47 @@ def _tree_rows(planner: str, results: dict) -> list[str]:
     return lines
 
 
-def main(args=None) -> int:
-    p = argparse.ArgumentParser(prog='python -m eco_bringup.sim.lockstep_bench')
+def _headline(planner: str, walls: list[float], sim: float, what: str,
+              baseline: list[float] | None = None) -> Headline:
+    wall = Stat.mean_std(walls, 's', n_of=what)
+    base = (Stat.mean_std(baseline, 's', label='baseline tree', n_of=what) if baseline
+            else Stat.value(sim, 's', label='real time (the test time)'))
+    return Headline('lockstep', f'one run, {planner} planner: wall', wall, base,
+                    note=f'{sim / wall.center:.1f}× real time')
+
+
+def _checkout(value: str) -> Path:
+    """--baseline-tree: another checkout of this workspace (checked at parse time, so both
+    entry points, eco-bench and python -m, refuse a wrong path with the same message)."""
+    tree = Path(value)
+    if not (tree / 'src' / 'eco_bringup').is_dir():
+        raise argparse.ArgumentTypeError(f'{tree}: no src/eco_bringup there')
+    return tree
+
+
+def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument('--repeats', type=int, default=3)
     p.add_argument('--planners', nargs='+', default=['optimization', 'analytical'])
     p.add_argument('--red-extension', type=float, default=0.0)
     p.add_argument('--campaign-runs', type=int, default=10000)
     p.add_argument('--cores', type=int, default=64)
-    p.add_argument('--baseline-tree', type=Path, default=None,
+    p.add_argument('--baseline-tree', type=_checkout, default=None,
                    help='another checkout to measure beside this one, alternating')
-    opts = p.parse_args(args)
+    return p
+
+
+def main(args=None) -> int:
+    p = add_arguments(argparse.ArgumentParser(prog='python -m eco_bringup.sim.lockstep_bench'))
+    run_bench(p.parse_args(args))
+    return 0
+
+
+def run_bench(opts) -> list[Headline]:
+    """Prints the table; returns each planner's wall time per run beside real time (or, with
+    --baseline-tree, beside the baseline tree's steady-state runs)."""
+    out = []
     load = os.getloadavg()[0]
     if opts.baseline_tree is not None:
-        if not (opts.baseline_tree / 'src' / 'eco_bringup').is_dir():
-            p.error(f'--baseline-tree {opts.baseline_tree}: no src/eco_bringup there')
         print(f'host: {os.cpu_count()} CPUs, load average {load:.2f} at start; {opts.repeats} '
               'pairs of fresh processes per planner (baseline, this tree, alternating); '
               'steady-state run: median (min-max)')
@@ -152,8 +181,11 @@ def main(args=None) -> int:
                 print(line, flush=True)
             if sources['baseline'] & sources['current']:
                 raise SystemExit('lockstep_bench: the baseline ran this tree\'s sources')
+            out.append(_headline(planner, [r['warm']['wall'] for r in results['current']],
+                                 results['current'][0]['warm']['sim'], 'steady-state runs',
+                                 [r['warm']['wall'] for r in results['baseline']]))
         print(f'load average {os.getloadavg()[0]:.2f} at the end')
-        return 0
+        return out
     print(f'host: {os.cpu_count()} CPUs, load average {load:.2f} at start; '
           f'{opts.repeats} runs per planner (median, min-max)')
     print('| planner | test time (s) | wall time (s) | speed-up vs real time | planner calls (s) '
@@ -167,8 +199,9 @@ def main(args=None) -> int:
         print(f"| {planner} | {m['sim']:.2f} | {m['wall']:.2f} ({m['min']:.2f}-{m['max']:.2f}) "
               f"| {m['sim'] / m['wall']:.1f}× | {m['solve']:.2f} | {m['tick_ms']:.3f} "
               f"| {m['eval']:.2f} | {m['plans']} | {rate:.3f} | {hours * 60:.1f} min |")
+        out.append(_headline(planner, m['walls'], m['sim'], 'runs (the first one cold)'))
     print(f'load average {os.getloadavg()[0]:.2f} at the end')
-    return 0
+    return out
 
 
 if __name__ == '__main__':

@@ -22,8 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from eval_recorder.metrics import CONDITION_STD_FACTOR, DIRECTION
-from eval_recorder.report import format_value
+from eco_common.formatting import format_value
+from eco_eval.metrics import CONDITION_STD_FACTOR, DIRECTION
 
 from eco_bringup.card import Card
 from eco_bringup.schema import set_path

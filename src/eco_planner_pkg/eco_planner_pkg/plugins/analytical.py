@@ -10,6 +10,7 @@ bounded stop profile (jerk-limited stop at the line) and is flagged.
 """
 from __future__ import annotations
 
+from eco_common.params import ParamSpec
 from eco_common.trajectory import EgoState, Trajectory
 
 from eco_planner_pkg import arrival as arr
@@ -23,7 +24,6 @@ from eco_planner_pkg.plugin_api import (
     META_V_ARRIVAL,
     PlannerLimits,
     PlannerPlugin,
-    PluginParam,
     SignalView,
 )
 from eco_planner_pkg.profiles import Kinematic, Profile, decel_for_distance, stop_segments
@@ -131,10 +131,11 @@ def _analytical_plan(ego: EgoState, signal: SignalView, now: float, limits: Plan
 
 class AnalyticalPlanner(PlannerPlugin):
     name = NAME
-    parameters = (
-        PluginParam('horizon', 60.0, 'plan length (s); the plan also ends past exit_s', 5.0, 600.0),
-        PluginParam('window_margin', 0.0,
-                    'an arrival must leave this much green before the window ends (s)', 0.0, 30.0),
+    parameters = (  # read-only: configure() reads them once
+        ParamSpec('horizon', 60.0, 'plan length (s); the plan also ends past exit_s', 5.0, 600.0,
+                  read_only=True),
+        ParamSpec('window_margin', 0.0, 'an arrival must leave this much green before the '
+                  'window ends (s)', 0.0, 30.0, read_only=True),
     )
 
     def configure(self, params):

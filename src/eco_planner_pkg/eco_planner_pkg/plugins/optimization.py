@@ -12,6 +12,7 @@ import time
 import numpy as np
 from eco_common.crossing import crossing_time, reached
 from eco_common.fuel import FuelModel
+from eco_common.params import ParamSpec
 from eco_common.trajectory import EgoState, Trajectory
 
 from eco_planner_pkg import arrival as arr
@@ -31,7 +32,6 @@ from eco_planner_pkg.plugin_api import (
     META_T_ARRIVAL,
     META_V_ARRIVAL,
     PlannerPlugin,
-    PluginParam,
 )
 from eco_planner_pkg.plugins.analytical import analytical_plan
 
@@ -78,35 +78,42 @@ def targets_for(plan: arr.ArrivalPlan, ego: EgoState, now: float, problem: Arriv
 
 class OptimizationPlanner(PlannerPlugin):
     name = NAME
-    parameters = (
-        PluginParam('horizon_steps', 360, 'fixed horizon N (steps of dt); the solver is built '
-                    'once for it', 20, 2000),
-        PluginParam('qp_solver', 'hpipm', 'solver: hpipm (structure-exploiting IPM, default), '
-                    'osqp, or ipopt (built-once NLP, for comparison)', choices=SOLVERS),
-        PluginParam('tol', 3e-4, 'residual tolerance of the QP solver', 1e-10, 1e-2),
-        PluginParam('iter_max', 50, 'iteration cap of the solver (bounds the solve time)', 5, 5000),
-        PluginParam('mu0', 0.0, 'HPIPM initial barrier parameter (0: HPIPM default)', 0.0, 1e6),
-        PluginParam('deadline_ms', 25.0, 'a solve slower than this is discarded for the '
-                    'analytical plan (flagged fallback)', 0.1, 10000.0),
-        PluginParam('free_arrival_margin', 1.0, 'when t_p - t_e is below this (s) the '
-                    'arrival time is left free (no terminal condition at the edge of '
-                    'feasibility)', 0.0, 30.0),
-        PluginParam('w_speed', 0.05, 'weight of (v - v_exp)² after the departure step, '
-                    'per (m/s)² s', 0.0, 100.0),
-        PluginParam('w_jerk', 1e-6, 'weight of j², per (m/s³)²', 0.0, 1.0),
-        PluginParam('cost_scale', 1e4, 'objective scaling for the solver', 1.0, 1e8),
-        PluginParam('arrival_speed_tolerance', 100.0, 'the arrival speed may be this much '
-                    'below v_p (m/s) when v_p is not reachable; 0 is the hard terminal '
-                    'condition of METHOD.md (infeasible QP -> fallback)', 0.0, 100.0),
-        PluginParam('w_arrival_speed', 0.1, 'reward per m/s of arrival speed (keeps it at '
-                    'v_p when reachable)', 0.0, 1e3),
-        PluginParam('window_margin', 0.0,
-                    'an arrival must leave this much green before the window ends (s)', 0.0, 30.0),
-        PluginParam('alpha', FuelModel.alpha, 'fuel model α', 0.0, 10.0),
-        PluginParam('beta', FuelModel.beta, 'fuel model β', 0.0, 10.0),
-        PluginParam('gamma', FuelModel.gamma, 'fuel model γ', 0.0, 10.0),
-        PluginParam('theta', FuelModel.theta, 'fuel model θ', -10.0, 10.0),
-        PluginParam('eta', FuelModel.eta, 'fuel model η', 0.0, 10.0),
+    parameters = (  # read-only: configure() reads them once, to build the solver
+        # 360 steps of dt = 36 s: the reference arrival from t0 (34.8 s + green_start_margin) fits
+        ParamSpec('horizon_steps', 360, 'fixed horizon N (steps of dt); the solver is built '
+                  'once for it', 20, 2000, read_only=True),
+        ParamSpec('qp_solver', 'hpipm', 'solver: hpipm (structure-exploiting IPM, default), '
+                  'osqp, or ipopt (built-once NLP, for comparison)', read_only=True,
+                  choices=SOLVERS),
+        ParamSpec('tol', 3e-4, 'residual tolerance of the QP solver', 1e-10, 1e-2,
+                  read_only=True),
+        ParamSpec('iter_max', 50, 'iteration cap of the solver (bounds the solve time)', 5, 5000,
+                  read_only=True),
+        ParamSpec('mu0', 0.0, 'HPIPM initial barrier parameter (0: HPIPM default)', 0.0, 1e6,
+                  read_only=True),
+        ParamSpec('deadline_ms', 25.0, 'a solve slower than this is discarded for the '
+                  'analytical plan (flagged fallback)', 0.1, 10000.0, read_only=True),
+        ParamSpec('free_arrival_margin', 1.0, 'when t_p - t_e is below this (s) the '
+                  'arrival time is left free (no terminal condition at the edge of '
+                  'feasibility)', 0.0, 30.0, read_only=True),
+        ParamSpec('w_speed', 0.05, 'weight of (v - v_exp)² after the departure step, '
+                  'per (m/s)² s', 0.0, 100.0, read_only=True),
+        ParamSpec('w_jerk', 1e-6, 'weight of j², per (m/s³)²', 0.0, 1.0, read_only=True),
+        ParamSpec('cost_scale', 1e4, 'objective scaling for the solver', 1.0, 1e8,
+                  read_only=True),
+        ParamSpec('arrival_speed_tolerance', 100.0, 'the arrival speed may be this much '
+                  'below v_p (m/s) when v_p is not reachable; 0 is the hard terminal '
+                  'condition of METHOD.md (infeasible QP -> fallback)', 0.0, 100.0,
+                  read_only=True),
+        ParamSpec('w_arrival_speed', 0.1, 'reward per m/s of arrival speed (keeps it at '
+                  'v_p when reachable)', 0.0, 1e3, read_only=True),
+        ParamSpec('window_margin', 0.0, 'an arrival must leave this much green before the '
+                  'window ends (s)', 0.0, 30.0, read_only=True),
+        ParamSpec('alpha', FuelModel.alpha, 'fuel model α', 0.0, 10.0, read_only=True),
+        ParamSpec('beta', FuelModel.beta, 'fuel model β', 0.0, 10.0, read_only=True),
+        ParamSpec('gamma', FuelModel.gamma, 'fuel model γ', 0.0, 10.0, read_only=True),
+        ParamSpec('theta', FuelModel.theta, 'fuel model θ', -10.0, 10.0, read_only=True),
+        ParamSpec('eta', FuelModel.eta, 'fuel model η', 0.0, 10.0, read_only=True),
     )
 
     def configure(self, params):

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from eco_common.params import ParamSpec
 from eco_common.spat_codec import SpatDocument
 from eco_common.trajectory import EgoState, Trajectory
 
@@ -37,7 +38,6 @@ from eco_planner_pkg.plugin_api import (
     STOP_THEN_PROCEED,
     PlannerLimits,
     PlannerPlugin,
-    PluginParam,
     SignalView,
 )
 from eco_planner_pkg.profiles import (
@@ -214,12 +214,14 @@ def simulate_benchmark(spat_timeline: list[tuple[float, SpatDocument]], start: E
 
 class StopAndGoPlanner(PlannerPlugin):
     name = NAME
-    parameters = (
-        PluginParam('horizon', 60.0, 'plan length (s); the plan also ends past exit_s', 5.0, 600.0),
-        PluginParam('comfort_decel', 1.5,
-                    'deceleration (m/s², positive) at which the driver starts braking for a '
-                    'red; the stop itself may use up to |a_min|', 0.1, 10.0),
-        PluginParam('stop_dwell', 2.0, 'wait at the line for flashing red / dark (s)', 0.0, 30.0),
+    parameters = (  # read-only: configure() reads them once
+        ParamSpec('horizon', 60.0, 'plan length (s); the plan also ends past exit_s', 5.0, 600.0,
+                  read_only=True),
+        ParamSpec('comfort_decel', 1.5,
+                  'deceleration (m/s², positive) at which the driver starts braking for a '
+                  'red; the stop itself may use up to |a_min|', 0.1, 10.0, read_only=True),
+        ParamSpec('stop_dwell', 2.0, 'wait at the line for flashing red / dark (s)', 0.0, 30.0,
+                  read_only=True),
     )
 
     def configure(self, params):

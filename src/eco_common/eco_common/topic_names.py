@@ -1,0 +1,16 @@
+"""The bench's topic names and frame, ROS-free (no rclpy): for code that reads or writes
+recordings without a ROS graph (eco_bag). `eco_common.topics` adds each topic's type and QoS
+and is what nodes import."""
+from __future__ import annotations
+
+SPAT = '/spat'
+ODOM = '/vehicle/odom'
+ACCEL = '/vehicle/accel'
+TRAJECTORY = '/planning/trajectory'
+PLANNING_STATUS = '/planning/status'
+CONTROL_STATUS = '/control/status'
+DBW_STATUS = '/dbw/status'
+CLOCK = '/clock'
+DBW_ENABLE_SERVICE = '/dbw/enable'
+
+APPROACH_FRAME = 'approach'

@@ -1,0 +1,1 @@
+"""Offline evaluation of recorded runs (U, R, G, RMSE, reports, plots) and open-loop re-planning."""
