@@ -15,6 +15,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from eco_control_pkg.envelope import COUNT_KEYS
 from eval_recorder.report import format_value
 
 # Where eval_recorder's report.json keeps each column (eval_recorder owns the format).
@@ -23,6 +24,7 @@ COLUMNS = {
     'U(J^B)': ('utility', 'benchmark'),
     'U(J*)': ('utility', 'stitched_plan'),
     'RMSE': ('tracking', 'rmse_s'),
+    'stops': ('executed', 'stops'),
     'R': ('indicators', 'R', 'value'),
     'G': ('indicators', 'G', 'value'),
 }
@@ -125,15 +127,19 @@ def _stat_row(row: dict) -> dict:
             'U(J^B)': row['U(J^B)'], 'U(J*)': row['U(J*)'], 'RMSE_s': row['RMSE'],
             'ill_conditioned': row['ill_conditioned'],
             'crossing_state': row.get('crossing_state'),
-            'crossing_margin_s': row.get('crossing_margin_s'), 'plan_p95_5s_m': None}
+            'crossing_margin_s': row.get('crossing_margin_s'), 'plan_p95_5s_m': None,
+            'stops': row.get('stops'), **{k: row.get(k) for k in ('v_over', *COUNT_KEYS)}}
 
 
 def _crossing(run_dir: Path) -> dict:
-    """The supervisor's stop-line verdict of a full-graph run (eco-run.json)."""
+    """The supervisor's stop-line verdict of a full-graph run and its envelope figures
+    (eco-run.json)."""
     from eco_bringup.outcome import read_run_summary
     summary = read_run_summary(run_dir)
+    envelope = summary.get('envelope') or {}
     return {'crossing_state': summary.get('stop_line_crossing_state') or None,
-            'crossing_margin_s': summary.get('stop_line_crossing_after_green_onset_s')}
+            'crossing_margin_s': summary.get('stop_line_crossing_after_green_onset_s'),
+            **{k: envelope.get(k) for k in ('v_over', *COUNT_KEYS)}}
 
 
 def comparison_plots(rows, ind_cols, camp_dir: Path) -> list[Path]:

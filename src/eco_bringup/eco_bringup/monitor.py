@@ -55,6 +55,7 @@ class Observed:
     dbw_states: list = field(default_factory=list)  # transitions (time, state)
     s: float | None = None
     v: float = 0.0
+    v_peak: float = 0.0           # the highest measured speed of the run
 
     @property
     def dbw_state(self) -> str:
@@ -97,6 +98,7 @@ class RunMonitor(Node):
         s = msg.pose.pose.position.x
         v = msg.twist.twist.linear.x
         self.seen.s, self.seen.v = s, v
+        self.seen.v_peak = max(self.seen.v_peak, v)
         # Every sample, from the first: the vehicle may cross s = 0 before the test starts.
         stamp = to_sec(msg.header.stamp)
         self.lifecycle.on_state(stamp if stamp > 0 else self.now_s(), s, v)
@@ -363,7 +365,20 @@ class Judge:
                 'stop_line_crossing_state': lc.crossing_state,
                 'stop_line_crossing_after_green_onset_s': lc.crossing_margin_s,
                 'timings_s': self.timings, 'dbw_status_at_end': dict(self.monitor.seen.dbw),
-                'final_speed': self.monitor.seen.v}
+                'final_speed': self.monitor.seen.v, 'envelope': self.envelope()}
+
+    def envelope(self) -> dict:
+        """The speed limit and the tracker's envelope as the run kept them: the peak of the
+        measured speed (/vehicle/odom, sensor noise included: the lockstep judges the
+        vehicle model's true speed) against the tracker's v_max, and its interventions."""
+        from eco_control_pkg.envelope import counts_from_status
+
+        from eco_bringup.node_params import TRACKER, node_params
+        seen = self.monitor.seen
+        v_max = float(node_params(self.card)[TRACKER]['v_max'])
+        return {'v_peak': round(seen.v_peak, 3), 'v_max': v_max,
+                'v_over': round(max(0.0, seen.v_peak - v_max), 3),
+                **counts_from_status(seen.control)}
 
 
 def write_result(run_dir, result: dict) -> None:

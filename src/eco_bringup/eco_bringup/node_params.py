@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
+from eco_control_pkg.envelope import EnvelopeConfig
+from eco_planner_pkg.plugin_api import PlannerLimits
 
 from eco_bringup.card import Card
 from eco_bringup.schema import CardError
@@ -300,4 +302,33 @@ def node_params(card: Card, run_dir: str | Path | None = None) -> dict[str, dict
            for node, (values, tables) in mapped.items()}
     if problems:
         raise CardError(problems)
+    out[TRACKER].update(_envelope(card, vehicle, out[PLANNER], out[TRACKER]))
     return out
+
+
+def actuator_response_s(card: Card, vehicle: Mapping) -> float:
+    """The slower actuator's dead time plus lag, as the card runs the vehicle: its own time
+    constants with the card's added delay and lag (as `_ecu` gives them to the sim)."""
+    d = card.vehicle.disturbance
+    own = max(vehicle.get('throttle_dead_time_s', 0.05) + vehicle.get('throttle_tau_s', 0.25),
+              vehicle.get('brake_dead_time_s', 0.03) + vehicle.get('brake_tau_s', 0.15))
+    return own + d.actuator_delay_s + d.actuator_lag_s
+
+
+def _envelope(card: Card, vehicle: Mapping, planner: Mapping, tracker: Mapping) -> dict:
+    """The tracker's safety envelope, calibrated to the planner and the vehicle (a value
+    the card sets in tracker.params is kept):
+    - v_max: the limit the planner plans under, by the planner's own rule (v_max <= 0:
+      v_exp + 1);
+    - guard_delay_s: the vehicle's actuator response (dead time + lag), so the stop-line
+      guard keeps a stop before the line possible on the vehicle the card runs;
+    - governor_time_s: at least that response, so the speed governor flattens the approach
+      to v_max before the actuator can carry the vehicle past it.
+    The tracker's feedback (delay_compensation_s) still knows none of this: a safety layer
+    is calibrated to its vehicle's worst response, the controller under test is not."""
+    response = actuator_response_s(card, vehicle)
+    derived = {'v_max': float(PlannerLimits.from_params(planner).v_max),
+               'guard_delay_s': round(response, 6),
+               'governor_time_s': round(max(float(tracker.get(
+                   'governor_time_s', EnvelopeConfig.governor_time_s)), response), 6)}
+    return {k: v for k, v in derived.items() if k not in card.tracker.params}

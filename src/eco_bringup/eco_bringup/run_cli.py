@@ -59,6 +59,7 @@ class RunResult:
     crossing_margin_s: float | None = None
     dbw: dict = field(default_factory=dict)
     stop_codes: dict = field(default_factory=dict)
+    envelope: dict = field(default_factory=dict)   # v_peak, v_max, v_over and the counts
 
     def apply_monitor(self, monitor: dict) -> None:
         """The lifecycle facts the monitor judged (monitor.json)."""
@@ -67,6 +68,7 @@ class RunResult:
         self.crossing_state = monitor.get('stop_line_crossing_state') or ''
         self.crossing_margin_s = monitor.get('stop_line_crossing_after_green_onset_s')
         self.dbw = dict(monitor.get('dbw_status_at_end') or {})
+        self.envelope = dict(monitor.get('envelope') or {})
 
 
 class Interrupt:
@@ -265,7 +267,8 @@ def write_summary(result: RunResult, card: Card) -> bool:
         'stop_line_crossing_state': result.crossing_state,
         'stop_line_crossing_after_green_onset_s': result.crossing_margin_s,
         'timings_s': result.timings, 'cpu_s': result.cpu_s, 'dbw_status_at_end': result.dbw,
-        'stop_exit_codes': result.stop_codes, 'notes': result.notes,
+        'stop_exit_codes': result.stop_codes, 'envelope': result.envelope,
+        'notes': result.notes,
     }
     text = json.dumps(summary, indent=2, default=str)
     try:

@@ -197,3 +197,18 @@ def test_the_planner_reads_spat_with_its_own_size_limit():
         {**card, 'planner': {'plugin': 'analytical'}}, {'run.limits.time_s': 3.0}),
         evaluate=False)
     assert roomy.planner_status[-1][1]['status'] == 'ok'
+
+
+def test_the_heaviest_paper_step_keeps_the_speed_limit_and_the_red_light():
+    """paper-vehicle-3, analytical planner, seed 4: without the tracker's envelope the
+    vehicle reached 13.06 m/s against v_max 11 and crossed 0.26 s before the green onset
+    at 9.19 m/s. With it, the vehicle stays under v_max + margin and crosses on green (or
+    stops and waits), and the envelope's interventions are counted."""
+    from eco_bringup.ladders import step
+    card = _card('analytical', run={'kind': 'robustness', 'seed': 4})
+    r = run_lockstep(LockstepConfig.from_card(card, step('paper-vehicle-3')), evaluate=False)
+    assert r.end_reason == 'exit point reached'
+    assert crossed_on_green(r), r.crossing
+    assert r.v_max == pytest.approx(11.0)
+    assert r.v_peak <= r.v_max + r.speed_margin, r.v_peak
+    assert r.envelope.get('speed_governor', 0) > 0

@@ -38,6 +38,35 @@ def test_planner_difference_is_paired_by_seed():
     assert pairing == 'unpaired'
 
 
+def _row(seed, planner='a', R=1.0, state='green', **extra):
+    row = {k: None for k in S.ROW_COLUMNS}
+    row.update(test='', planner=planner, value=None, seed=seed, kind='R', R=R,
+               crossing_state=state, crossing_margin_s=1.0, ill_conditioned='',
+               stops=1, v_over=0.0, governor_steps=10, guard_steps=0, dilemma_entries=0)
+    row.update(extra)
+    return row
+
+
+def test_a_run_that_crossed_on_red_is_invalid_in_every_table():
+    rows = [_row(s, R=1.0 + 0.01 * s) for s in range(1, 6)]
+    rows.append(_row(6, R=9.0, state='red', stops=7, v_over=0.4, guard_steps=30,
+                     dilemma_entries=1))
+    rows += [_row(s, planner='b', R=0.5) for s in range(1, 7)]
+    cell = next(c for c in S.aggregate(rows, 'value') if c['planner'] == 'a')
+    # the red run's R = 9 counts nowhere: not in the mean, not in the paired difference
+    assert cell['n'] == 6 and cell['invalid'] == 1 and cell['n_defined'] == 5
+    assert cell['ind_mean'] == pytest.approx(1.03)
+    assert S.invalid_reason(rows[5]) == 'crossed on red' and S.invalid_reason(rows[0]) == ''
+    diff = S.differences(rows)[0]
+    assert diff['n'] == 5
+    # what the runs did is stated for every run, the invalid one included
+    assert cell['stops_max'] == 7 and cell['stops_mean'] == pytest.approx(2.0)
+    assert cell['v_over_max'] == pytest.approx(0.4) and cell['dilemma_entries'] == 1
+    table = S.cell_table(S.aggregate(rows, 'value'))
+    assert '5/6 (1 invalid: crossed on red)' in table
+    assert '2.00 (7)' in table
+
+
 def _sweep(out, *extra):
     return sweep_main(['--planners', 'analytical', 'optimization', '--seeds', '2',
                        '--no-progress', '--out', str(out), *extra])

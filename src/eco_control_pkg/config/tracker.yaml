@@ -38,6 +38,15 @@ eco_tracker_node:
     stop_line: 160.0
     comfort_brake_decel: 3.0
     overshoot_tolerance_m: 0.5
+    # Safety envelope: speed governor and stop-line guard (eco_control_pkg/envelope.py)
+    v_max: 11.0
+    speed_margin: 0.5
+    governor_time_s: 1.5
+    guard_decel: 2.5
+    guard_max_decel: 4.0
+    guard_margin_m: 1.0
+    guard_delay_s: 0.3
+    guard_green_margin_s: 0.0
     signal_group_id: 0
     spat_max_bytes: 65536           # bytes; a larger /spat document is rejected unparsed
     spat_fault_hold: 2.0            # s; SPaT trust fault (2nd publisher, inconsistency) shown

@@ -6,8 +6,9 @@ Control law in TRACKING (τ = delay_compensation_s, ref = plan sampled at now + 
     e_s, e_v = s_ref − ŝ,  v_ref − v̂
     a_cmd    = kff·a_ref + kp_s·e_s + kp_v·e_v + ki_s·∫e_s dt      (clamped to [a_min, a_max])
 
-and a_cmd becomes pedals through the inverse vehicle model or calibrated maps, then the
-PedalShaper (mutual exclusion, hysteresis, rate limits). Comparing the reference τ ahead
+then the safety envelope (eco_control_pkg.envelope: the speed governor and the stop-line
+guard) lowers a_cmd where it must, and a_cmd becomes pedals through the inverse vehicle
+model or calibrated maps, then the PedalShaper (mutual exclusion, hysteresis, rate limits). Comparing the reference τ ahead
 with the state predicted τ ahead keeps the feedback consistent: comparing it with the
 current state would read the distance travelled during τ as a position error.
 
@@ -18,12 +19,19 @@ from __future__ import annotations
 
 import enum
 import math
-from collections import deque
+from collections import Counter, deque
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 from eco_common.trajectory import EgoState, Trajectory
 
+from eco_control_pkg.envelope import (
+    EnvelopeConfig,
+    Intervention,
+    StopLineGuard,
+    apply_envelope,
+    envelope_counts,
+)
 from eco_control_pkg.pedal_map import PedalLimits, PedalRequest, PedalShaper
 from eco_control_pkg.safety import (
     RedPhase,
@@ -72,6 +80,7 @@ class ControllerConfig:
     pedals: PedalLimits = field(default_factory=PedalLimits)
     safety: SafetyLimits = field(default_factory=SafetyLimits)
     stop: StopConfig = field(default_factory=StopConfig)
+    envelope: EnvelopeConfig = field(default_factory=EnvelopeConfig)
     control_period_s: float = 0.02
     delay_compensation_s: float = 0.2
     a_min: float = -4.0
@@ -97,6 +106,7 @@ class ControlOutput:
     plan_age_s: float = float('nan')
     state_age_s: float = float('nan')
     error: str = ''               # non-empty: the ERROR status reason
+    envelope: str = ''            # the envelope's intervention this step (Intervention)
 
     @property
     def is_error(self) -> bool:
@@ -114,6 +124,7 @@ class LongitudinalController:
         self.config = config
         self.pedal_map = pedal_map
         self.shaper = PedalShaper(config.pedals)
+        self.guard = StopLineGuard(config.envelope)
         n_pipe = max(0, round(config.delay_compensation_s / config.control_period_s))
         self._pipe: deque[float] = deque([0.0] * n_pipe, maxlen=n_pipe) if n_pipe else deque()
         self.reset()
@@ -121,12 +132,17 @@ class LongitudinalController:
     def reset(self):
         """Forget the drive: integrator, pedals, latched engagement and emergency."""
         self.shaper.reset()
+        self.guard.reset()
         self._integral = 0.0
         self._engaged = False
         self._engaged_at = -math.inf
         self._emergency_reason = ''
         self._stopped_hold = False
         self._last_now: float | None = None
+        # control steps per envelope intervention, and how often a dilemma zone was entered
+        self.interventions: Counter[str] = Counter()
+        self.dilemma_entries = 0
+        self._in_dilemma = False
         for i in range(len(self._pipe)):
             self._pipe[i] = 0.0
 
@@ -141,6 +157,12 @@ class LongitudinalController:
             raise ValueError('delay_compensation_s and the control period are fixed at start-up')
         self.config = config
         self.shaper.limits = config.pedals
+        self.guard.cfg = config.envelope
+
+    @property
+    def envelope_counts(self) -> dict[str, int]:
+        """The envelope's interventions so far in this drive (envelope.COUNT_KEYS)."""
+        return envelope_counts(self.interventions, self.dilemma_entries)
 
     @property
     def engaged(self) -> bool:
@@ -179,7 +201,7 @@ class LongitudinalController:
             return self._emergency(state, plan, now, dt, plan_age, state_age)
 
         if not self._engaged or awaiting_first_plan:
-            return self._hold_entry_speed(state, dt, plan_age, state_age)
+            return self._hold_entry_speed(now, state, red, dt, plan_age, state_age)
         return self._track(now, state, plan, red, dt, plan_age, state_age)
 
     # -- modes ---------------------------------------------------------------------------
@@ -197,15 +219,17 @@ class LongitudinalController:
         return self._output(Mode.EMERGENCY_STOP, -cfg.emergency_decel, pedals, state, ref,
                             plan_age, state_age, 'emergency stop: ' + self._emergency_reason)
 
-    def _hold_entry_speed(self, state, dt, plan_age, state_age) -> ControlOutput:
+    def _hold_entry_speed(self, now, state, red, dt, plan_age, state_age) -> ControlOutput:
         cfg = self.config
         e_v = cfg.entry_speed - state.v
         a_cmd = _clamp(cfg.gains.hold_kp_v * e_v, cfg.a_min, cfg.a_max)
+        s_hat, v_hat = self._predict(state)
+        a_cmd, why = self._envelope(a_cmd, now, s_hat, v_hat, state.a, red)
         pedals = self.shaper.shape(self.pedal_map.request(a_cmd, state.v, state.s), dt)
         self._commit(a_cmd)
         out = self._output(Mode.HOLD_ENTRY_SPEED, a_cmd, pedals, state, None, plan_age,
                            state_age, '')
-        return replace(out, v_ref=cfg.entry_speed, a_ref=0.0, e_v=e_v)
+        return replace(out, v_ref=cfg.entry_speed, a_ref=0.0, e_v=e_v, envelope=why)
 
     def _track(self, now, state, plan, red, dt, plan_age, state_age) -> ControlOutput:
         cfg, g, st = self.config, self.config.gains, self.config.stop
@@ -243,15 +267,32 @@ class LongitudinalController:
             # Near a planned stop the last decimetres are not worth a throttle pulse: keep
             # decelerating firmly so the vehicle comes to rest instead of creeping.
             a_cmd = min(a_cmd, -st.smooth_stop_decel)
+        a_cmd, why = self._envelope(a_cmd, now, s_hat, v_hat, state.a, red)
+        # anti-windup: the integrator sees the command the envelope let through, so it
+        # never winds up against a cap (conditional integration, as at a_min / a_max)
         self._integrate(e_s, a_unsat, a_cmd, state.v, ref.v, dt, smooth_stop)
 
         pedals = self.shaper.shape(self.pedal_map.request(a_cmd, v_hat, s_hat), dt)
         self._commit(a_cmd)
         out = self._output(Mode.TRACKING, a_cmd, pedals, state, ref_now, plan_age,
                            state_age, error)
-        return replace(out, error=error or tracking_error_reason(out.e_s, cfg.safety))
+        return replace(out, error=error or tracking_error_reason(out.e_s, cfg.safety),
+                       envelope=why)
 
     # -- helpers -------------------------------------------------------------------------
+
+    def _envelope(self, a_cmd: float, now: float, s_hat: float, v_hat: float, a_now: float,
+                  red: RedPhase | None) -> tuple[float, str]:
+        """The command inside the safety envelope, counted per intervention."""
+        res = apply_envelope(a_cmd, now, s_hat, v_hat, None if red is None else red.until,
+                             self.config.envelope, self.guard, a_now)
+        dilemma = res.intervention is Intervention.DILEMMA
+        if dilemma and not self._in_dilemma:
+            self.dilemma_entries += 1
+        self._in_dilemma = dilemma
+        if res.intervention:
+            self.interventions[res.intervention.value] += 1
+        return _clamp(res.a_cmd, self.config.a_min, self.config.a_max), res.intervention.value
 
     def _predict(self, state: EgoState) -> tuple[float, float]:
         """State τ ahead, integrating the commands issued in the last τ (still in the pipe)."""

@@ -36,6 +36,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from eco_common import topics
 from eco_control_pkg.controller import ControlOutput, Mode
+from eco_control_pkg.envelope import COUNT_KEYS
 from eco_control_pkg.parameters import (
     NODE_NAME,
     SPECS,
@@ -49,7 +50,7 @@ from eco_control_pkg.tracker import CanStateEstimate
 STATUS_KEYS = ('mode', 's_ref', 'v_ref', 'a_ref', 's', 'v', 'e_s', 'e_v', 'a_cmd',
                'throttle_pct', 'brake_decel', 'plan_age_ms', 'state_age_ms', 'odom_stamp',
                'error', 'ecu', 'trigger', 'send_errors', 'max_command_gap_ms', 'rejected_inputs',
-               'spat_trust')
+               'spat_trust', 'envelope', *COUNT_KEYS)
 _LIVE_PARAMS = frozenset(s.name for s in SPECS if not s.read_only)
 
 
@@ -308,6 +309,9 @@ class EcoTrackerNode(Node):
         kv['max_command_gap_ms'].value = f'{self.max_command_gap_s * 1e3:.1f}'
         kv['rejected_inputs'].value = str(self.rejected_inputs)
         kv['spat_trust'].value = self.core.spat_trust.fault(now) or 'ok'
+        kv['envelope'].value = out.envelope
+        for key, count in self.core.controller.envelope_counts.items():
+            kv[key].value = str(count)
         self.status_pub.publish(msg)
 
     # -- shutdown ------------------------------------------------------------------------

@@ -15,6 +15,7 @@ from eco_common.spat_codec import MAX_DOCUMENT_BYTES
 from eco_common.spat_trust import DEFAULT_CLEAR_AFTER_S
 
 from eco_control_pkg.controller import ControllerConfig, StopConfig, TrackerGains
+from eco_control_pkg.envelope import EnvelopeConfig
 from eco_control_pkg.pedal_map import GradeProfile, PedalLimits
 from eco_control_pkg.safety import SafetyLimits
 
@@ -82,6 +83,23 @@ SPECS: tuple[ParamSpec, ...] = (
               '(m/s²)', 0.5, 8.0),
     ParamSpec('overshoot_tolerance_m', 0.5, 'predicted stop beyond the line by more than this '
               'on red is an ERROR (m)', 0.0, 10.0),
+    # safety envelope (eco_control_pkg.envelope)
+    ParamSpec('v_max', EnvelopeConfig.v_max, 'speed limit the speed governor holds (m/s; eco-run gives the '
+              "planner's effective v_max)", 0.5, 70.0),
+    ParamSpec('speed_margin', EnvelopeConfig.speed_margin, 'allowance above v_max a run is judged against (m/s)',
+              0.0, 5.0),
+    ParamSpec('governor_time_s', EnvelopeConfig.governor_time_s, 'the governor approaches v_max no faster than over '
+              'this time (s): the actuator response the delay model does not know', 0.1, 10.0),
+    ParamSpec('guard_decel', EnvelopeConfig.guard_decel, 'stop-line guard: the braking envelope kept before the line '
+              'while a red would meet the vehicle (m/s²)', 0.5, 8.0),
+    ParamSpec('guard_max_decel', EnvelopeConfig.guard_max_decel, 'stop-line guard: strongest braking it commands; '
+              'needing more is the dilemma zone (m/s²)', 0.5, 8.0),
+    ParamSpec('guard_margin_m', EnvelopeConfig.guard_margin_m, 'stop-line guard: stop this far before the line (m)',
+              0.0, 10.0),
+    ParamSpec('guard_delay_s', EnvelopeConfig.guard_delay_s, 'stop-line guard: response time allowed before braking '
+              'bites (s)', 0.0, 5.0),
+    ParamSpec('guard_green_margin_s', EnvelopeConfig.guard_green_margin_s, 'stop-line guard: the time envelope lets the vehicle '
+              "on only if it reaches the line this long after the red's end (s)", 0.0, 5.0),
     ParamSpec('signal_group_id', 0, 'SPaT signal group of the approach (0: the first)', 0, 255, read_only=True),
     ParamSpec('spat_max_bytes', MAX_DOCUMENT_BYTES, 'a /spat document larger than this '
               '(bytes, UTF-8) is rejected before parsing', 1024, 16 * 1024 * 1024,
@@ -204,6 +222,13 @@ def controller_config(values: dict[str, Any]) -> ControllerConfig:
                         go_ref_accel=v['go_ref_accel'], hold_brake_decel=v['hold_brake_decel'],
                         smooth_stop_speed=v['smooth_stop_speed'],
                         smooth_stop_decel=v['smooth_stop_decel']),
+        envelope=EnvelopeConfig(v_max=v['v_max'], speed_margin=v['speed_margin'],
+                                governor_time_s=v['governor_time_s'],
+                                stop_line=v['stop_line'], guard_decel=v['guard_decel'],
+                                guard_max_decel=v['guard_max_decel'],
+                                guard_margin_m=v['guard_margin_m'],
+                                guard_delay_s=v['guard_delay_s'],
+                                guard_green_margin_s=v['guard_green_margin_s']),
         control_period_s=1.0 / v['control_rate_hz'],
         delay_compensation_s=v['delay_compensation_s'],
         a_min=v['a_min'], a_max=v['a_max'],

@@ -177,8 +177,22 @@ class LockstepResult:
     revisions: list[int]                 # revisions the planner received
     tracker_modes: dict[str, int]        # control steps per mode
     tracker_errors: list[tuple[float, str]]  # (time, reason) of the first step of each reason
+    # the tracker's safety envelope: its counts (envelope.COUNT_KEYS) and the speed it holds
+    envelope: dict[str, int] = field(default_factory=dict)
+    v_max: float = math.nan               # the tracker's v_max
+    speed_margin: float = math.nan
     report: RunReport | None = None
     evaluation_error: str = ''
+
+    @property
+    def v_peak(self) -> float:
+        """The highest true speed of the run (the vehicle model's, every physics tick)."""
+        return float(np.max(self.truth.v)) if len(self.truth) else math.nan
+
+    @property
+    def v_over(self) -> float:
+        """How far the true speed went above v_max (0 when it never did)."""
+        return max(0.0, self.v_peak - self.v_max)
 
     def indicator(self) -> float | None:
         """R or G (the first indicator of the run's kind), None when undefined."""
@@ -320,7 +334,8 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
         end_reason=end_reason, sim_time_s=float(truth_series.t[-1] - t_start),
         wall_time_s=0.0, crossing=_stop_line_crossing(lifecycle),
         revisions=sorted({doc.revision for _t, doc in received_spat}), tracker_modes=modes,
-        tracker_errors=errors)
+        tracker_errors=errors, envelope=tracker.controller.envelope_counts,
+        v_max=float(tv['v_max']), speed_margin=float(tv['speed_margin']))
     if evaluate:
         try:
             result.report = evaluate_run(to_run_data(result), EvalOptions())

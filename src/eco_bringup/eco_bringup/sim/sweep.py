@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from eco_control_pkg.envelope import COUNT_KEYS
 from eval_recorder.metrics import CONDITION_STD_FACTOR, DIRECTION
 from eval_recorder.report import format_value
 
@@ -32,7 +33,8 @@ from eco_bringup.sim import stats
 ROW_COLUMNS = ('job', 'test', 'planner', 'parameter', 'value', 'seed', 'kind', 'R', 'G',
                'ill_conditioned', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'RMSE_v', 'E',
                'T_pass', 'stops', 'plan_p95_5s_m', 'crossing_state', 'crossing_margin_s',
-               'end_reason', 'fallbacks', 'sim_time_s', 'error')
+               'end_reason', 'fallbacks', 'v_peak', 'v_over', *COUNT_KEYS, 'sim_time_s',
+               'error')
 # the columns summarised with mean, std and CI in every cell
 SUMMARISED = ('U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s')
 
@@ -101,7 +103,8 @@ def run_job(job: SweepJob) -> tuple[int, dict]:
                crossing_margin_s=_finite(result.crossing.margin_s), end_reason=result.end_reason,
                sim_time_s=round(result.sim_time_s, 3),
                fallbacks=sum(1 for _t, st in result.planner_status if st['fallback'] == 'true'),
-               error=result.evaluation_error)
+               v_peak=round(result.v_peak, 3), v_over=round(result.v_over, 3),
+               **result.envelope, error=result.evaluation_error)
     rep = result.report
     if rep is not None:
         ind = {i.name: i.value for i in rep.indicators}
@@ -137,32 +140,62 @@ def indicator_name(group: list[dict]) -> str:
     return 'G' if any(r.get('G') is not None for r in group) else 'R'
 
 
+def invalid_reason(row: dict) -> str:
+    """Why a run's figures do not count ('' when they do): a run that crossed the stop
+    line on red did not do what the indicators compare, whatever its utility says."""
+    return 'crossed on red' if row.get('crossing_state') == 'red' else ''
+
+
+def _mean(xs: list) -> float | None:
+    xs = [x for x in xs if x is not None]
+    return float(np.mean(xs)) if xs else None
+
+
+def _max(xs: list) -> float | None:
+    return max((x for x in xs if x is not None), default=None)
+
+
+def envelope_columns(group: list[dict]) -> dict:
+    """What the runs of a cell did besides the indicator: stops per run, the worst
+    overshoot of v_max, the tracker envelope's interventions and dilemma-zone entries."""
+    return {'stops_mean': _mean([r.get('stops') for r in group]),
+            'stops_max': _max([r.get('stops') for r in group]),
+            'v_over_max': _max([r.get('v_over') for r in group]),
+            'governor_steps_mean': _mean([r.get('governor_steps') for r in group]),
+            'guard_steps_mean': _mean([r.get('guard_steps') for r in group]),
+            'dilemma_entries': sum(r.get('dilemma_entries') or 0 for r in group)}
+
+
 def aggregate(rows: list[dict], parameter: str) -> list[dict]:
     """One cell per (test, planner, value): mean, std, 95 % CI of the indicator and of
-    U(J), U(J^B), U(J*), RMSE over the seeds; the verdict against 1; conditioning."""
+    U(J), U(J^B), U(J*), RMSE over the valid runs; the verdict against 1; conditioning;
+    the invalid runs counted, and the envelope columns over all runs."""
     cells: dict[tuple, list[dict]] = {}
     for row in rows:
         cells.setdefault(_cell_key(row), []).append(row)
     out = []
-    for (test, planner, _), group in cells.items():
-        name = indicator_name(group)
+    for (test, planner, _), every in cells.items():
+        group = [r for r in every if not invalid_reason(r)]
+        name = indicator_name(every)
         xs = [r[name] for r in group if r[name] is not None]
         summary = stats.summarize(xs)
         levels = np.percentile(xs, [5, 50, 95]) if xs else [None] * 3
         pct = {k: None if v is None else float(v)
                for k, v in zip(('p5', 'p50', 'p95'), levels, strict=True)}
         cell = {'test': test, 'planner': planner, 'parameter': parameter,
-                'value': group[0]['value'], 'indicator': name, 'n': len(group),
-                'n_defined': len(xs), **summary.columns('ind'), **pct,
+                'value': every[0]['value'], 'indicator': name, 'n': len(every),
+                'n_defined': len(xs), 'invalid': len(every) - len(group),
+                **summary.columns('ind'), **pct,
                 'verdict': stats.verdict(summary, 1.0)}
         for col in SUMMARISED:
             cell.update(stats.summarize([r[col] for r in group]).columns(col))
         cell['conditioning'] = cell_conditioning(group)
-        cell['on_green'] = sum(1 for r in group if r['crossing_state'] == 'green')
-        cell['min_margin_s'] = min((r['crossing_margin_s'] for r in group
+        cell['on_green'] = sum(1 for r in every if r['crossing_state'] == 'green')
+        cell['min_margin_s'] = min((r['crossing_margin_s'] for r in every
                                     if r['crossing_margin_s'] is not None), default=None)
-        cell['plan_p95_5s_m_max'] = max((r['plan_p95_5s_m'] for r in group
+        cell['plan_p95_5s_m_max'] = max((r['plan_p95_5s_m'] for r in every
                                          if r.get('plan_p95_5s_m') is not None), default=None)
+        cell.update(envelope_columns(every))
         out.append(cell)
     return out
 
@@ -195,7 +228,7 @@ def differences(rows: list[dict]) -> list[dict]:
         group = [r for r in rows if (r.get('test') or '', _key(r['value'])) == (test, value)]
         name = names[(test, value)] = indicator_name(group)
         for r in group:
-            planners[r['planner']][r['seed']] = r[name]
+            planners[r['planner']][r['seed']] = None if invalid_reason(r) else r[name]
     out = []
     for (test, value), planners in by_cell.items():
         order = list(planners)
@@ -220,7 +253,9 @@ def cell_table(cells: list[dict]) -> str:
     values = not tests or any(c['value'] is not None for c in cells)
     head = (['test'] if tests else []) + ['planner'] + ([param] if values else []) + [
         'n', 'R/G: mean ± std [95 % CI]', 'vs 1', 'U(J)', 'U(J^B)',
-        'U(J*)', 'RMSE (m)', 'on green', 'min margin (s)', 'conditioning']
+        'U(J*)', 'RMSE (m)', 'on green', 'min margin (s)', 'stops: mean (max)',
+        'v over v_max: max (m/s)', 'governor / guard steps: mean', 'dilemma',
+        'conditioning']
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '|'.join(['---'] * len(head)) + '|']
     for c in cells:
         ind = f"{c['indicator']} = {_interval(c, 'ind')}"
@@ -230,10 +265,16 @@ def cell_table(cells: list[dict]) -> str:
                                  'below 1' if (c['ind_mean'] or 1) < 1 else 'above 1')
         lines.append('| ' + ' | '.join(([c['test']] if tests else []) + [c['planner']] + (
             [format_value(c['value'])] if values else []) + [
-            f"{c['n_defined']}/{c['n']}", ind, verdict,
+            f"{c['n_defined']}/{c['n']}" + (f" ({c['invalid']} invalid: crossed on red)"
+                                             if c['invalid'] else ''), ind, verdict,
             _interval(c, 'U(J)', 3), _interval(c, 'U(J^B)', 3), _interval(c, 'U(J*)', 3),
             _interval(c, 'RMSE_s', 3), f"{c['on_green']}/{c['n']}",
-            format_value(c['min_margin_s']), c['conditioning'] or 'ok']) + ' |')
+            format_value(c['min_margin_s']),
+            f"{format_value(c['stops_mean'], 2)} ({format_value(c['stops_max'])})",
+            format_value(c['v_over_max'], 3),
+            f"{format_value(c['governor_steps_mean'], 0)} / "
+            f"{format_value(c['guard_steps_mean'], 0)}",
+            str(c['dilemma_entries']), c['conditioning'] or 'ok']) + ' |')
     return '\n'.join(lines) + '\n'
 
 
@@ -302,12 +343,16 @@ def method_text(convention: str = 'bench') -> str:
             '**unresolved** where the interval contains 1. Differences between planners are '
             'paired by seed. "on green": runs that crossed the stop line on green (ground '
             'truth); "min margin": time since the green began, negative = before the red '
-            'ended.')
+            'ended. A run that crossed on red is invalid: counted in n, left out of every '
+            'figure and difference. "stops", "v over v_max" (the true speed above the '
+            "tracker's v_max) and the envelope's interventions (control steps the speed "
+            'governor / the stop-line guard bound the command; dilemma-zone entries) cover '
+            'every run.')
 
 
 def row_table(rows: list[dict]) -> str:
     cols = ('test', 'planner', 'value', 'seed', 'kind', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s',
-            'R', 'G', 'crossing_state', 'error')
+            'R', 'G', 'crossing_state', 'stops', 'v_over', *COUNT_KEYS, 'error')
     lines = ['| ' + ' | '.join(cols) + ' |', '|' + '|'.join(['---'] * len(cols)) + '|']
     for r in rows:
         lines.append('| ' + ' | '.join(format_value(r[c]) for c in cols) + ' |')
