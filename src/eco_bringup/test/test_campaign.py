@@ -175,7 +175,7 @@ def test_metrics_read_the_eval_report_layout():
     report = {'indicators': {'R': {'value': 1.1, 'reason': ''},
                              'G': {'value': None, 'reason': 'undefined'}},
               'utility': {'executed': -41.7, 'benchmark': -49.2, 'stitched_plan': -44.1},
-              'tracking': {'rmse_s': 0.035}}
+              'tracking': {'rmse_s': 0.035}, 'executed': {'stops': 2}}
     assert metrics(report) == {'U(J)': -41.7, 'U(J^B)': -49.2, 'U(J*)': -44.1,
-                               'RMSE': 0.035, 'R': 1.1, 'G': None}
+                               'RMSE': 0.035, 'stops': 2.0, 'R': 1.1, 'G': None}
     assert metrics({})['U(J)'] is None

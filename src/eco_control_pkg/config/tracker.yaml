@@ -71,6 +71,28 @@ eco_tracker_node:
     comfort_brake_decel: 3.0
     # predicted stop beyond the line by more than this on red is an ERROR (m); [0.0, 10.0]
     overshoot_tolerance_m: 0.5
+    # speed limit the speed governor holds (m/s; eco-run gives the planner's effective v_max);
+    #   [0.5, 70.0]
+    v_max: 11.0
+    # allowance above v_max a run is judged against (m/s); [0.0, 5.0]
+    speed_margin: 0.5
+    # the governor approaches v_max no faster than over this time (s): the actuator response the
+    #   delay model does not know; [0.1, 10.0]
+    governor_time_s: 1.5
+    # stop-line guard: the braking envelope kept before the line while a red would meet the vehicle
+    #   (m/s²); [0.5, 8.0]
+    guard_decel: 2.5
+    # stop-line guard: strongest braking it commands; needing more is the dilemma zone (m/s²);
+    #   [0.5, 8.0]
+    guard_max_decel: 4.0
+    # stop-line guard: stop this far before the line (m); [0.0, 10.0]
+    guard_margin_m: 1.0
+    # stop-line guard: the actuator response time (dead time + lag) over which the vehicle keeps
+    #   its measured acceleration (s); [0.0, 5.0]
+    guard_delay_s: 0.3
+    # stop-line guard: the time envelope asks the vehicle to reach the line this long after the
+    #   red's end (s); [0.0, 5.0]
+    guard_green_margin_s: 0.0
     # SPaT signal group of the approach (0: the first); [0, 255]; read-only
     signal_group_id: 0
     # a /spat document larger than this (bytes, UTF-8) is rejected before parsing; [1024,

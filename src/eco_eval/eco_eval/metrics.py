@@ -46,11 +46,15 @@ class EvalConfig:
     s_end: float = 190.0
     stop_speed: float = 0.1   # below this the vehicle counts as stopped (m/s)
     go_speed: float = 0.5     # above this it is moving again (hysteresis against noise)
+    # the speed is averaged over this window before stops are counted: a measured speed
+    # carries sensor noise (0.15 m/s std on the heaviest ladder step), which crosses both
+    # thresholds while the vehicle creeps or waits, and one real stop read as several
+    stop_window_s: float = 1.0
 
     def as_dict(self) -> dict:
         return {'weights': self.weights.as_dict(), 'fuel_coefficients': self.fuel.as_dict(),
                 'window_s': [self.s_start, self.s_end], 'stop_speed': self.stop_speed,
-                'go_speed': self.go_speed}
+                'go_speed': self.go_speed, 'stop_window_s': self.stop_window_s}
 
 
 @dataclass(frozen=True)
@@ -154,7 +158,16 @@ def cut_by_distance(traj: Trajectory, s_from: float, s_to: float) -> tuple[Traje
     return traj.window(t_a, t_b), complete
 
 
-def count_stops(v: np.ndarray, stop_speed: float, go_speed: float) -> int:
+def count_stops(v: np.ndarray, stop_speed: float, go_speed: float,
+                smooth_samples: int = 1) -> int:
+    """Stops in a speed series: below stop_speed after moving, moving again above go_speed,
+    on the speed averaged over `smooth_samples` (a centred moving average)."""
+    v = np.asarray(v, dtype=float)
+    if smooth_samples > 1 and len(v) > smooth_samples:
+        kernel = np.ones(smooth_samples) / smooth_samples
+        pad = smooth_samples // 2
+        v = np.convolve(np.pad(v, (pad, smooth_samples - 1 - pad), mode='edge'), kernel,
+                        mode='valid')
     stops = 0
     moving = bool(len(v)) and v[0] > stop_speed
     for speed in v:
@@ -178,7 +191,16 @@ def trajectory_metrics(traj: Trajectory, cfg: EvalConfig) -> TrajectoryMetrics:
     energy = cfg.fuel.energy(part.t, part.v, part.a)
     return TrajectoryMetrics(float(part.t[0]), part.end_time, t_pass, energy,
                              cfg.weights.utility(t_pass, energy),
-                             count_stops(part.v, cfg.stop_speed, cfg.go_speed), complete)
+                             count_stops(part.v, cfg.stop_speed, cfg.go_speed,
+                                         _samples_in(part.t, cfg.stop_window_s)), complete)
+
+
+def _samples_in(t: np.ndarray, window_s: float) -> int:
+    """How many samples of the series span window_s (its median step)."""
+    if len(t) < 2 or window_s <= 0:
+        return 1
+    step = float(np.median(np.diff(t)))
+    return max(1, round(window_s / step)) if step > 0 else 1
 
 
 def stitched_plan(plans: list[Trajectory], cfg: EvalConfig) -> StitchedMetrics:

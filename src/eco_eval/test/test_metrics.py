@@ -116,3 +116,16 @@ def test_trajectory_outside_window_is_an_error():
 
 def test_count_stops_hysteresis():
     assert M.count_stops(np.array([5, 0.05, 0.3, 0.05, 0.6, 0.0]), 0.1, 0.5) == 2
+
+
+def test_sensor_noise_at_a_standstill_is_not_counted_as_stops():
+    # 50 Hz: 10 s at 8 m/s, 20 s stopped at the line, 10 s away again; a wheel-speed
+    # estimate with 0.15 m/s noise (the heaviest ladder step) crosses 0.1 and 0.5 m/s many
+    # times while the vehicle stands, and reads as several stops without the averaging
+    rng = np.random.default_rng(4)
+    v = np.concatenate([np.full(500, 8.0), np.linspace(8, 0, 200), np.zeros(1000),
+                        np.linspace(0, 8, 200), np.full(500, 8.0)])
+    noisy = v + rng.normal(0.0, 0.15, len(v))
+    assert M.count_stops(noisy, 0.1, 0.5) >= 3
+    assert M.count_stops(noisy, 0.1, 0.5, smooth_samples=50) == 1
+    assert M.count_stops(v, 0.1, 0.5, smooth_samples=50) == 1
