@@ -15,6 +15,8 @@ import signal
 import subprocess
 import sys
 
+import eco_shm
+
 HOW_TO_RUN = ('network namespaces need root (or CAP_SYS_ADMIN): run the suite as root, '
               "e.g. 'sudo make test', or in a container started with --cap-add SYS_ADMIN")
 
@@ -73,6 +75,7 @@ class IsolatedNetwork:
         self.netns = f'/proc/{self._holder.pid}/ns/net'
         self.domain_id = fresh_domain_id()
         self._procs: list[subprocess.Popen] = []
+        self._shm_before = eco_shm.fast_dds_files()  # what close() must leave alone
 
     def command(self, argv: list[str]) -> list[str]:
         return ['nsenter', f'--net={self.netns}', '--', *argv]
@@ -108,11 +111,14 @@ class IsolatedNetwork:
         from eco_common.process_stop import KILL_WAIT_S, stop_group
         return stop_group(proc, ((sig, timeout), (signal.SIGKILL, KILL_WAIT_S)))
 
-    def close(self):
+    def close(self) -> list[str]:
+        """Stop every process, then remove the Fast DDS shared-memory files they left
+        (eco_shm: new since __init__, used by nothing alive); the names removed."""
         for proc in reversed(self._procs):
             self.stop(proc, signal.SIGTERM, timeout=5.0)
         self._holder.kill()
         self._holder.wait(5)
+        return eco_shm.remove_left_behind(self._shm_before)
 
 
 def vcan_required() -> bool:

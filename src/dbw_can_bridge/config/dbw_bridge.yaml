@@ -38,3 +38,7 @@ dbw_bridge:
     rx_rt_priority: 11
     # /dbw/enable waits at most this long for the ECU, s; [0.1, 10.0]
     enable_timeout_s: 1.0
+    # shared key file of authenticated commands (eco_dbw MAC, the ECU's and the tracker's
+    #   auth_key_file): /dbw/enable signs its SYSTEM_CMD and only authentic SYSTEM_CMD frames set
+    #   the counter it continues; '': off; read-only
+    auth_key_file: ''

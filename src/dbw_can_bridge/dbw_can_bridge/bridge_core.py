@@ -13,7 +13,14 @@ from dataclasses import dataclass, field
 import can
 from eco_common.trajectory import OdomSample
 
-from dbw_can_bridge.codec import CounterCheck, DbwCodec, Decoded, Rejected, RejectReason
+from dbw_can_bridge.codec import (
+    CounterCheck,
+    DbwCodec,
+    Decoded,
+    Rejected,
+    RejectReason,
+    load_auth_key,
+)
 from dbw_can_bridge.profile_api import STATUS_COUNT_KEYS, EcuStatus
 from dbw_can_bridge.profiles import load_profile
 from dbw_can_bridge.protocol import EcuState
@@ -210,7 +217,8 @@ def make_bridge_core(values, profile=None) -> BridgeCore:
     lockstep simulator build it here). A report timeout of 0 means five of the profile's
     report periods."""
     profile = profile if profile is not None else load_profile(values['dbw_profile'])
-    return BridgeCore(profile.codec(), values['distance_offset_m'],
+    key = load_auth_key(values['auth_key_file']) if values['auth_key_file'] else None
+    return BridgeCore(profile.codec(key), values['distance_offset_m'],
                       values['vehicle_state_timeout_s'] or profile.motion_timeout_s(),
                       values['system_report_timeout_s'] or profile.status_timeout_s(),
                       profile=profile, start_s=values['start_position_m'])

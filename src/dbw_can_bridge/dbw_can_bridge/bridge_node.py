@@ -27,7 +27,7 @@ from rclpy.node import Node
 from std_srvs.srv import SetBool
 
 from dbw_can_bridge.bridge_core import LEVEL_ERROR, LEVEL_OK, LEVEL_WARN, make_bridge_core
-from dbw_can_bridge.codec import EncodeError
+from dbw_can_bridge.codec import AuthKeyError, EncodeError
 from dbw_can_bridge.profiles import DEFAULT_PROFILE, UnknownProfileError, load_profile
 from dbw_can_bridge.protocol import SYSTEM_CMD_PERIOD_S, EcuState, Reason, Request
 from dbw_can_bridge.transport import (
@@ -68,6 +68,10 @@ PARAMS = (
               'the inherited scheduling; 0: inherit', min=0, max=49, read_only=True),
     ParamSpec('enable_timeout_s', 1.0, '/dbw/enable waits at most this long for the ECU, s',
               min=0.1, max=10.0),
+    ParamSpec('auth_key_file', '', "shared key file of authenticated commands (eco_dbw MAC, "
+              "the ECU's and the tracker's auth_key_file): /dbw/enable signs its SYSTEM_CMD "
+              "and only authentic SYSTEM_CMD frames set the counter it continues; '': off",
+              read_only=True),
 )
 
 _LEVELS = {LEVEL_OK: DiagnosticStatus.OK, LEVEL_WARN: DiagnosticStatus.WARN,
@@ -230,10 +234,8 @@ class DbwBridgeNode(Node):
             return False, (f'refused: DBW profile {self.profile.name} has no system request '
                            'frame; the tracker enables it through its command frames '
                            '(auto_enable)')
-        with self._lock:
-            blocker = self.core.interpreter.enable_blocker()
-        if enable and blocker:
-            return False, f'refused: {blocker}'
+        # No early refusal from the reports: they state the command in force (0 until
+        # enabled), not the last one asked; the ECU's ENABLE_REJECTED names its rule.
         request = Request.ENABLE if enable else Request.DISABLE
         while True:
             sent_at = self._now()
@@ -287,6 +289,9 @@ def _make_node():
     except (TransportError, UnknownProfileError) as err:
         from eco_common.params import ParameterError
         raise ParameterError(str(err)) from err
+    except AuthKeyError as err:
+        from eco_common.params import ParameterError
+        raise ParameterError(f'invalid parameters: auth_key_file: {err}') from err
 
 
 def main(args=None) -> int:

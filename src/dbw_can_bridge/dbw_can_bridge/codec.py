@@ -25,6 +25,8 @@ from __future__ import annotations
 import hashlib
 import hmac
 import math
+import os
+import secrets
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import Enum
@@ -66,6 +68,22 @@ def load_auth_key(path: str | Path) -> bytes:
         raise AuthKeyError(f'authentication key file {path}: {len(key)} bytes, need at '
                            f'least {MIN_KEY_BYTES} (e.g. 32 hex digits)')
     return key
+
+
+def create_auth_key_file(path: str | Path, nbytes: int = 32) -> Path:
+    """Write a fresh random key (hex text, as `load_auth_key` reads it) to a new file.
+
+    The file is created with mode 0600 in the same call that creates it (O_CREAT|O_EXCL), so
+    it is never readable by others, not even between creation and a chmod; an existing file
+    is never overwritten (FileExistsError), so a key cannot be swapped under a running peer.
+    """
+    if nbytes < MIN_KEY_BYTES:
+        raise ValueError(f'an authentication key needs at least {MIN_KEY_BYTES} bytes')
+    path = Path(path)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, 'w') as out:
+        out.write(secrets.token_hex(nbytes) + '\n')
+    return path
 
 
 class EncodeError(ValueError):
@@ -438,6 +456,15 @@ class DbwCodec:
         digest = hmac.new(self.auth_key, body, hashlib.sha256).digest()
         return int.from_bytes(digest[:8], 'little') & ((1 << length) - 1)
 
+    def mac_valid(self, frame_id: int, data: bytes) -> bool:
+        """The frame's MAC is the one our key gives (the authentication check of `decode`;
+        the attack tests replace it to show what a receiver that ignores the MAC lets in)."""
+        frame = self._by_id[frame_id]
+        start, length = frame.mac
+        carried = (int.from_bytes(data[:7], 'little') >> start) & ((1 << length) - 1)
+        return hmac.compare_digest(carried.to_bytes(4, 'little'),
+                                   self._mac(frame, data).to_bytes(4, 'little'))
+
     def encode(self, frame_name: str, signals: Mapping, counter: int | None = 0,
                timestamp: float = 0.0) -> can.Message:
         """A complete frame with COUNTER (and FRESHNESS_HI), MAC and CRC. Unset signals are 0.
@@ -514,12 +541,9 @@ class DbwCodec:
             if stray:
                 return Rejected(frame_id, RejectReason.DECODE_ERROR,
                                 f'{name}: undefined bits set in byte {stray[0]}', name)
-        if frame.mac is not None and self.auth_key is not None:
-            start, length = frame.mac
-            carried = (int.from_bytes(data[:7], 'little') >> start) & ((1 << length) - 1)
-            if not hmac.compare_digest(carried.to_bytes(4, 'little'),
-                                       self._mac(frame, data).to_bytes(4, 'little')):
-                return Rejected(frame_id, RejectReason.BAD_MAC, f'{name}: MAC mismatch', name)
+        if frame.mac is not None and self.auth_key is not None \
+                and not self.mac_valid(frame_id, data):
+            return Rejected(frame_id, RejectReason.BAD_MAC, f'{name}: MAC mismatch', name)
         try:
             values = frame.layout.unpack(data) if frame.layout is not None else \
                 frame.message.decode(data, decode_choices=False, scaling=True)

@@ -538,6 +538,16 @@ class EcuCore:
     def brake_command(self) -> CommandSample:
         return CommandSample(self._brake.t, self._brake.value, self._brake.enable)
 
+    def applied_command(self, actuator: str) -> float:
+        """The 'throttle' (%) or 'brake' (m/s²) request the ECU applies by wire now, which
+        is what every report states as the command: the accepted command while ACTIVE
+        (throttle 0 while the brake wins a conflict), the safe stop's own brake once
+        disengaged, 0 when the driver has the vehicle. Never what was last asked: after a
+        FAULT an injected 80 % is not in force, and a report saying so would lie."""
+        if self.held or self.drive_mode is DriveMode.DRIVER:
+            return 0.0
+        return self.throttle_request if actuator == 'throttle' else self.brake_request
+
     @property
     def vehicle_state(self) -> VehicleState:
         return self.vehicle.state

@@ -240,9 +240,7 @@ def main(args=None) -> int:
     finally:
         print(sim.status_line(), flush=True)
         bus.shutdown()
-        if safe_output.dropped():
-            sys.__stderr__.write(f'[dbw_ecu_sim] {safe_output.dropped()} log writes were '
-                                 'dropped (disk full or output gone)\n')
+        safe_output.report_dropped('dbw_ecu_sim')
     return 0
 
 

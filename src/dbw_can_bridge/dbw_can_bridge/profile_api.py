@@ -121,10 +121,6 @@ class ReportInterpreter(ABC):
         """The frame is the speed report and says the speed is invalid."""
         return False
 
-    def enable_blocker(self) -> str:
-        """Why an enable would be refused now, from the reports ('' if none known)."""
-        return ''
-
 
 class EcuPort(ABC):
     """The ECU simulator's CAN side: frames in, `EcuCore` actions; state out, frames."""

@@ -44,12 +44,14 @@ def check_mcap(path: Path, required_topics: tuple[str, ...] = ()) -> BagInfo:
     else:
         if summary.profile != 'ros2':
             info.problems.append(f'profile is {summary.profile!r}, not ros2')
+        # a torn file's counts are those of its readable chunks (what a recovery keeps),
+        # not 0: after a full disk eco-run said "0 messages" of a bag holding hundreds
+        info.messages = summary.message_count
+        info.topics = dict(summary.topic_counts)
         if not summary.complete:
             info.problems.append('no summary section: the file was not finalised '
                                  '(the recorder did not close it)')
             return info
-        info.messages = summary.message_count
-        info.topics = dict(summary.topic_counts)
     for topic in required_topics:
         if not info.topics.get(topic):
             info.problems.append(f'no messages on {topic}')

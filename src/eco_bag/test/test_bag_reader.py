@@ -163,7 +163,9 @@ def test_summary_completeness_offers_and_bag_check_on_complete_and_torn_files(tm
     assert not partial.complete and partial.reason
     assert 0 < partial.topic_counts['/spat'] < 300
     assert channel_offers(torn)['/spat'] == [OFFER]  # channels read record by record
-    assert 'not finalised' in check_mcap(torn).problems[0]
+    torn_check = check_mcap(torn)
+    assert 'not finalised' in torn_check.problems[0]
+    assert torn_check.messages == partial.message_count > 0  # its readable chunks, not 0
     assert find_bag(torn_dir) == torn
     assert check_mcap(tmp_path / 'missing.mcap').problems == ['missing']
     with pytest.raises(RunLoadError, match='truncated MCAP'):

@@ -120,8 +120,10 @@ class Vehicle:
                             'point in eco_bench.dbw_profiles): eco_dbw (the bench), pacmod3 '
                             '(AutonomouStuff PACMod 3); the tracker, the bridge and the ECU '
                             'sim all speak it')
-    auth_key_file: str = spec('', doc='key shared by the tracker and the ECU for '
-                              'authenticated commands (eco_dbw MAC); empty = off')
+    auth_key_file: str = spec('', doc='key file shared by the tracker, the bridge and the '
+                              'ECU for authenticated commands (eco_dbw MAC); set: '
+                              'authentication on with this key; empty: off, or a fresh '
+                              'per-run key with can.authentication')
 
 
 @dataclass(frozen=True)
@@ -145,6 +147,13 @@ class Can:
     interface: str = spec('', doc='CAN interface; empty = auto (vcan0 if present, else '
                           'UDP multicast)', choices=CAN_INTERFACES)
     channel: str = spec('', doc='CAN channel; empty = the interface default')
+    authentication: bool = spec(False, doc='authenticated commands (eco_dbw MAC): eco-run '
+                                'writes a fresh per-run key, mode 0600, to <run_dir>/'
+                                'can_auth.key (or uses vehicle.auth_key_file) and gives its '
+                                'path to the ECU sim, the tracker and the bridge. Off by '
+                                'default: a real ECU must hold the same key, and without it '
+                                'an attacker who continues the counter after the tracker '
+                                'falls silent drives the car (docs/packages/dbw_can_bridge.md)')
 
 
 @dataclass(frozen=True)
@@ -245,20 +254,28 @@ def _semantic_problems(card: Card) -> list[str]:
                         'which the red begins (> 0)')
     if card.can.channel and not card.can.interface:
         problems.append('can.channel: a channel needs can.interface as well')
-    problems.extend(_profile_problems(card.vehicle))
+    problems.extend(_profile_problems(card.vehicle, authenticated(card)))
     for table in ('params', 'plugin_params'):
         if 'planner' in getattr(card.planner, table):
             problems.append(f'planner.{table}.planner: choose the plugin with planner.plugin')
     return problems
 
 
-def _profile_problems(vehicle: Vehicle) -> list[str]:
-    from dbw_can_bridge.profiles import available_profiles
+def authenticated(card: Card) -> bool:
+    """Commands carry a MAC: can.authentication, or a key file given on the card."""
+    return card.can.authentication or bool(card.vehicle.auth_key_file)
+
+
+def _profile_problems(vehicle: Vehicle, authentication: bool) -> list[str]:
+    from dbw_can_bridge.profiles import available_profiles, load_profile
     known = sorted(available_profiles())
     problems = []
     if vehicle.dbw_profile not in known:
         problems.append(f'vehicle.dbw_profile: unknown DBW profile {vehicle.dbw_profile!r}; '
                         f'available DBW profiles: {", ".join(known) or "(none)"}')
+    elif authentication and not load_profile(vehicle.dbw_profile).supports_auth:
+        problems.append(f'can.authentication: DBW profile {vehicle.dbw_profile!r} has no '
+                        'authenticated commands (no MAC in its frames)')
     if vehicle.auth_key_file and not os.path.isfile(vehicle.auth_key_file):
         problems.append(f'vehicle.auth_key_file: {vehicle.auth_key_file}: no such file')
     return problems
@@ -350,8 +367,11 @@ def resolve(card: Card, env=None, now=None) -> Card:
         out_dir / f'{utc_stamp(now)}-{card.name}'
     return dataclasses.replace(
         card,
-        can=Can(interface=transport.interface, channel=transport.channel),
-        output=Output(dir=str(out_dir.resolve()), run_dir=str(run_dir.resolve())))
+        # replace, not a new Can/Output: every other field of the section is kept
+        can=dataclasses.replace(card.can, interface=transport.interface,
+                                channel=transport.channel),
+        output=dataclasses.replace(card.output, dir=str(out_dir.resolve()),
+                                   run_dir=str(run_dir.resolve())))
 
 
 def dump_card(card: Card, path: Path) -> None:

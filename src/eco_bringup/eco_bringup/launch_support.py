@@ -85,11 +85,13 @@ class LaunchRun:
     finished: bool = False
     t_start: float = field(default_factory=time.monotonic)
     _logs: dict = field(default_factory=dict)
-    _partial: str = ''
+    _events: object = None  # monitor.EventReader: the monitor's events and verdict
     _last_progress: float = 0.0
 
     def __post_init__(self):
+        from eco_bringup.monitor import EventReader
         self.procs = {s.name: _Proc(s) for s in self.specs}
+        self._events = EventReader()
 
     @classmethod
     def create(cls, card_path: str, overrides: list[str], run_dir: str) -> LaunchRun:
@@ -104,20 +106,20 @@ class LaunchRun:
                                               buffering=0)
         try:
             handle.write(data)
-        except OSError:
-            pass  # a full disk: the process itself goes on (its output is dropped)
+        except OSError as err:
+            from eco_common.safe_output import droppable
+            if not droppable(err):
+                raise
+            # a full disk: the process itself goes on (its output is dropped)
 
     def on_output(self, name: str, data: bytes):
-        """Process output: into its log; the monitor's events drive the run."""
+        """Process output: into its log; the monitor's events (from launch's pipe, which
+        needs no disk) drive the run and carry its verdict."""
         self.log(name, data)
         if name != MONITOR:
             return None
-        from eco_bringup.monitor import parse_event
-        text = self._partial + data.decode(errors='replace')
-        lines = text.split('\n')
-        self._partial = lines.pop()
         actions = []
-        for event in filter(None, map(parse_event, lines)):
+        for event in self._events.feed(data):
             actions.extend(self.on_event(event))
         return actions or None
 
@@ -191,9 +193,9 @@ class LaunchRun:
     def finish(self) -> int:
         """Bag, eco-eval and eco-run.json as eco-run does them; the exit code."""
         from eco_bringup.outcome import Exit
-        from eco_bringup.run_cli import RunResult, finish_run, outcome_from, read_monitor_result
+        from eco_bringup.run_cli import RunResult, finish_run, outcome_from, verdict_text
         self.finished = True
-        monitor = read_monitor_result(self.run_dir)
+        monitor = self._events.verdict or {}
         outcome = outcome_from(monitor, self.crash, False, self.procs[MONITOR].returncode)
         result = RunResult(outcome, self.run_dir)
         result.apply_monitor(monitor)
@@ -204,8 +206,8 @@ class LaunchRun:
         outcome = finish_run(self.card, self.run_dir, result, say=self.say)
         for note in result.notes:
             self.say(f'  note: {note}')
-        verdict = 'PASS' if outcome.passed else f'FAIL ({outcome.code.name})'
-        self.say(f'eco_test: {verdict}: {outcome.cause.splitlines()[0]}\n'
+        self.say(f'eco_test: {verdict_text(outcome, result.drive)}: '
+                 f'{outcome.cause.splitlines()[0]}\n'
                  f'  run directory: {self.run_dir}')
         for handle in self._logs.values():
             handle.close()

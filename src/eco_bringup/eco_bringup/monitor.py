@@ -10,9 +10,12 @@ event lines on stdout, `ECO_MONITOR {json}`:
   progress  twice a second: stage, position, speed, signal, plan, ECU state
   ending    a fault or crash: waiting for the vehicle to stand still (at most 10 s), so
             the bag shows the safe stop
-  end       the outcome; also written to <run_dir>/monitor.json; the exit code is its Exit
-The runner starts and stops the processes. It reports a crash with SIGUSR1 and asks for
-an interrupt with SIGINT/SIGTERM.
+  end       the outcome (the verdict); also written to <run_dir>/monitor.json; the exit
+            code is its Exit
+stdout is a pipe the runner reads (EventReader), not a file: the verdict and the live
+progress must reach the runner when the run directory's disk is full. The runner copies
+the lines into logs/monitor.log as far as the disk takes them. The runner starts and stops
+the processes. It reports a crash with SIGUSR1 and asks for an interrupt with SIGINT/SIGTERM.
 """
 from __future__ import annotations
 
@@ -175,10 +178,26 @@ def parse_event(line: str) -> dict | None:
 
 def emit(event: str, **fields) -> None:
     import json
-    try:
-        print(EVENT_PREFIX + json.dumps({'event': event, **fields}, default=str), flush=True)
-    except OSError:
-        pass  # stdout on a full disk: the outcome still goes to monitor.json or stderr
+    # main() wraps stdout (eco_common.safe_output): a closed pipe drops the line
+    print(EVENT_PREFIX + json.dumps({'event': event, **fields}, default=str), flush=True)
+
+
+class EventReader:
+    """The monitor's events from chunks of its stdout as they arrive; keeps the verdict."""
+
+    def __init__(self):
+        self._partial = ''
+        self.verdict: dict | None = None   # the 'end' event's fields: what monitor.json holds
+
+    def feed(self, data: bytes) -> list[dict]:
+        text = self._partial + data.decode(errors='replace')
+        lines = text.split('\n')
+        self._partial = lines.pop()
+        events = [e for e in map(parse_event, lines) if e is not None]
+        for event in events:
+            if event['event'] == 'end':
+                self.verdict = {k: v for k, v in event.items() if k != 'event'}
+        return events
 
 
 def not_ready(monitor: RunMonitor, specs) -> list[str]:
@@ -363,18 +382,21 @@ class Judge:
 
 
 def write_result(run_dir, result: dict) -> None:
-    """monitor.json, atomically; on stderr when the disk refuses it."""
+    """monitor.json, atomically: the record of the verdict on disk. When the disk refuses
+    it, a line on stderr (dropped too if that is the same disk); the runner has the
+    verdict anyway, from the 'end' event on the pipe."""
     import json
     import sys
     from pathlib import Path
 
-    from eco_common.files import atomic_write_text
+    from eco_common.files import atomic_write_text, describe_os_error
     text = json.dumps(result, indent=2, default=str)
     try:
         atomic_write_text(Path(run_dir) / MONITOR_FILE, text)
     except OSError as err:
-        print(f'eco-monitor: cannot write {MONITOR_FILE} ({err.strerror}); result:\n{text}',
-              file=sys.stderr)
+        print(f'eco-monitor: cannot write {MONITOR_FILE}: '
+              f'{describe_os_error(err, "in the run directory")}; the verdict is the end '
+              'event on stdout', file=sys.stderr, flush=True)
 
 
 def main(args=None) -> int:
@@ -392,7 +414,9 @@ def main(args=None) -> int:
 
     from eco_bringup.card import CardError, load_card
     from eco_bringup.nodeset import node_set
+    from eco_common import safe_output
 
+    safe_output.install()  # a full disk or a gone runner drops a line, never the verdict
     parser = argparse.ArgumentParser(prog='eco-monitor', description=__doc__.split('\n')[0])
     parser.add_argument('--run-dir', required=True,
                         help='run directory holding the resolved card.yaml')
@@ -405,12 +429,17 @@ def main(args=None) -> int:
         print(f'eco-monitor: {err}', file=sys.stderr)
         return int(Exit.BAD_CARD)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    # SIGINT/SIGTERM: end now (interrupted); later ones are ignored. SIGUSR1: a crash.
+    # SIGUSR1: a crash, reported by the runner. Caught from here on, before rclpy starts
+    # and before the guard (test_monitor_startup relies on that order): a crash reported
+    # during a slow start-up (a loaded host) ended the monitor by SIGUSR1's default action,
+    # with no verdict and no monitor.json.
+    crash_reported = []
+    signal.signal(signal.SIGUSR1, lambda *_: crash_reported.append(True))
+    # SIGINT/SIGTERM: end now (interrupted); later ones are ignored.
     guard = ShutdownGuard('eco-monitor', deadline_s=5.0, raise_first=False).install()
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     monitor = RunMonitor(Lifecycle.from_card(card, time.time()))  # ROS time is wall time
     judge = Judge(card, run_dir, specs, monitor)
-    signal.signal(signal.SIGUSR1, lambda *_: judge.report_crash())
     executor = SingleThreadedExecutor()
     executor.add_node(monitor)
     try:
@@ -418,6 +447,8 @@ def main(args=None) -> int:
             executor.spin_once(timeout_sec=0.02)
             if guard.requested:
                 judge.interrupt()
+            if crash_reported:
+                judge.report_crash()
             if judge.step():
                 break
     finally:
@@ -429,6 +460,7 @@ def main(args=None) -> int:
         monitor.destroy_node()
         rclpy.try_shutdown()
         guard.done()
+        safe_output.report_dropped('eco-monitor')
     return int(result['exit_code'])
 
 

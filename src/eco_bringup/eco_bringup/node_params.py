@@ -20,7 +20,7 @@ from pathlib import Path
 
 import yaml
 
-from eco_bringup.card import Card
+from eco_bringup.card import Card, authenticated
 from eco_bringup.schema import CardError
 
 # node key -> (package, default config file, executable)
@@ -48,6 +48,7 @@ VEHICLE_DEFAULTS = NodeDefaults('dbw_can_bridge', 'vehicle_default.yaml', '')
 # The reference bound of an actuated red extension (MUTCD): max_end must bound the extension.
 REFERENCE_MAX_EXTENSION_S = 6.0
 ALL_PARAMS_FILE = 'all.yaml'
+RUN_KEY_FILE = 'can_auth.key'  # the per-run key of authenticated commands, in the run dir
 TRIGGER_MODES = {'arrival': 'distance', 'time': 'time', 'none': 'none'}
 
 
@@ -162,19 +163,38 @@ def _planner(card: Card) -> dict:
             'exit_s': card.exit_point}
 
 
-def _dbw(card: Card) -> dict:
-    """What every DBW speaker (tracker, bridge, ECU sim) shares: CAN and the profile."""
-    return {**_can(card), 'dbw_profile': card.vehicle.dbw_profile}
+def auth_key_path(card: Card, run_dir: Path) -> str:
+    """The key file of authenticated commands ('' = off): the card's own key file, else the
+    per-run key in the run directory (`create_run_key` writes it before the nodes start)."""
+    if card.vehicle.auth_key_file:
+        return card.vehicle.auth_key_file
+    return str(Path(run_dir) / RUN_KEY_FILE) if authenticated(card) else ''
 
 
-def _bridge(card: Card) -> dict:
+def create_run_key(card: Card, run_dir: Path) -> Path | None:
+    """Write the fresh per-run key the card asks for (mode 0600, never an existing file);
+    None when the card uses no per-run key. Only the path goes to the nodes, never the key."""
+    if not authenticated(card) or card.vehicle.auth_key_file:
+        return None
+    from dbw_can_bridge.codec import create_auth_key_file
+    return create_auth_key_file(Path(run_dir) / RUN_KEY_FILE)
+
+
+def _dbw(card: Card, run_dir: Path) -> dict:
+    """What every DBW speaker (tracker, bridge, ECU sim) shares: CAN, the profile and the
+    key of authenticated commands (all three send or check commands)."""
+    return {**_can(card), 'dbw_profile': card.vehicle.dbw_profile,
+            'auth_key_file': auth_key_path(card, run_dir)}
+
+
+def _bridge(card: Card, run_dir: Path) -> dict:
     # profiles without a position report (pacmod3) integrate speed from the start point
-    return {**_dbw(card), 'start_position_m': card.vehicle.start_s}
+    return {**_dbw(card, run_dir), 'start_position_m': card.vehicle.start_s}
 
 
-def _tracker(card: Card) -> dict:
-    return {**_dbw(card), 'auth_key_file': card.vehicle.auth_key_file,
-            'entry_speed': card.vehicle.entry_speed, 'stop_line': card.scenario.stop_line}
+def _tracker(card: Card, run_dir: Path) -> dict:
+    return {**_dbw(card, run_dir), 'entry_speed': card.vehicle.entry_speed,
+            'stop_line': card.scenario.stop_line}
 
 
 def _recorder(card: Card, run_dir: Path) -> dict:
@@ -184,14 +204,13 @@ def _recorder(card: Card, run_dir: Path) -> dict:
             'parameters_file': str(run_dir / 'params' / ALL_PARAMS_FILE), **_can(card)}
 
 
-def _ecu(card: Card, vehicle: Mapping) -> dict:
+def _ecu(card: Card, vehicle: Mapping, run_dir: Path) -> dict:
     """dbw_ecu_sim config keys (section.key). The card's lag is *added* to the vehicle's own
     actuator time constants (the sim's throttle_tau_s / brake_tau_s replace them), so a
     card reads the same on any vehicle."""
     d = card.vehicle.disturbance
     out = {
-        **_dbw(card),
-        'auth_key_file': card.vehicle.auth_key_file,
+        **_dbw(card, run_dir),
         'ecu.s0': card.vehicle.start_s,
         'ecu.v0': card.vehicle.entry_speed,
         'disturbances.extra_delay_s': d.actuator_delay_s,
@@ -278,21 +297,24 @@ def node_params(card: Card, run_dir: str | Path | None = None) -> dict[str, dict
     """{node: complete flat parameters} for recorder, bridge, spat, planner, tracker, ecu.
 
     Raises CardError listing every name a free table sets that its node does not declare.
-    `run_dir` (default: the card's output.run_dir) only matters to the recorder.
+    `run_dir` (default: the card's output.run_dir) matters to the recorder and, with
+    can.authentication, to the per-run key's path.
     """
     run_dir = Path(run_dir if run_dir is not None else card.output.run_dir or '.')
     plugin = card.planner.plugin
     vehicle = vehicle_defaults()
     mapped = {
         RECORDER: (_recorder(card, run_dir), [(card.recorder.params, 'recorder.params', '')]),
-        BRIDGE: (_bridge(card), [(card.vehicle.bridge_params, 'vehicle.bridge_params', '')]),
+        BRIDGE: (_bridge(card, run_dir), [(card.vehicle.bridge_params, 'vehicle.bridge_params',
+                                           '')]),
         SPAT: (_spat(card), [(card.scenario.spat_params, 'scenario.spat_params', '')]),
         # plugin_params are the chosen plugin's own, declared as '<plugin>.<name>'
         PLANNER: (_planner(card), [(card.planner.params, 'planner.params', ''),
                                    (card.planner.plugin_params, 'planner.plugin_params',
                                     plugin + '.')]),
-        TRACKER: (_tracker(card), [(card.tracker.params, 'tracker.params', '')]),
-        ECU: (_ecu(card, vehicle), [(card.vehicle.ecu_params, 'vehicle.ecu_params', '')]),
+        TRACKER: (_tracker(card, run_dir), [(card.tracker.params, 'tracker.params', '')]),
+        ECU: (_ecu(card, vehicle, run_dir), [(card.vehicle.ecu_params, 'vehicle.ecu_params',
+                                              '')]),
     }
     problems: list[str] = []
     out = {node: merge_checked(default_params(node), values, tables,

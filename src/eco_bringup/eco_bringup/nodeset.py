@@ -24,6 +24,7 @@ from eco_bringup.node_params import (
     RECORDER,
     SPAT,
     TRACKER,
+    create_run_key,
     nest,
     node_params,
     vehicle_defaults,
@@ -112,6 +113,9 @@ def node_set(card: Card, run_dir: Path, write: bool = True) -> list[ProcessSpec]
     run_dir = Path(run_dir)
     params_dir = run_dir / 'params'
     params = node_params(card, run_dir)
+    if write:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        create_run_key(card, run_dir)  # before any node that reads it starts
     env = child_env(card, run_dir)
     ros_specs = []
     for key, node_name, stop_order in ROS_NODES:

@@ -3,12 +3,14 @@
 Lifecycle: validate and resolve the card and map it onto every node (errors before
 anything is created), check the free space, create the run directory, start the node set
 (recorder first, eco-monitor beside it), start the ECU sim when the monitor says the
-graph is ready, follow the monitor's verdict (t0, red-light check on every odometry
-sample, exit point or time limit; after a fault or a crash it waits for the safe stop),
+graph is ready, follow the monitor's events and verdict on its stdout pipe (t0, red-light
+check on every odometry sample, exit point or time limit; after a fault or a crash it
+waits for the safe stop; a pipe, so a full run directory cannot silence it),
 stop the processes in order (recorder last, so the MCAP is finalised), check the bag
 (recovering it when the recorder died), run eco-eval and print the table. The exit code
-names the cause of failure (see outcome.Exit). `finish_run` is shared with the launch
-file, so both leave the same files.
+names the cause of failure (see outcome.Exit); a disk that filled up during the run gives
+DISK_FULL with the drive's own outcome named beside it. `finish_run` is shared with the
+launch file, so both leave the same files.
 """
 from __future__ import annotations
 
@@ -54,6 +56,8 @@ def network_refusal(interface: str, env, allow_network: bool) -> str | None:
 class RunResult:
     outcome: Outcome
     run_dir: Path
+    # the monitor's verdict on the drive (or the crash), before the bag and report checks
+    drive: Outcome | None = None
     notes: list[str] = field(default_factory=list)
     timings: dict = field(default_factory=dict)
     cpu_s: dict = field(default_factory=dict)
@@ -65,7 +69,7 @@ class RunResult:
     stop_codes: dict = field(default_factory=dict)
 
     def apply_monitor(self, monitor: dict) -> None:
-        """The lifecycle facts the monitor judged (monitor.json)."""
+        """The lifecycle facts the monitor judged (its verdict, what monitor.json holds)."""
         self.t0 = monitor.get('t0')
         self.crossing_time = monitor.get('stop_line_crossing_time')
         self.crossing_state = monitor.get('stop_line_crossing_state') or ''
@@ -93,35 +97,56 @@ class Interrupt:
         return self.guard.requested
 
 
-class EventTail:
-    """The monitor's events, read from its log file as it grows."""
+class MonitorPipe:
+    """The monitor's stdout pipe: its events and verdict for eco-run, a copy for its log.
 
-    def __init__(self, path: Path):
-        self.path = path
-        self._pos = 0
-        self._partial = ''
+    A pipe needs no disk. eco-run used to read the events back from logs/monitor.log; with
+    the run directory's disk full that log stopped growing, the live progress stopped and
+    the verdict never arrived. The copy into logs/monitor.log is dropped as far as the disk
+    refuses it.
+    """
+
+    def __init__(self, proc: subprocess.Popen, log_path: Path):
+        from eco_bringup.monitor import EventReader
+        self.stream = proc.stdout
+        os.set_blocking(self.stream.fileno(), False)
+        self.log_path = log_path
+        self.reader = EventReader()
+        self.closed = False
+
+    @property
+    def verdict(self) -> dict:
+        return self.reader.verdict or {}
 
     def poll(self) -> list[dict]:
-        from eco_bringup.monitor import parse_event
-        try:
-            with open(self.path, 'rb') as fh:
-                fh.seek(self._pos)
-                data = fh.read()
-        except OSError:
+        from eco_bringup.supervisor import append_to_log
+        chunks = []
+        while not self.closed:
+            try:
+                data = os.read(self.stream.fileno(), 65536)
+            except BlockingIOError:
+                break
+            if not data:
+                self.closed = True
+            chunks.append(data)
+        data = b''.join(chunks)
+        if not data:
             return []
-        self._pos += len(data)
-        text = self._partial + data.decode(errors='replace')
-        lines = text.split('\n')
-        self._partial = lines.pop()
-        return [e for e in map(parse_event, lines) if e is not None]
+        append_to_log(self.log_path, data)
+        return self.reader.feed(data)
 
+    def drain(self, timeout_s: float = 2.0) -> list[dict]:
+        """After the monitor ended: what it wrote last (its verdict), up to EOF."""
+        deadline = time.monotonic() + timeout_s
+        events = []
+        while True:
+            events += self.poll()
+            if self.closed or time.monotonic() > deadline:
+                return events
+            time.sleep(0.01)
 
-def read_monitor_result(run_dir: Path) -> dict:
-    from eco_bringup.monitor import MONITOR_FILE
-    try:
-        return json.loads((run_dir / MONITOR_FILE).read_text())
-    except (OSError, ValueError):
-        return {}
+    def close(self) -> None:
+        self.stream.close()
 
 
 def outcome_from(monitor: dict, crash, interrupted: bool, monitor_code: int | None) -> Outcome:
@@ -154,14 +179,15 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
     crash = None
     told_at: float | None = None
     stage = 'starting'
+    events: MonitorPipe | None = None
     try:
         with ProgressLine() as ui:
             first = [s for s in specs if s.start_stage == 0]
             later = [s for s in specs if s.start_stage > 0]
             for spec in first:
-                sup.start(spec)
+                sup.start(spec, pipe_stdout=spec.name == MONITOR)
             monitor = next(c for c in sup.children if c.spec.name == MONITOR)
-            events = EventTail(monitor.log_path)
+            events = MonitorPipe(monitor.proc, monitor.log_path)
             ui.note(f'started {", ".join(s.name for s in first)}; logs in {run_dir / "logs"}')
             while True:
                 time.sleep(0.05)
@@ -208,10 +234,10 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
                     break
                 if now % 1.0 < 0.05:
                     sup.sample_cpu()  # a /proc scan: about once a second is plenty
-            monitor_result = read_monitor_result(run_dir)
-            outcome = outcome_from(monitor_result, crash, interrupt.requested,
-                                   monitor.proc.poll())
-            result.timings.update(monitor_result.get('timings_s') or {})
+            events.drain()
+            verdict = events.verdict
+            outcome = outcome_from(verdict, crash, interrupt.requested, monitor.proc.poll())
+            result.timings.update(verdict.get('timings_s') or {})
             ui.note(('[green]' if outcome.code == Exit.PASS else '[red]') + outcome.cause)
             sup.sample_cpu()
             result.cpu_s = {k: round(v, 2) for k, v in sup.sample_cpu().items()}
@@ -225,8 +251,10 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
         for child in sup.children:  # anything the orderly stop did not reach
             if child.proc.poll() is None:
                 sup.stop_one(child, 2.0)
+        if events is not None:
+            events.close()
     result.outcome = outcome
-    result.apply_monitor(monitor_result)
+    result.apply_monitor(verdict)
     return result
 
 
@@ -262,9 +290,11 @@ def write_summary(result: RunResult, card: Card) -> bool:
     from eco_common.files import atomic_write_text
 
     from eco_bringup.outcome import RUN_SUMMARY
+    drive = result.drive or result.outcome
     summary = {
         'card': card.name, 'exit_code': int(result.outcome.code),
         'outcome': result.outcome.code.name, 'cause': result.outcome.cause,
+        'drive_outcome': drive.code.name, 'drive_cause': drive.cause,
         't0': result.t0, 'stop_line_crossing_time': result.crossing_time,
         'stop_line_crossing_state': result.crossing_state,
         'stop_line_crossing_after_green_onset_s': result.crossing_margin_s,
@@ -330,10 +360,60 @@ def check_bag(run_dir: Path, outcome: Outcome, result: RunResult) -> str:
                 if done.original is not None:
                     result.notes.append(f'{why}; eco-bag recover: {done.describe()}')
         except (RecoverError, OSError) as err:
-            result.notes.append(f'{why}; eco-bag recover failed: {err}')
+            cause = err.__cause__ if isinstance(err, RecoverError) else err
+            later = (f' (the disk is full: free space, then eco-bag recover {run_dir})'
+                     if getattr(cause, 'errno', None) in (errno.ENOSPC, errno.EDQUOT) else '')
+            result.notes.append(f'{why}; eco-bag recover failed: {err}{later}')
     info = check_mcap(bag, REQUIRED_TOPICS if outcome.passed else ())
     result.notes.append(f'{bag.name}: {info.messages} messages on {len(info.topics)} topics')
     return f'{bag.name}: ' + '; '.join(info.problems) if info.problems else ''
+
+
+def recording_failure(run_dir: Path, recorder_code: int | None) -> str | None:
+    """Why the recorder's file failed (its log line from 'recording failed' on), else None.
+
+    The log is on the same disk: when even that line was dropped, a recorder that ended
+    with WRITE_FAILED_EXIT on a disk with less than a second of a run left failed of ENOSPC.
+    """
+    from eval_recorder.recording import WRITE_FAILED_EXIT
+
+    from eco_bringup.supervisor import tail
+    log = tail(run_dir / 'logs' / 'recorder.log', 40)
+    if recorder_code != WRITE_FAILED_EXIT and 'ENOSPC' not in log:
+        return None
+    line = next((line.strip() for line in log.splitlines()
+                 if 'recording failed' in line or 'FAILED' in line), '')
+    if 'recording failed' in line:
+        return line[line.find('recording failed'):]
+    if line:
+        return line
+    try:
+        free = shutil.disk_usage(run_dir).free
+    except OSError:
+        free = None
+    if free is not None and free < RUN_BYTES_PER_S:
+        return (f'ENOSPC: the recorder ended with code {recorder_code} and the run '
+                f'directory\'s disk has {free / 1e3:.0f} kB free (its log line was dropped)')
+    return f'the recorder exited with code {recorder_code}'
+
+
+def disk_full_outcome(failure: str, drive: Outcome, run_dir: Path) -> Outcome:
+    """DISK_FULL, naming the drive's own outcome: the vehicle finished its run and the
+    monitor judged it; what the full disk cost is the record (the bag is incomplete), so
+    the exit code is DISK_FULL whatever the drive gave."""
+    return Outcome(Exit.DISK_FULL, f'the disk filled up during the run; drive outcome '
+                   f'{drive.code.name}: {drive.cause.splitlines()[0] if drive.cause else "-"}'
+                   f'; {failure}' + ('' if 'eco-bag recover' in failure else
+                                     f' (free space, then: eco-bag recover {run_dir})'))
+
+
+def verdict_text(outcome: Outcome, drive: Outcome | None) -> str:
+    """PASS, or FAIL (CODE) with the drive's outcome when the record changed the code."""
+    if outcome.passed:
+        return 'PASS'
+    if drive is not None and drive.code != outcome.code:
+        return f'FAIL ({outcome.code.name}; drive {drive.code.name})'
+    return f'FAIL ({outcome.code.name})'
 
 
 def finish_run(card: Card, run_dir: Path, result: RunResult, run_eval: bool = True,
@@ -343,19 +423,14 @@ def finish_run(card: Card, run_dir: Path, result: RunResult, run_eval: bool = Tr
     The same for eco-run and the launch file, so both leave the same files. Returns the
     final outcome (a pass becomes NO_REPORT when the bag or the report is missing).
     """
-    from eval_recorder.recording import WRITE_FAILED_EXIT
-    outcome = result.outcome
-    recorder_code = result.stop_codes.get('recorder')
-    recorder_log = run_dir / 'logs' / 'recorder.log'
-    from eco_bringup.supervisor import tail
-    if recorder_code == WRITE_FAILED_EXIT or 'ENOSPC' in tail(recorder_log, 40):
-        failure = next((line.strip() for line in tail(recorder_log, 40).splitlines()
-                        if 'recording failed' in line or 'FAILED' in line), '')
-        result.notes.append(f'recorder: {failure or f"exit {recorder_code}"}')
-        if outcome.passed or 'ENOSPC' in failure:
-            outcome = Outcome(Exit.DISK_FULL if 'ENOSPC' in failure else Exit.NO_REPORT,
-                              f'the recording failed: {failure}' if failure else
-                              f'the recorder exited with code {recorder_code}')
+    outcome = result.drive = result.outcome
+    failure = recording_failure(run_dir, result.stop_codes.get('recorder'))
+    if failure is not None:
+        result.notes.append(f'recorder: {failure}')
+        if 'ENOSPC' in failure:
+            outcome = disk_full_outcome(failure, outcome, run_dir)
+        elif outcome.passed:
+            outcome = Outcome(Exit.NO_REPORT, f'the recording failed: {failure}')
     bag_problem = check_bag(run_dir, outcome, result)
     if bag_problem:
         result.notes.append(bag_problem)
@@ -415,6 +490,8 @@ def parse_args(args):
 
 
 def main(args=None) -> int:
+    from eco_common import safe_output
+    safe_output.install()  # eco-run's own output sent to a full disk must not end the run
     opts = parse_args(sys.argv[1:] if args is None else args)
     if opts.schema:
         from eco_bringup.schema import describe
@@ -492,8 +569,8 @@ def main(args=None) -> int:
             signal.signal(sig, handler)
     for note in result.notes:
         print(f'  note: {note}')
-    verdict = 'PASS' if outcome.passed else f'FAIL ({outcome.code.name})'
-    print(f'eco-run: {verdict}: {outcome.cause.splitlines()[0]}\n  run directory: {run_dir}')
+    print(f'eco-run: {verdict_text(outcome, result.drive)}: {outcome.cause.splitlines()[0]}\n'
+          f'  run directory: {run_dir}')
     return int(outcome.code)
 
 

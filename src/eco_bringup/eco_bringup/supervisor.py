@@ -1,7 +1,9 @@
 """Start, watch and stop the processes of a run.
 
 Each child runs in its own process group (a node may spawn helpers; the whole group is
-signalled) with stdout and stderr in logs/<name>.log. Stopping follows the stop order,
+signalled) with stdout and stderr in logs/<name>.log; a child started with
+`pipe_stdout` (the monitor) writes stdout into a pipe the runner reads instead, so what
+it tells the runner needs no disk. Stopping follows the stop order,
 SIGINT first (rclpy nodes shut down cleanly and the recorder finalises the MCAP), then
 SIGTERM, then SIGKILL, each after a timeout. The recorder has the highest stop order, so
 it sees the last messages of every other node.
@@ -54,6 +56,17 @@ def tail(path: Path, lines: int = 12) -> str:
     return '\n'.join(text.splitlines()[-lines:])
 
 
+def append_to_log(path: Path, data: bytes) -> None:
+    """Append to a child's log; a full disk drops the line (the run goes on)."""
+    from eco_common.safe_output import droppable
+    try:
+        with open(path, 'ab', buffering=0) as fh:
+            fh.write(data)
+    except OSError as err:
+        if not droppable(err):
+            raise
+
+
 def _group_cpu_seconds(pgid: int) -> float:
     """User+system CPU of every live process in the group (children included when reaped)."""
     total = 0
@@ -100,7 +113,8 @@ class Supervisor:
     log_dir: Path
     children: list[Child] = field(default_factory=list)
 
-    def start(self, spec: ProcessSpec, extra_env: dict | None = None) -> Child:
+    def start(self, spec: ProcessSpec, extra_env: dict | None = None,
+              pipe_stdout: bool = False) -> Child:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f'{spec.name}.log'
         env = dict(os.environ)
@@ -109,7 +123,9 @@ class Supervisor:
             env.update(extra_env)
         log = open(log_path, 'ab', buffering=0)  # noqa: SIM115 - owned by the child
         try:
-            proc = subprocess.Popen(list(spec.argv), stdout=log, stderr=subprocess.STDOUT,
+            proc = subprocess.Popen(list(spec.argv),
+                                    stdout=subprocess.PIPE if pipe_stdout else log,
+                                    stderr=log if pipe_stdout else subprocess.STDOUT,
                                     stdin=subprocess.DEVNULL, env=env,
                                     start_new_session=True)
         except OSError as err:
@@ -120,8 +136,7 @@ class Supervisor:
         log.close()  # the child holds its own descriptor
         scheduling = apply_scheduling(proc.pid, spec.rt_priority, spec.nice)
         if scheduling:
-            with open(log_path, 'a') as fh:
-                fh.write(f'[eco-run] scheduling: {scheduling}\n')
+            append_to_log(log_path, f'[eco-run] scheduling: {scheduling}\n'.encode())
         child = Child(spec, proc, log_path, time.monotonic())
         self.children.append(child)
         return child

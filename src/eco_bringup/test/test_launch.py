@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -227,14 +228,102 @@ def test_too_little_space_is_refused_before_the_start(small_disk):
     assert not any(small_disk.iterdir())
 
 
-@pytest.mark.timeout(300)
-def test_disk_filling_up_during_the_run_is_named(net, small_disk):
+def fill_up(path: Path) -> None:
+    """Take every free byte of the file system `path` is on (a file written to ENOSPC)."""
+    with open(path, 'wb', buffering=0) as filler:
+        with pytest.raises(OSError, match='No space left'):
+            while True:
+                filler.write(b'\0' * 65536)
+
+
+def test_a_recorder_failure_whose_log_line_was_lost_is_still_named(small_disk, tmp_path):
+    """The recorder's 'recording failed: ENOSPC' line goes to the full disk too; a recorder
+    that ended with WRITE_FAILED_EXIT on a disk with no room left is named ENOSPC anyway."""
+    from eco_bringup.run_cli import recording_failure
+    from eval_recorder.recording import WRITE_FAILED_EXIT
+    for run_dir in (small_disk / 'run', tmp_path / 'run'):
+        (run_dir / 'logs').mkdir(parents=True)
+        (run_dir / 'logs' / 'recorder.log').touch()
+    fill_up(small_disk / 'filler')
+    assert 'ENOSPC' in recording_failure(small_disk / 'run', WRITE_FAILED_EXIT)
+    assert recording_failure(tmp_path / 'run', WRITE_FAILED_EXIT) == \
+        f'the recorder exited with code {WRITE_FAILED_EXIT}'
+    assert recording_failure(tmp_path / 'run', 0) is None
+
+
+def summary_on_stderr(stderr: str) -> dict:
+    """eco-run.json as eco-run prints it when the disk refuses the file."""
+    return json.loads(stderr[stderr.index('{'):stderr.rindex('}') + 1])
+
+
+@pytest.mark.timeout(200)
+def test_disk_filling_up_during_the_run(net, small_disk, tmp_path):
+    """The disk fills up mid-run (2 MB tmpfs, space check skipped). Every process keeps
+    running and ends cleanly, eco-run still gets the monitor's verdict and progress (a
+    pipe), names the drive outcome beside DISK_FULL, and the bag is recovered once space
+    is freed. On the tree before, the ECU sim and the monitor died of their last line
+    (exit 1) and eco-run said 'the monitor ended without a verdict'.
+
+    The test fills what is left of the disk itself once the drive runs and the bag holds
+    some of it: left to the run's own rate, the disk filled about 25 s in, and a drive that
+    a loaded host ends earlier (an ECU timeout) never met the full disk."""
+    from eco_bag.bag_reader import read_summary
+    from eco_bringup.outcome import Exit
+    from eval_recorder.recording import WRITE_FAILED_EXIT
+
     run_dir = small_disk / 'run'
-    result = net.run([*ECO_RUN, str(DEFAULT), '--run-dir', str(run_dir), '--skip-space-check',
-                      '--no-eval'], timeout=280)
+    stdout, stderr = tmp_path / 'eco-run.out', tmp_path / 'eco-run.err'  # not on that disk
+    with open(stdout, 'w') as out_file, open(stderr, 'w') as err_file:
+        proc = net.popen([*ECO_RUN, str(DEFAULT), '--run-dir', str(run_dir),
+                          '--skip-space-check', '--no-eval'], stdout=out_file, stderr=err_file)
+    deadline = time.monotonic() + 90
+    bag = run_dir / 'run.mcap'
+    while 'ECU ACTIVE' not in stdout.read_text() or not bag.exists() \
+            or bag.stat().st_size < 200_000:
+        assert proc.poll() is None and time.monotonic() < deadline, stdout.read_text()
+        time.sleep(0.1)
+    fill_up(small_disk / 'filler')
+    proc.wait(timeout=180)
+    result = subprocess.CompletedProcess(proc.args, proc.returncode, stdout.read_text(),
+                                         stderr.read_text())
     out = result.stdout + result.stderr
+    assert result.returncode == 10, _tail(run_dir, out)  # DISK_FULL stays the exit code
     assert 'Traceback' not in out, out[-4000:]
-    assert 'ENOSPC' in out, out[-4000:]
-    assert result.returncode in (3, 10), out[-3000:]  # a crash or DISK_FULL, named
-    recorder = (run_dir / 'logs' / 'recorder.log').read_text(errors='replace')
-    assert 'Traceback' not in recorder, recorder[-3000:]
+    summary = summary_on_stderr(result.stderr)  # the disk refused eco-run.json
+    drive = summary['drive_outcome']
+    # a real verdict on the drive, not "no verdict" (ERROR) and not a process that died
+    assert drive not in ('ERROR', 'NODE_CRASH'), out[-3000:]
+    verdict = next(line for line in result.stdout.splitlines() if line.startswith('eco-run: '
+                   'FAIL'))
+    assert f'FAIL (DISK_FULL; drive {drive})' in verdict, verdict
+    assert f'drive outcome {drive}: {summary["drive_cause"].splitlines()[0]}' in verdict
+    assert 'ENOSPC' in verdict and 'eco-bag recover' in verdict, verdict
+    # every process ended cleanly at the stop: the recorder with its write-failure code,
+    # the monitor with its verdict's, every other with 0
+    codes = summary['stop_exit_codes']
+    assert codes.pop('recorder') == WRITE_FAILED_EXIT, summary
+    assert codes.pop('monitor') == Exit[drive], summary
+    assert set(codes.values()) == {0}, summary
+    # the live progress (a plain line every 5 s) went on to the monitor's end, after the
+    # disk was full: its events reach eco-run on a pipe, not through its log on that
+    # disk (before, the progress stopped when the disk filled)
+    elapsed = [float(m.group(1)) for m in re.finditer(r'^(?:engaging|testing) +([\d.]+) s ',
+                                                       result.stdout, re.MULTILINE)]
+    timings = summary['timings_s']
+    assert elapsed and max(elapsed) >= timings['ready_s'] + timings['test_s'] - 6.0, \
+        (timings, result.stdout[-3000:])
+
+    # the torn bag's note counts what its complete chunks hold (it said 0 messages)
+    assert re.search(r'run\.mcap: [1-9]\d* messages on \d+ topics', result.stdout), \
+        result.stdout[-2000:]
+    # space freed: no traceback was left in any log, and the bag is recovered and read back
+    (small_disk / 'filler').unlink()
+    assert subprocess.run(['mount', '-o', 'remount,size=32m', str(small_disk)]).returncode == 0
+    for log in (run_dir / 'logs').glob('*.log'):
+        assert 'Traceback' not in log.read_text(errors='replace'), log
+    recovered = net.run([*ECO_BAG, 'recover', str(run_dir)], timeout=60)
+    assert recovered.returncode == 0, recovered.stdout + recovered.stderr
+    readable = read_summary(bag)
+    assert readable.complete, readable
+    assert readable.topic_counts.get('/vehicle/odom', 0) > 0, readable.topic_counts
+    assert indexed_count(bag) == readable.message_count

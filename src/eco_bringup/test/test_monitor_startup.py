@@ -76,3 +76,42 @@ def test_an_ecu_never_active_times_out_naming_its_state(dbw, waiting_for, capsys
     judge.step()
     assert judge.outcome.code == Exit.TIMEOUT
     assert judge.outcome.cause == f'start-up timeout after {READY_S:.0f} s: waiting for {waiting_for}'
+
+
+def caught_signals(pid: int) -> int:
+    """The process's mask of signals it has handlers for (/proc/PID/status SigCgt)."""
+    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('SigCgt:'):
+            return int(line.split()[1], 16)
+    return 0
+
+
+@pytest.mark.multiprocess
+def test_a_crash_reported_during_start_up_is_a_verdict_not_a_kill(isolated_net, tmp_path):
+    """The runner's SIGUSR1 as soon as the monitor handles SIGTERM (its guard, installed
+    before rclpy starts): the monitor judges NODE_CRASH and writes monitor.json. On the tree
+    before, SIGUSR1 was caught only after rclpy.init and the node's creation, and a crash
+    reported in that window killed the monitor (exit -10, no verdict)."""
+    import json
+    import signal
+    import subprocess
+    import time
+
+    from eco_bringup.card import dump_card
+    from eco_bringup.nodeset import MONITOR, node_set
+    run_dir = tmp_path / 'run'
+    run_dir.mkdir()
+    dump_card(CARD, run_dir / 'card.yaml')
+    spec = next(s for s in node_set(CARD, run_dir, write=False) if s.name == MONITOR)
+    proc = isolated_net.popen(list(spec.argv), stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 60
+    while not caught_signals(proc.pid) & (1 << (signal.SIGTERM - 1)):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.stdout.read()
+        time.sleep(0.001)
+    proc.send_signal(signal.SIGUSR1)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == Exit.NODE_CRASH, out.decode(errors='replace')[-2000:]
+    verdict = json.loads((run_dir / 'monitor.json').read_text())
+    assert verdict['outcome'] == 'NODE_CRASH', verdict
+    assert b'"event": "end"' in out

@@ -90,7 +90,7 @@ def test_replay_of_a_real_recording_is_recorded_back_identically(recorded_run, i
     started = time.monotonic()
     result = isolated_net.run(isolated_net.python(
         '-m', 'eval_recorder.replay', str(recorded_run), '--rate', '2', '--clock',
-        '--start-delay', '3'), timeout=120)
+        '--wait-for-subscribers'), timeout=150)  # the recorder, on every replayed topic
     elapsed = time.monotonic() - started
     assert result.returncode == 0, result.stderr[-3000:]
     assert '100 %' in result.stderr  # the progress line reached the end
@@ -101,8 +101,9 @@ def test_replay_of_a_real_recording_is_recorded_back_identically(recorded_run, i
     replayed = sorted(t for t in original if original[t])
     assert {'/spat', '/vehicle/odom', '/vehicle/accel', '/planning/trajectory'} <= set(replayed)
     for topic in replayed:
-        if topic == '/rosout':
-            # the live graph logs too (the replay node, the recorder): ours are all in it
+        if topic in ('/rosout', '/parameter_events'):
+            # the live graph logs and announces its parameters too (the replay node, the
+            # recorder), whenever discovery lets the recorder hear them: ours are all in it
             assert _is_subsequence(original[topic], again[topic]), topic
             continue
         assert len(again.get(topic, [])) == len(original[topic]), topic
@@ -110,7 +111,7 @@ def test_replay_of_a_real_recording_is_recorded_back_identically(recorded_run, i
     assert again.get('/clock'), '/clock was not published'
     duration = load_run(recorded_run).executed
     span = float(duration.t[-1] - duration.t[0])
-    assert elapsed >= 3.0 + span / 2 * 0.9  # start delay + the recording at rate 2
+    assert elapsed >= span / 2 * 0.9  # the recording at rate 2
 
 
 def _replan(isolated_net, recorded_run: Path, out: Path, *args: str, timeout=240):

@@ -72,3 +72,33 @@ def test_schema_lists_every_field():
     result = _eco_run('--schema')
     assert result.returncode == 0
     assert 'vehicle.disturbance.actuator_delay_s: float = 0.0 [s]' in result.stdout
+
+
+def test_monitor_events_and_verdict_need_no_disk():
+    """The monitor's stdout is a pipe eco-run reads: with its log on a full disk (/dev/full
+    refuses every write) the events and the verdict still arrive, in any chunking."""
+    import json
+    import textwrap
+    import time
+
+    from eco_bringup.monitor import EVENT_PREFIX
+    from eco_bringup.run_cli import MonitorPipe
+    events = [{'event': 'progress', 's': 1.0}, {'event': 'end', 'outcome': 'PASS',
+                                                 'cause': 'passed the exit point'}]
+    script = textwrap.dedent(f'''
+        import sys, time
+        for line in {[EVENT_PREFIX + json.dumps(e) for e in events]!r}:
+            half = len(line) // 2
+            sys.stdout.write(line[:half]); sys.stdout.flush(); time.sleep(0.05)
+            sys.stdout.write(line[half:] + "\\n"); sys.stdout.flush()
+    ''')
+    proc = subprocess.Popen([sys.executable, '-c', script], stdout=subprocess.PIPE)
+    pipe = MonitorPipe(proc, Path('/dev/full'))
+    seen = []
+    while proc.poll() is None:
+        seen += pipe.poll()
+        time.sleep(0.01)
+    seen += pipe.drain()
+    pipe.close()
+    assert [e['event'] for e in seen] == ['progress', 'end']
+    assert pipe.verdict == {'outcome': 'PASS', 'cause': 'passed the exit point'}

@@ -16,7 +16,8 @@ def run_node(make_node: Callable[[], object], args=None, executor=None,
 
     A ParameterError at start-up is printed with its reason and gives exit code 2, so a
     supervisor can tell a bad configuration from a crash. stdout/stderr are wrapped by
-    eco_common.safe_output: a log line the disk refuses is dropped and counted.
+    eco_common.safe_output: a log line the disk refuses is dropped and counted, and the
+    count is the last line.
     SIGINT/SIGTERM: the first ends the spin, later ones are ignored while `close()` runs,
     for at most `shutdown_timeout_s` (eco_common.shutdown). A node may set `exit_code`
     (e.g. the recorder after a write failure); it is returned after the clean-up.
@@ -24,8 +25,8 @@ def run_node(make_node: Callable[[], object], args=None, executor=None,
     from eco_common import safe_output
     from eco_common.shutdown import ShutdownGuard
     safe_output.install()  # a full disk drops log lines; it does not stop the node
-    guard = ShutdownGuard(sys.argv[0].rsplit('/', 1)[-1] or 'node',
-                          shutdown_timeout_s).install()  # before init: rclpy chains to it
+    program = sys.argv[0].rsplit('/', 1)[-1] or 'node'
+    guard = ShutdownGuard(program, shutdown_timeout_s).install()  # before init: rclpy chains to it
     rclpy.init(args=args)
     node = None
     code = 0
@@ -53,4 +54,5 @@ def run_node(make_node: Callable[[], object], args=None, executor=None,
             node.destroy_node()
         rclpy.try_shutdown()
         guard.done()
+        safe_output.report_dropped(program)
     return code or int(getattr(node, 'exit_code', 0) or 0)

@@ -18,6 +18,11 @@ DROPPABLE = frozenset({errno.ENOSPC, errno.EPIPE, errno.EIO, errno.EDQUOT, errno
                        errno.EBADF})
 
 
+def droppable(err: OSError) -> bool:
+    """Is this a failure of the medium (drop the write) rather than of the program?"""
+    return err.errno in DROPPABLE
+
+
 class DroppingStream(io.TextIOBase):
     """A text stream that forwards to `target` and drops writes the medium refuses."""
 
@@ -27,7 +32,7 @@ class DroppingStream(io.TextIOBase):
         self.last_error: OSError | None = None
 
     def _failed(self, err: OSError) -> None:
-        if err.errno not in DROPPABLE:
+        if not droppable(err):
             raise err
         self.dropped_writes += 1
         self.last_error = err
@@ -74,3 +79,15 @@ def dropped() -> int:
     """Writes lost on stdout and stderr since install()."""
     return sum(s.dropped_writes for s in (sys.stdout, sys.stderr)
                if isinstance(s, DroppingStream))
+
+
+def report_dropped(program: str) -> None:
+    """The last line of a process: how many log writes were lost, if any.
+
+    Written to the wrapped sys.stderr, so on a disk that is still full it is dropped as
+    well, and never raises (sys.__stderr__ would: the simulated ECU died of that line).
+    """
+    count = dropped()
+    if count:
+        print(f'[{program}] {count} log writes were dropped (disk full or output gone)',
+              file=sys.stderr, flush=True)

@@ -7,9 +7,10 @@ middleware gives it.
 
 Rules, per intersection, against the last accepted document:
 - a stamp that goes back is an old (reordered or repeated) document: rejected, no fault;
-- a newer stamp with a lower revision, or the same revision with a different schedule
-  (state, start, min_end, max_end of the events both documents cover; likely_end is a
-  prediction and may move), cannot come from one consistent source: rejected and a fault;
+- a newer stamp with a lower revision, or the same revision with a schedule change that
+  needs a new one (eco_common.spat_revision states that rule, which the producer follows
+  too: extending the horizon and narrowing an uncertain end consistently need none),
+  cannot come from one consistent source: rejected and a fault;
 - more than one matched publisher, or a publication sequence number that does not grow
   (two writers interleaving, or a restarted one), is a fault.
 A fault holds until `clear_after_s` has passed without new evidence. The document that
@@ -29,7 +30,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument
+from eco_common.spat_codec import SpatDocument
+from eco_common.spat_revision import revision_change
 
 DEFAULT_CLEAR_AFTER_S = 2.0
 
@@ -51,48 +53,6 @@ class Verdict:
 ACCEPTED = Verdict(True)
 
 
-def _key(ev: SignalEvent) -> tuple:
-    return (ev.state, ev.start, ev.min_end, ev.max_end)
-
-
-def _covering(events: tuple[SignalEvent, ...], t: float) -> SignalEvent | None:
-    """The last event that starts at or before t."""
-    found = None
-    for ev in events:
-        if ev.start > t:
-            break
-        found = ev
-    return found
-
-
-def _group_difference(a: SignalGroup, b: SignalGroup) -> str:
-    """'' when the two groups agree over the time both describe, else the first difference."""
-    lo = max(a.events[0].start, b.events[0].start)
-    hi = min(a.events[-1].max_end, b.events[-1].max_end)
-    points = sorted({lo, *(e.start for e in a.events + b.events if lo <= e.start < hi)})
-    for t in points:
-        if t >= hi:
-            break
-        ea, eb = _covering(a.events, t), _covering(b.events, t)
-        if ea is None or eb is None or _key(ea) != _key(eb):
-            desc = lambda e: 'nothing' if e is None else (  # noqa: E731
-                f'{e.state} from {e.start:.3f} ending in [{e.min_end:.3f}, {e.max_end:.3f}]')
-            return f'group {a.id} at t={t:.3f}: {desc(ea)} became {desc(eb)}'
-    return ''
-
-
-def schedule_difference(old: SpatDocument, new: SpatDocument) -> str:
-    """'' when `new` keeps `old`'s schedule (same groups, same events where both overlap)."""
-    old_ids, new_ids = [g.id for g in old.groups], [g.id for g in new.groups]
-    if sorted(old_ids) != sorted(new_ids):
-        return f'signal groups {old_ids} became {new_ids}'
-    for g in old.groups:
-        diff = _group_difference(g, new.group(g.id))
-        if diff:
-            return diff
-    return ''
-
-
 def check_consistent(last: SpatDocument | None, doc: SpatDocument) -> Verdict:
     """The verdict on `doc` given the last accepted document of its intersection."""
     if last is None:
@@ -104,10 +64,10 @@ def check_consistent(last: SpatDocument | None, doc: SpatDocument) -> Verdict:
         return Verdict(False, f'{REVISION_BACK}: revision {doc.revision} after '
                               f'{last.revision}', fault=True)
     if doc.revision == last.revision:
-        diff = schedule_difference(last, doc)
-        if diff:
+        change = revision_change(last, doc)
+        if change:
             return Verdict(False, f'{SCHEDULE_CHANGED}: revision {doc.revision} kept but '
-                                  f'{diff}', fault=True)
+                                  f'{change}', fault=True)
     return ACCEPTED
 
 

@@ -15,6 +15,7 @@ from eco_common.spat_codec import (
     encode,
     to_dict,
 )
+from eco_common.spat_revision import revision_change
 from eco_common.spat_trust import (
     PUBLISHERS,
     REVISION_BACK,
@@ -24,7 +25,6 @@ from eco_common.spat_trust import (
     RedMemory,
     SpatTrust,
     check_consistent,
-    schedule_difference,
 )
 
 
@@ -66,7 +66,7 @@ def test_likely_end_may_move_without_a_revision_bump():
 def test_a_rolling_horizon_is_the_same_schedule():
     early = real(110.0)
     later = replace(real(131.0), groups=(SignalGroup(1, real(131.0).groups[0].events[1:]),))
-    assert schedule_difference(early, later) == ''
+    assert revision_change(early, later) == ''
 
 
 def test_stamp_going_back_is_rejected_without_a_fault():

@@ -228,3 +228,20 @@ def test_garbage_on_the_pacmod_command_ids_leaves_the_speed_unchanged():
     assert attacked.ecu.counts.rx_invalid > 1500  # counted (USR_CAN_READ_ERRORS)
     assert np.max(np.abs(v_clean - v_attacked)) == 0.0
     assert attacked.ecu.state is EcuState.ACTIVE
+
+
+def test_after_a_timeout_the_pacmod_reports_state_what_the_ecu_applies():
+    """ACCEL_RPT / BRAKE_RPT COMMANDED_VALUE is the command in force (ecu.applied_command),
+    not the last one asked: after the disengage the throttle is cut and the safe stop
+    brakes, whatever the silent tracker last sent."""
+    rig = ProfileRig('pacmod3')
+    rig.run(6.0)
+    rig.silent = True
+    while rig.ecu.state is EcuState.ACTIVE:
+        rig.run(TICK)
+    rig.run(0.5)
+    assert rig.ecu.safe_stop
+    reported = rig.tracker.interpreter.actuators()
+    assert reported.pedal_cmd == 0.0
+    assert reported.decel_cmd == pytest.approx(rig.ecu.brake_request, abs=0.02)
+    assert reported.decel_cmd > 1.0 > rig.ecu.brake_command.value  # not what was asked

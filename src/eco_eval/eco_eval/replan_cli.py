@@ -43,6 +43,7 @@ from eval_recorder.replay import (
     add_replay_arguments,
     load_replay,
     run_load_failure,
+    start_delay,
 )
 
 from eco_common import topics as T
@@ -215,15 +216,18 @@ def _start_children(setup: Setup, children: Children):
                                str(params_file)])
 
 
-def _ready(children: Children, originals: list[str], record_inputs: bool):
+def _subscribers_to_match(plan, record_inputs: bool) -> dict[str, int]:
+    """Published topic -> subscriptions the replay's publisher must have matched: the
+    planner (and the recorder) on each input, the recorder on each recorded original."""
+    readers = 2 if record_inputs else 1
+    return {name: readers if topic in INPUTS else 1 for topic, name in plan.names.items()}
+
+
+def _ready(children: Children):
     def check(node) -> bool:
         if children.dead():
             return True  # stop waiting; the caller reports the dead child
-        readers = 2 if record_inputs else 1  # the planner (and the recorder)
-        inputs = all(node.count_subscribers(t) >= readers for t in INPUTS)
-        recorded = all(node.count_subscribers(t) >= 1
-                       for t in [T.TRAJECTORY, *(RECORDED_PREFIX + o for o in originals)])
-        return inputs and recorded
+        return node.count_subscribers(T.TRAJECTORY) >= 1  # the recorder hears the planner
     return check
 
 
@@ -237,13 +241,13 @@ def replay_into_planner(setup: Setup, ns, children: Children, interrupted) -> No
                        remap={t: RECORDED_PREFIX + t for t in ORIGINALS})
     for note in plan.notes:
         print(f'eco-replan: note: {note}', file=sys.stderr)
-    originals = [t for t in ORIGINALS if t in plan.types]
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         progress = Progress('eco-replan', plan.duration_s, len(plan.messages), ns.rate)
-        node = ReplayNode(plan, ns.rate, True, ns.start_delay, progress=progress,
-                          ready=_ready(children, originals, setup.record_inputs), ready_timeout=ns.ready_timeout)
+        node = ReplayNode(plan, ns.rate, True, start_delay(ns), progress=progress,
+                          ready=_ready(children), ready_timeout=ns.ready_timeout,
+                          wait_for=_subscribers_to_match(plan, setup.record_inputs))
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not node.done.is_set():
@@ -257,8 +261,8 @@ def replay_into_planner(setup: Setup, ns, children: Children, interrupted) -> No
                                f'the {dead} exited ({code}) during the replay: '
                                f'{children.last_line(dead)} (log: {children.out}/logs/{dead}.log)')
         if node.ready_failed:
-            raise CliError(Exit.ERROR, f'the planner and the recorder did not come up within '
-                                       f'{ns.ready_timeout:g} s (logs: {children.out}/logs)')
+            raise CliError(Exit.ERROR, f'the planner and the recorder did not come up: '
+                                       f'{node.ready_failure} (logs: {children.out}/logs)')
         # the last cycles: the planner works through what it has been sent
         time.sleep(max(1.0, 3 * setup.period / ns.rate))
     finally:

@@ -3,8 +3,8 @@
 The recorder stores each publisher's offer with `profile_to_dict`. For playback
 (`playback_profile`) the rules are those of `ros2 bag play`: discovery does not carry the
 history, so every recorded offer says `history: unknown, depth: 0`; the publisher gets
-keep-last PLAYBACK_DEPTH, the offered reliability and durability (so /spat stays
-transient-local), and deadline / lifespan / liveliness only where one was set (infinite is
+keep-last PLAYBACK_DEPTH (RELIABLE_PLAYBACK_DEPTH for a reliable, volatile topic), the
+offered reliability and durability (so /spat stays transient-local), and deadline / lifespan / liveliness only where one was set (infinite is
 rclpy's 'unspecified').
 """
 from __future__ import annotations
@@ -30,6 +30,12 @@ _LIVELINESS = {0: 'system_default', 1: 'automatic', 3: 'manual_by_topic', 4: 'un
 # rmw_qos_profile_default.depth: the history rosbag2 gives a playback publisher, since
 # discovery does not carry the original history (recorded as 'unknown', depth 0).
 PLAYBACK_DEPTH = 10
+# A reliable keep-last writer overwrites its oldest sample once the history is full, acked
+# or not: with 10, a recorder that is not scheduled for 100 ms of a 100 Hz replay lost
+# reliable messages (1,098 of 1,134 /control/status recorded back under load). A volatile
+# topic's history is never handed to late joiners, so a deep one only costs memory; a
+# transient-local one (/spat) keeps rosbag2's 10, which is what a late joiner gets.
+RELIABLE_PLAYBACK_DEPTH = 1000
 _DURATION_KEYS = ('deadline', 'lifespan', 'liveliness_lease_duration')
 # The policies that decide whether a publisher and a subscription match (history and
 # lifespan do not): offers that differ in one of them cannot be merged into one offer.
@@ -103,12 +109,12 @@ def dict_to_profile(entry: dict, where: str = 'QoS profile') -> QoSProfile:
 def playback_profile(offers: list[dict], where: str = 'QoS profile'):
     """The profile to publish a recorded topic with, as `ros2 bag play` chooses it.
 
-    No recorded offer: the default (reliable, volatile, keep-last 10). Offers that agree
-    on every policy that decides matching: the first one, with keep-last PLAYBACK_DEPTH
-    history (discovery never told us the original history). Offers that disagree: the
+    No recorded offer: the default (reliable, volatile, keep-last RELIABLE_PLAYBACK_DEPTH).
+    Offers that agree on every policy that decides matching: the first one, with keep-last
+    `playback_depth` history (discovery never told us the original history). Offers that disagree: the
     default again, with the reason as the second value (None otherwise).
     """
-    default = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=PLAYBACK_DEPTH)
+    default = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RELIABLE_PLAYBACK_DEPTH)
     if not offers:
         return default, None
     profiles = [dict_to_profile(o, f'{where} offer {i + 1}') for i, o in enumerate(offers)]
@@ -121,8 +127,16 @@ def playback_profile(offers: list[dict], where: str = 'QoS profile'):
                          'different QoS; publishing with the default (reliable, volatile)')
     first = profiles[0]
     first.history = HistoryPolicy.KEEP_LAST
-    first.depth = PLAYBACK_DEPTH
+    first.depth = playback_depth(first)
     return first, None
+
+
+def playback_depth(profile: QoSProfile) -> int:
+    """The keep-last depth a playback publisher with this reliability and durability gets."""
+    if (profile.reliability == ReliabilityPolicy.RELIABLE
+            and profile.durability == DurabilityPolicy.VOLATILE):
+        return RELIABLE_PLAYBACK_DEPTH
+    return PLAYBACK_DEPTH
 
 
 def load_overrides(path) -> dict[str, QoSProfile]:

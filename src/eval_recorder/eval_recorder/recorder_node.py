@@ -124,6 +124,7 @@ class EvalRecorderNode(Node):
         self._failure_reported = False
         self.recording = RecordingThread(bag, self.cfg['max_queue'])
         self._subs: dict[str, object] = {}
+        self._drains: dict[str, object] = {}  # topic -> take what waits on its subscription
         self._single_publisher: dict[str, bool] = {}
         self._skipped: set[str] = set()
         self.can_trace = None
@@ -239,11 +240,9 @@ class EvalRecorderNode(Node):
                 info.get('received_timestamp') or time.time_ns())
             return received, info.get('source_timestamp') or received
 
-        def on_message(data: bytes, info: dict):
-            received, source = stamp(info)
-            push(topic, data, received, source)
+        def drain():
+            """Take everything already waiting on the subscription."""
             sub = holder['sub']
-            # Take everything already waiting: one executor wake-up per burst, not per message.
             with sub.handle:
                 while True:
                     taken = sub.handle.take_message(msg_type, True)
@@ -252,7 +251,13 @@ class EvalRecorderNode(Node):
                     received, source = stamp(taken[1])
                     push(topic, taken[0], received, source)
 
+        def on_message(data: bytes, info: dict):
+            received, source = stamp(info)
+            push(topic, data, received, source)
+            drain()  # one executor wake-up per burst, not per message
+
         holder['sub'] = self.create_subscription(msg_type, topic, on_message, qos, raw=True)
+        self._drains[topic] = drain
         return holder['sub']
 
     def _report(self):
@@ -276,6 +281,15 @@ class EvalRecorderNode(Node):
     def close(self):
         """Finish the bag (called by run_node on SIGINT/SIGTERM or shutdown)."""
         try:
+            # what DDS has delivered but the executor has not handed over yet is the
+            # recording's too: a publisher that saw every sample acknowledged, then the
+            # SIGINT, must find them all in the bag
+            for topic, drain in list(self._drains.items()):
+                try:
+                    drain()
+                except Exception as err:  # noqa: BLE001 - the bag must still be finished
+                    self.get_logger().warning(f'{topic}: not drained at shutdown: {err}')
+            self._drains.clear()
             for sub in list(self._subs.values()):
                 self.destroy_subscription(sub)
             self._subs.clear()

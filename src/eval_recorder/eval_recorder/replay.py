@@ -9,8 +9,21 @@ history (discovery does not carry the original one), deadline, lifespan and live
 where the recording had them set. `--qos-profile-overrides-path FILE` (rosbag2's format:
 topic -> profile) replaces that per topic.
 
+Start: no message goes out before the subscribers it is meant for have matched (a fixed
+delay races discovery on a loaded host, and a reliable message sent before the match is
+lost to that subscriber). `--wait-for-subscribers TOPIC[=N] ...` names them: publishing
+starts once the publisher of each TOPIC has matched N (default 1) subscriptions, and after
+`--wait-timeout` s without that eco-replay exits 1 naming each topic still short, with the
+subscribers the graph shows on it. Bare `--wait-for-subscribers` means every replayed
+topic needs 1. In any case it waits until every QoS-compatible subscriber already in the
+graph has matched (that part only notes a timeout and goes on). `--start-delay` (default
+1 s, 0 with --wait-for-subscribers) is a minimum wait before that check: without a named
+subscriber it is the only time late subscribers get to appear.
+End: the last message is followed by a wait (at most END_ACK_TIMEOUT_S) until every
+reliable subscriber has acknowledged every message, not a fixed sleep.
+
 Time: with --clock, /clock carries the recorded time: at the first message's time during
-the start delay (so nodes with use_sim_time start on the recording's clock before any data
+the wait before the start (so nodes with use_sim_time start on the recording's clock before any data
 arrives), before a message whenever it is more than CLOCK_STEP_NS ahead of the last clock,
 and at 100 Hz of wall time in between. A recorded /clock is then not replayed.
 
@@ -38,6 +51,9 @@ from eval_recorder import qos_profiles
 
 CLOCK_STEP_NS = 10_000_000       # /clock is republished once data runs 10 ms ahead of it
 CLOCK_FILL_PERIOD_S = 0.01       # ... and at 100 Hz of wall time between messages
+END_ACK_TIMEOUT_S = 10.0         # the most the end waits for reliable acknowledgements
+DEFAULT_WAIT_TIMEOUT_S = 30.0    # --wait-timeout
+GRAPH_CHECK_PERIOD_S = 0.05      # how often the wait looks at the matches
 
 
 class Exit(IntEnum):
@@ -96,6 +112,38 @@ def schedule(messages: list[RawMessage], rate: float) -> list[float]:
         return []
     first = messages[0].log_time_ns
     return [(m.log_time_ns - first) * 1e-9 / rate for m in messages]
+
+
+def parse_subscriber_wait(items: list[str] | None) -> dict[str, int] | None:
+    """`--wait-for-subscribers TOPIC[=N] ...` -> {topic: N}; {} for the bare flag."""
+    if items is None:
+        return None
+    out: dict[str, int] = {}
+    for item in items:
+        topic, sep, count = item.partition('=')
+        if not topic.startswith('/') or (sep and not count.isdigit()):
+            raise CliError(Exit.USAGE, f'--wait-for-subscribers {item!r}: expected /topic or '
+                                       '/topic=N (N a whole number)')
+        out[topic] = int(count) if sep else 1
+    return out
+
+
+def subscriber_shortfall(required: dict[str, int], matched: dict[str, int],
+                         in_graph: dict[str, list[str]]) -> list[str]:
+    """One text per topic whose publisher matched fewer subscriptions than it must.
+
+    required: topic -> subscriptions the publisher must have matched; matched: what it has
+    (publisher.get_subscription_count()); in_graph: topic -> the nodes the graph shows
+    subscribing with a compatible QoS (who is expected, named in the text).
+    """
+    short = []
+    for topic in sorted(required):
+        need, have = required[topic], matched.get(topic, 0)
+        if have < need:
+            nodes = in_graph.get(topic, [])
+            short.append(f'{topic} matched {have} of {need} subscriber(s) (in the graph: '
+                         f'{", ".join(nodes) if nodes else "none"})')
+    return short
 
 
 def parse_remaps(items: list[str] | None) -> dict[str, str]:
@@ -196,12 +244,21 @@ class ReplayNode(Node):
     def __init__(self, plan: ReplayPlan, rate: float, publish_clock: bool,
                  start_delay: float = 1.0, on_done=None,
                  ready: Callable[[Node], bool] | None = None,
-                 ready_timeout: float = 30.0, progress: Progress | None = None):
+                 ready_timeout: float = DEFAULT_WAIT_TIMEOUT_S,
+                 progress: Progress | None = None,
+                 wait_for: dict[str, int] | None = None):
+        """wait_for: published topic name -> subscriptions that must have matched before
+        the first message ({} : 1 on every topic); a shortfall after ready_timeout sets
+        ready_failed and `ready_failure`. Subscribers the graph already shows are always
+        waited for; without wait_for their shortfall is only noted (`notes`)."""
         super().__init__('eco_replay')
         self.plan = plan
         self.rate = rate
         self.published = 0
         self.ready_failed = False
+        self.ready_failure = ''
+        self.exit_code = 0
+        self.notes: list[str] = []
         self.done = threading.Event()
         self.stopping = threading.Event()
         self._pubs = {}
@@ -220,6 +277,13 @@ class ReplayNode(Node):
         self._start_delay = start_delay
         self._ready = ready
         self._ready_timeout = ready_timeout
+        self._wait_for = wait_for
+        if wait_for:
+            unknown = sorted(set(wait_for) - set(plan.names.values()) - set(plan.names))
+            if unknown:
+                raise CliError(Exit.MISSING_TOPIC, f'--wait-for-subscribers: '
+                               f'{", ".join(unknown)} is not replayed (replayed: '
+                               f'{", ".join(sorted(plan.names.values()))})')
         self._on_done = on_done
         self.progress = progress
         self._thread = threading.Thread(target=self._run, name='replay', daemon=True)
@@ -231,19 +295,76 @@ class ReplayNode(Node):
             self._clock_pub.publish(self._clock_msg)
             self._last_clock_ns = ns
 
+    def _by_published_name(self) -> dict[str, object]:
+        return {self.plan.names[topic]: pub for topic, pub in self._pubs.items()}
+
+    def subscriber_shortfall(self) -> list[str]:
+        """What is still to match before the first message (texts naming the topics)."""
+        from rclpy.qos import QoSCompatibility, qos_check_compatible
+        by_name = self._by_published_name()
+        recorded_name = {v: k for k, v in self.plan.names.items()}
+        required: dict[str, int] = {}
+        matched: dict[str, int] = {}
+        in_graph: dict[str, list[str]] = {}
+        for name, pub in by_name.items():
+            offered = self.plan.qos[recorded_name[name]]
+            nodes = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                     for i in self.get_subscriptions_info_by_topic(name)
+                     if qos_check_compatible(offered, i.qos_profile)[0]
+                     != QoSCompatibility.ERROR]
+            in_graph[name] = nodes
+            matched[name] = pub.get_subscription_count()
+            asked = 0
+            if self._wait_for is not None:
+                asked = self._wait_for.get(name, self._wait_for.get(recorded_name[name], 0)) \
+                    if self._wait_for else 1
+            required[name] = max(asked, len(nodes))
+        return subscriber_shortfall(required, matched, in_graph)
+
     def _wait_before_start(self, first_ns: int) -> bool:
-        """Start delay, then until `ready(node)` (bounded); /clock sits at the first message."""
+        """Start delay, then until every subscriber has matched and `ready(node)`, bounded
+        by the ready timeout; /clock sits at the first message meanwhile."""
         t_end = time.monotonic() + self._start_delay
         deadline = t_end + self._ready_timeout
+        short, next_check = ['start delay'], t_end
         while True:
             now = time.monotonic()
             self._publish_clock(first_ns)
             self._last_clock_ns = -1  # keep repeating it for late subscribers
-            if now >= t_end and (self._ready is None or self._ready(self)):
+            if now >= next_check:  # the graph queries cost more than a /clock message
+                short, next_check = self.subscriber_shortfall(), now + GRAPH_CHECK_PERIOD_S
+            ready = not short and (self._ready is None or self._ready(self))
+            if ready:
                 return True
-            if now >= deadline or self.stopping.is_set():
+            if self.stopping.is_set():
+                return False
+            if now >= deadline:
+                if short and self._wait_for is None and (self._ready is None
+                                                         or self._ready(self)):
+                    # only subscribers nobody asked for: say so and replay as before
+                    self.notes.append(f'after {self._ready_timeout:g} s, starting without: '
+                                      + '; '.join(short))
+                    return True
+                self.ready_failure = (f'after {self._start_delay + self._ready_timeout:g} s '
+                                      'still waiting for subscribers: ' + '; '.join(short)
+                                      if short else f'not ready after '
+                                      f'{self._start_delay + self._ready_timeout:g} s')
                 return False
             time.sleep(CLOCK_FILL_PERIOD_S)
+
+    def _wait_for_acknowledgements(self):
+        """Until every reliable subscriber has acknowledged every message (bounded)."""
+        from rclpy.duration import Duration
+        from rclpy.qos import ReliabilityPolicy
+        deadline = time.monotonic() + END_ACK_TIMEOUT_S
+        for topic, pub in self._pubs.items():
+            if self.plan.qos[topic].reliability != ReliabilityPolicy.RELIABLE:
+                continue
+            left = deadline - time.monotonic()
+            if left <= 0 or not pub.wait_for_all_acked(Duration(seconds=left)):
+                self.notes.append(f'{self.plan.names[topic]}: not every reliable subscriber '
+                                  f'acknowledged within {END_ACK_TIMEOUT_S:g} s')
+                return
 
     def _run(self):
         try:
@@ -259,6 +380,7 @@ class ReplayNode(Node):
         first_ns = msgs[0].log_time_ns if msgs else 0
         if not self._wait_before_start(first_ns):
             self.ready_failed = True
+            self.exit_code = Exit.ERROR
             return
         start = time.monotonic()
         total = len(msgs)
@@ -281,7 +403,7 @@ class ReplayNode(Node):
                 self.progress.update((msg.log_time_ns - first_ns) * 1e-9, self.published,
                                      final=self.published == total)
         self._publish_clock(msgs[-1].log_time_ns if msgs else 0)
-        time.sleep(0.5)  # let reliable samples still in flight reach the subscribers
+        self._wait_for_acknowledgements()
 
     def close(self):
         """Stop publishing before the node goes (run_node calls this on Ctrl-C too)."""
@@ -294,8 +416,10 @@ def add_replay_arguments(p: argparse.ArgumentParser) -> None:
     """The options eco-replay and eco-replan share."""
     p.add_argument('run', help='run directory or .mcap file')
     p.add_argument('--rate', type=float, default=1.0, help='playback speed factor (default 1)')
-    p.add_argument('--start-delay', type=float, default=1.0,
-                   help='seconds to wait for subscribers before the first message')
+    p.add_argument('--start-delay', type=float, default=None,
+                   help='minimum seconds before the first message (default 1, 0 with '
+                        '--wait-for-subscribers); subscribers in the graph are waited for '
+                        'after it in any case')
     p.add_argument('--allow-truncated', action='store_true',
                    help="replay the readable chunks of a killed recording (else: exit 3, "
                         "repair it with 'eco-bag recover RUN')")
@@ -308,6 +432,12 @@ def build_parser() -> argparse.ArgumentParser:
                "'eco-bag recover RUN'), 4 missing topic")
     add_replay_arguments(p)
     p.add_argument('--topics', nargs='+', help='only these topics')
+    p.add_argument('--wait-for-subscribers', nargs='*', metavar='TOPIC[=N]',
+                   help='start once each TOPIC (the published name) has matched N '
+                        'subscribers (default 1; no TOPIC: every replayed topic); exit 1 '
+                        'naming who is missing after --wait-timeout')
+    p.add_argument('--wait-timeout', type=float, default=DEFAULT_WAIT_TIMEOUT_S,
+                   help=f'seconds subscribers get to match (default {DEFAULT_WAIT_TIMEOUT_S:g})')
     p.add_argument('--exclude-topics', nargs='+', default=[], help='never these topics')
     p.add_argument('--clock', action='store_true', help='publish /clock with the recorded time')
     p.add_argument('--qos-profile-overrides-path', metavar='FILE',
@@ -332,20 +462,41 @@ def main(args=None) -> int:
     for note in plan.notes:
         print(f'eco-replay: note: {note}', file=sys.stderr)
     progress = Progress('eco-replay', plan.duration_s, len(plan.messages), ns.rate)
+    nodes: list[ReplayNode] = []
+
+    def make_node() -> ReplayNode:
+        nodes.append(ReplayNode(plan, ns.rate, ns.clock, start_delay(ns),
+                                on_done=rclpy.try_shutdown, progress=progress,
+                                ready_timeout=ns.wait_timeout, wait_for=ns.wait_for))
+        return nodes[-1]
     try:
-        return run_node(lambda: ReplayNode(plan, ns.rate, ns.clock, ns.start_delay,
-                                           on_done=rclpy.try_shutdown, progress=progress),
-                        args)
+        code = run_node(make_node, args)
     except CliError as err:
         print(f'eco-replay: {err}', file=sys.stderr)
         return err.code
+    for node in nodes:
+        for note in node.notes:
+            print(f'eco-replay: note: {note}', file=sys.stderr)
+        if node.ready_failure:
+            print(f'eco-replay: {node.ready_failure}', file=sys.stderr)
+    return code
+
+
+def start_delay(ns) -> float:
+    """--start-delay, or its default: 1 s, 0 when the subscribers are named."""
+    if ns.start_delay is not None:
+        return ns.start_delay
+    return 0.0 if getattr(ns, 'wait_for', None) is not None else 1.0
 
 
 def _plan_from_args(ns) -> ReplayPlan:
     if not ns.rate > 0:
         raise CliError(Exit.USAGE, '--rate must be positive')
-    if ns.start_delay < 0:
+    if ns.start_delay is not None and ns.start_delay < 0:
         raise CliError(Exit.USAGE, '--start-delay must not be negative')
+    if not ns.wait_timeout > 0:
+        raise CliError(Exit.USAGE, '--wait-timeout must be positive')
+    ns.wait_for = parse_subscriber_wait(ns.wait_for_subscribers)
     overrides = None
     if ns.qos_profile_overrides_path:
         try:

@@ -54,6 +54,7 @@ def make_message(topic: str, i: int):
 
 def main():
     import rclpy
+    from rclpy.qos import ReliabilityPolicy
     from rclpy.serialization import serialize_message
 
     group, count, rate = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
@@ -85,7 +86,12 @@ def main():
         with open(dump, 'wb') as handle:
             pickle.dump(sent, handle)
     print(f'done {count}', flush=True)
-    time.sleep(1.0)  # keep the writers alive until reliable samples are acknowledged
+    from rclpy.duration import Duration
+    for topic, pub in pubs.items():  # keep the writers until every reliable sample is acked
+        if T.qos_for(topic).reliability == ReliabilityPolicy.RELIABLE and \
+                not pub.wait_for_all_acked(Duration(seconds=30)):
+            print(f'{topic}: not acknowledged in 30 s', flush=True)
+            return 4
     node.destroy_node()
     rclpy.shutdown()
     return 0

@@ -43,6 +43,18 @@ def start_recorder(net, out: Path, *extra: str):
     return proc
 
 
+def wait_recorded(out: Path, at_least: int, recorder, timeout: float = 90.0) -> int:
+    """Until metadata.yaml (rewritten about once a second) counts `at_least` messages."""
+    deadline = time.monotonic() + timeout
+    while True:
+        count = _metadata_count(out)
+        if count >= at_least:
+            return count
+        assert recorder.poll() is None, (out.parent / f'{out.name}.err').read_text()[-2000:]
+        assert time.monotonic() < deadline, f'{count} messages recorded in {timeout:g} s'
+        time.sleep(0.1)
+
+
 def run_publishers(net, groups: list[tuple]):
     procs = [net.popen(net.python(str(PUBLISHER), *map(str, group)), stdout=-1, text=True)
              for group in groups]
@@ -190,7 +202,7 @@ def test_sigkill_loses_at_most_the_open_chunk(isolated_net, tmp_path):
     time.sleep(1.0)
     publisher = isolated_net.popen(isolated_net.python(str(PUBLISHER), 'odom', '100000',
                                                        '500'))
-    time.sleep(4.0)
+    wait_recorded(out, 200, recorder)  # complete chunks of ~20 messages each
     isolated_net.stop(recorder, signal.SIGKILL)
     isolated_net.stop(publisher, signal.SIGINT)
     path = out / 'run.mcap'
@@ -240,7 +252,7 @@ def test_second_signal_50_ms_later_still_leaves_an_indexed_bag(isolated_net, tmp
                               '-p', 'can_log:=true', '-p', 'can_interface:=udp_multicast')
     publisher = isolated_net.popen(isolated_net.python(str(PUBLISHER), 'odom', '100000',
                                                        '500'))
-    time.sleep(3.0)
+    wait_recorded(out, 250, recorder)  # not a fixed time: a busy host takes longer to match
     os.killpg(recorder.pid, sig)
     time.sleep(0.05)
     os.killpg(recorder.pid, sig)
@@ -263,7 +275,7 @@ def test_metadata_yaml_counts_complete_chunks_while_recording(isolated_net, tmp_
                               '-p', 'flush_interval_s:=0.2')
     publisher = isolated_net.popen(isolated_net.python(str(PUBLISHER), 'odom', '100000',
                                                        '200'))
-    time.sleep(4.0)
+    wait_recorded(out, 300, recorder)  # a few metadata.yaml rewrites into the recording
     isolated_net.stop(recorder, signal.SIGKILL)
     isolated_net.stop(publisher, signal.SIGINT)
     meta = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']

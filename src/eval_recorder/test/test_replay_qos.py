@@ -39,9 +39,13 @@ def test_unknown_history_becomes_keep_last_with_the_playback_depth():
     profile, warning = qos_profiles.playback_profile([discovered()], '/planning/trajectory')
     assert warning is None
     assert profile.history == HistoryPolicy.KEEP_LAST
-    assert profile.depth == qos_profiles.PLAYBACK_DEPTH == 10
+    # reliable and volatile: deep, so a subscriber that stalls loses nothing
+    assert profile.depth == qos_profiles.RELIABLE_PLAYBACK_DEPTH == 1000
     assert profile.reliability == ReliabilityPolicy.RELIABLE
     assert profile.durability == DurabilityPolicy.VOLATILE
+    for latched_or_lossy in (discovered('reliable', 'transient_local'), discovered('best_effort')):
+        other, _ = qos_profiles.playback_profile([latched_or_lossy], '/a')
+        assert other.depth == qos_profiles.PLAYBACK_DEPTH == 10  # what a late joiner gets
 
 
 def test_reliability_and_durability_follow_the_offer_spat_stays_latched():
@@ -68,7 +72,8 @@ def test_mixed_offers_fall_back_to_the_default_with_a_reason():
     profile, warning = qos_profiles.playback_profile(
         [discovered('reliable'), discovered('best_effort')], '/x')
     assert (profile.reliability, profile.durability, profile.depth) == \
-        (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE, 10)
+        (ReliabilityPolicy.RELIABLE, DurabilityPolicy.VOLATILE,
+         qos_profiles.RELIABLE_PLAYBACK_DEPTH)
     assert '2 recorded publishers offered different QoS' in warning
     same, warning = qos_profiles.playback_profile([discovered(), discovered(depth=7)], '/y')
     assert warning is None  # history and depth do not decide matching
@@ -76,7 +81,7 @@ def test_mixed_offers_fall_back_to_the_default_with_a_reason():
 
 def test_no_offer_is_the_default_and_recorded_bench_profiles_round_trip():
     profile, warning = qos_profiles.playback_profile([], '/z')
-    assert warning is None and profile.depth == 10
+    assert warning is None and profile.depth == qos_profiles.RELIABLE_PLAYBACK_DEPTH
     for bench in (SENSOR, RELIABLE, LATCHED):
         back, _ = qos_profiles.playback_profile([qos_profiles.profile_to_dict(bench)], '/t')
         assert (back.reliability, back.durability) == (bench.reliability, bench.durability)

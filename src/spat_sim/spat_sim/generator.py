@@ -1,15 +1,18 @@
 """The SPaT source without ROS: anchoring + plan + actuated extension -> eco_spat/1 documents.
 
 The node feeds it odometry and clock ticks; the lockstep simulator can drive it directly.
-`revision` counts plan changes: it increments when the anchor moves (beyond its
-tolerance), when an extension fires (exactly once per extension), or when the set of reds
-that may still be extended changes; never on a tick where nothing changed.
+`revision` follows the one rule of eco_common.spat_revision: a document gets a new
+revision exactly when its schedule changed in a way that rule says needs one (the anchor
+moved, an extension shifted the events after its red, a red became extendable again),
+and keeps it when the window only rolled on, appended events, or narrowed an uncertain
+end (a 0 s extension, the vehicle past the trigger point).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from eco_common.spat_codec import SpatDocument
+from eco_common.spat_revision import revision_change
 from eco_common.trajectory import OdomSample
 
 from spat_sim.actuation import ExtensionConfig, RedExtensionActuator
@@ -37,7 +40,8 @@ class GeneratorConfig:
 
 @dataclass(frozen=True)
 class Change:
-    """Why the plan changed (for the node's log)."""
+    """A new revision and why (for the node's log): the plan changes since the last one,
+    and the schedule change that needed it."""
     reason: str
     revision: int
     extension: RedExtension | None = None
@@ -59,6 +63,9 @@ class SpatGenerator:
         self.timeline = Timeline(plan, anchor)
         self.revision = 0
         self._key = self._plan_key(start_time)
+        self._pending: list[str] = []                 # plan changes since the last document
+        self._pending_extension: RedExtension | None = None
+        self._last_document: SpatDocument | None = None
         self.changes: list[Change] = []
 
     def on_odom(self, sample: OdomSample) -> None:
@@ -81,10 +88,24 @@ class SpatGenerator:
         self._note(now, 'extension outlook changed')
 
     def document(self, now: float) -> SpatDocument:
-        """The document generated at `now` (before any channel degradation)."""
+        """The document generated at `now` (before any channel degradation), with a new
+        revision exactly when eco_common.spat_revision says its change needs one. Each
+        document is compared with the previous one; the rule composes, so a consumer
+        whose channel lost documents in between sees a consistent stream as well."""
         self.advance(now)
-        return schedule(self.timeline, now, self.revision,
-                        self.actuator.outlook(self.timeline, now), self.config.horizon_cycles)
+        doc = schedule(self.timeline, now, self.revision,
+                       self.actuator.outlook(self.timeline, now), self.config.horizon_cycles)
+        if self._last_document is not None:
+            change = revision_change(self._last_document, doc)
+            if change:
+                self.revision += 1
+                reasons = '; '.join(self._pending) or 'schedule changed'
+                self.changes.append(Change(f'{reasons} ({change})', self.revision,
+                                           self._pending_extension))
+                doc = replace(doc, revision=self.revision)
+        self._pending, self._pending_extension = [], None  # a change that needed none is over
+        self._last_document = doc
+        return doc
 
     def _apply(self, ext: RedExtension, now: float) -> None:
         self.timeline = self.timeline.extended(ext.cycle, ext.seconds, ext.trigger_time)
@@ -95,8 +116,12 @@ class SpatGenerator:
         return (self.timeline.anchor, self.timeline.extensions, outlook)
 
     def _note(self, now: float, reason: str, ext: RedExtension | None = None) -> None:
+        """Remember a plan change for the log of the next revision (the document decides
+        whether the change needs one)."""
         key = self._plan_key(now)
         if key != self._key:
             self._key = key
-            self.revision += 1
-            self.changes.append(Change(reason, self.revision, ext))
+            if reason not in self._pending:
+                self._pending.append(reason)
+            if ext is not None:
+                self._pending_extension = ext

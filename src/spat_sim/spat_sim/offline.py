@@ -3,8 +3,10 @@
 For the evaluator (recompute or check recorded SPaT), the lockstep simulator and tests.
 Given the plan, the anchor t0 and the extension event (when it fired and by how much),
 `document_at(stamp)` is the node's document at `stamp` with a fixed anchor and a
-distance trigger: revision 0 with actuated max_end bounds before the trigger, revision 1
-with the extended (now certain) red from the trigger on. `phase_at` is the ground truth.
+distance trigger: revision 0 with actuated max_end bounds before the trigger, the extended
+(now certain) red from the trigger on, with revision 1 when the extension moved the
+schedule (a 0 s extension only narrows the red's end, which by eco_common.spat_revision
+needs no new revision, so it stays 0). `phase_at` is the ground truth.
 """
 from __future__ import annotations
 
@@ -51,7 +53,9 @@ class OfflineSpat:
 
     def document_at(self, stamp: float) -> SpatDocument:
         if self.fired_by(stamp):
-            return schedule(self.truth(), stamp, 1, ExtensionOutlook(), self.horizon_cycles)
+            revision = 1 if self.extension_s > 0.0 else 0
+            return schedule(self.truth(), stamp, revision, ExtensionOutlook(),
+                            self.horizon_cycles)
         outlook = (ExtensionOutlook(ANY_RED, self.max_extension_s) if self.extendable
                    else ExtensionOutlook())
         return schedule(self._base(), stamp, 0, outlook, self.horizon_cycles)

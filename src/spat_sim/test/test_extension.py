@@ -106,14 +106,19 @@ def test_no_revision_change_without_a_plan_change():
     assert revisions == {0}
 
 
-def test_zero_extension_still_makes_the_red_certain_in_one_revision():
+def test_zero_extension_makes_the_red_certain_without_a_revision():
+    """A 0 s extension only narrows the red's [min_end, max_end]: eco_common.spat_revision
+    needs no new revision for that, so spat_sim keeps it."""
     gen = make(extension=0.0)
     docs = run_drive(gen)
     trig = gen.actuator.fired[0].trigger_time
+    before = max((d for d in docs if d.stamp < trig), key=lambda d: d.stamp)
     after = min((d for d in docs if d.stamp >= trig), key=lambda d: d.stamp)
     red = after.group().events[0]
+    assert before.group().events[0].max_end == pytest.approx(START + 2.0 + 34.8 + 6.0, abs=MS)
     assert red.max_end == red.likely_end == pytest.approx(START + 2.0 + 34.8, abs=MS)
-    assert len([c for c in gen.changes if c.extension is not None]) == 1
+    assert after.revision == before.revision
+    assert not [c for c in gen.changes if c.extension is not None]
 
 
 def test_trigger_during_green_extends_the_next_red():
@@ -211,7 +216,8 @@ def test_any_steady_drive_anchors_and_triggers_to_the_millisecond(v, s_start, ex
     assert gen.entry.fixed and abs(gen.timeline.anchor - t0) <= MS
     assert len(gen.actuator.fired) == 1
     assert abs(gen.actuator.fired[0].trigger_time - (t0 + 110.0 / v)) <= MS
-    assert len([c for c in gen.changes if c.extension is not None]) == 1
+    # a 0 s extension only narrows the red's end: no revision (eco_common.spat_revision)
+    assert len([c for c in gen.changes if c.extension is not None]) == (extension > 0)
     for doc in docs:
         events = doc.group().events
         assert events[0].start <= doc.stamp < events[0].likely_end

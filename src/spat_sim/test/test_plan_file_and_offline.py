@@ -60,10 +60,11 @@ def test_missing_key_unreadable_and_malformed_files(tmp_path):
         load_plan(bad)
 
 
-def test_offline_documents_match_the_live_generator():
+@pytest.mark.parametrize('extension_s', [0.0, 4.0])
+def test_offline_documents_match_the_live_generator(extension_s):
     start = 500.0
-    live = SpatGenerator(SignalPlan(), ExtensionConfig(red_extension_s=4.0), GeneratorConfig(),
-                         start)
+    live = SpatGenerator(SignalPlan(), ExtensionConfig(red_extension_s=extension_s),
+                         GeneratorConfig(), start)
     docs = []
     t, s, k = start, -10.0, 0
     while s < 200.0:
@@ -74,8 +75,8 @@ def test_offline_documents_match_the_live_generator():
         k += 1
     fired = live.actuator.fired[0]
     offline = OfflineSpat(SignalPlan(), anchor=live.timeline.anchor,
-                          trigger_time=fired.trigger_time, extension_s=4.0)
-    base_rev = docs[-1].revision - 1
+                          trigger_time=fired.trigger_time, extension_s=extension_s)
+    base_rev = docs[-1].revision - offline.document_at(docs[-1].stamp).revision
     checked = 0
     for doc in docs:
         if doc.stamp < live.timeline.anchor:
@@ -85,5 +86,6 @@ def test_offline_documents_match_the_live_generator():
         assert doc.revision - base_rev == expected.revision
         checked += 1
     assert checked > 300
-    truth = offline.phase_at(live.timeline.anchor + 34.8 + 3.9)
-    assert truth.state == 'red' and truth.end == pytest.approx(live.timeline.anchor + 38.8)
+    truth = offline.phase_at(live.timeline.anchor + 34.8 + extension_s - 0.1)
+    assert truth.state == 'red'
+    assert truth.end == pytest.approx(live.timeline.anchor + 34.8 + extension_s)

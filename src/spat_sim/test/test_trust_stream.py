@@ -1,7 +1,8 @@
 """spat_sim's document stream passes the consumers' SPaT trust (eco_common.spat_trust).
 
-A revision bump for every plan change is spat_sim's promise; the trust rejects a schedule
-change without one. This drives the generator and channel as spat_sim_node does, through
+spat_sim bumps its revision exactly when eco_common.spat_revision says a change needs one;
+the trust rejects a change that needs one and has none. (The hour-long version over every
+shipped card is eco_bringup's test_spat_stream_revisions.) This drives the generator and channel as spat_sim_node does, through
 an anchoring entry, a red extension and a noisy channel, and checks that the planner's and
 tracker's trust never rejects or faults on the real source.
 """

@@ -139,11 +139,6 @@ class EcoDbwInterpreter(ReportInterpreter):
                               float(self._brk.get('DECEL_CMD', 0.0)),
                               float(self._brk.get('DECEL_OUTPUT', 0.0)))
 
-    def enable_blocker(self) -> str:
-        pedal = self._thr.get('PEDAL_CMD', 0.0)
-        return (f'the pedal command is {pedal} %; the ECU enables only with zero pedal'
-                if pedal else '')
-
 
 def _reason(raw: int) -> Reason:
     try:
@@ -226,13 +221,16 @@ class EcoDbwPort(EcuPort):
         veh = ecu.vehicle
         if name == 'THROTTLE_RPT':
             flags = ecu.flags(p.THROTTLE_CMD)
-            return {**common, 'PEDAL_CMD': ecu.throttle_command.value,
+            # the command in force, not the last one asked (ecu.applied_command)
+            applied = ecu.clip(name, 'PEDAL_CMD', ecu.applied_command('throttle'))
+            return {**common, 'PEDAL_CMD': applied,
                     'PEDAL_OUTPUT': ecu.clip(name, 'PEDAL_OUTPUT', veh.throttle_output_pct),
                     'TIMEOUT': ecu.command_timed_out('throttle'), 'BAD_CRC': flags.bad_crc,
                     'BAD_COUNTER': flags.bad_counter}
         if name == 'BRAKE_RPT':
             flags = ecu.flags(p.BRAKE_CMD)
-            return {**common, 'DECEL_CMD': ecu.brake_command.value,
+            applied = ecu.clip(name, 'DECEL_CMD', ecu.applied_command('brake'))
+            return {**common, 'DECEL_CMD': applied,
                     'DECEL_OUTPUT': ecu.clip(name, 'DECEL_OUTPUT', veh.brake_output_decel),
                     'TIMEOUT': ecu.command_timed_out('brake'), 'BAD_CRC': flags.bad_crc,
                     'BAD_COUNTER': flags.bad_counter, 'CONFLICT': ecu.conflict,

@@ -225,11 +225,11 @@ class Pacmod3Port(EcuPort):
             driver = ecu.drive_mode is DriveMode.DRIVER and not ecu.held
             if throttle:
                 manual = ecu.throttle_request / 100.0 if driver else 0.0
-                commanded = ecu.throttle_command.value / 100.0
+                commanded = ecu.applied_command('throttle') / 100.0
                 output = veh.throttle_output_pct / 100.0
             else:
                 manual = ecu.brake_request / BRAKE_FULL_DECEL if driver else 0.0
-                commanded = ecu.brake_command.value / BRAKE_FULL_DECEL
+                commanded = ecu.applied_command('brake') / BRAKE_FULL_DECEL
                 output = veh.brake_output_decel / BRAKE_FULL_DECEL
             return {'ENABLED': active, 'OVERRIDE_ACTIVE': ecu.override_latched,
                     'PACMOD_FAULT': fault,

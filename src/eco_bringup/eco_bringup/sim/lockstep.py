@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tempfile
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -55,6 +56,7 @@ from eco_bringup.node_params import (
     PLANNER,
     SPAT,
     TRACKER,
+    create_run_key,
     nest,
     node_params,
     vehicle_overrides,
@@ -117,10 +119,10 @@ class LockstepConfig:
         return self.card.to_dict()
 
 
-def lockstep_params(card: Card) -> dict[str, dict[str, Any]]:
-    """node_params(card) with the one documented lockstep difference: the optimization
-    planner's wall-clock deadline is lifted unless the card sets it."""
-    params = node_params(card)
+def lockstep_params(card: Card, run_dir: str | None = None) -> dict[str, dict[str, Any]]:
+    """node_params(card, run_dir) with the one documented lockstep difference: the
+    optimization planner's wall-clock deadline is lifted unless the card sets it."""
+    params = node_params(card, run_dir)
     explicit = {**card.planner.params, **{f'{card.planner.plugin}.{k}': v
                                           for k, v in card.planner.plugin_params.items()}}
     key = 'optimization.deadline_ms'
@@ -199,10 +201,16 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
     wall_start = time.perf_counter()
     t_start = START_TIME_S
     card = config.card
-    ecu = make_ecu(config, t_start)                      # as dbw_ecu_sim builds it
-    bridge = make_bridge_core(config.params[BRIDGE])     # as dbw_bridge_node builds it
-    tv = tracker_values(config)
-    tracker = make_tracker_core(tv)                      # as eco_tracker_node builds it
+    with tempfile.TemporaryDirectory(prefix='eco-lockstep-') as run_dir:
+        # can.authentication: a fresh per-run key, written and mapped as eco-run does it;
+        # the cores read it while they are built, so the directory goes right after
+        cores = config
+        if create_run_key(card, run_dir) is not None:
+            cores = dataclasses.replace(config, params=lockstep_params(card, run_dir))
+        ecu = make_ecu(cores, t_start)                   # as dbw_ecu_sim builds it
+        bridge = make_bridge_core(cores.params[BRIDGE])  # as dbw_bridge_node builds it
+        tv = tracker_values(cores)
+        tracker = make_tracker_core(tv)                  # as eco_tracker_node builds it
     schedule = CommandSchedule(ScheduleConfig.from_values(profile_values(tv)))
     tracker_codec = tracker.frames.codec
     tracker_check = CounterCheck(resync_after_s=0.5)

@@ -68,8 +68,12 @@ def _ray(run_job: Callable, jobs: list, workers: int, address: str | None) -> It
                            '(make setup-ray, or pip install -r requirements-ray.txt)') from None
     started_here = not ray.is_initialized()
     if started_here:
+        # A cluster started here runs its workers at the sweep's own priority: Ray's
+        # default (nice 15) let two busy processes beside it stretch 2 jobs from 25 s to
+        # 170 s. A cluster given by --address keeps its own configuration.
         kwargs = {'address': address} if address else {
-            'num_cpus': workers, 'include_dashboard': False}
+            'num_cpus': workers, 'include_dashboard': False,
+            '_system_config': {'worker_niceness': 0}}
         try:
             ray.init(log_to_driver=False, logging_level='ERROR', **kwargs)
         except (ConnectionError, RuntimeError, ValueError) as err:
