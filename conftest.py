@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -60,6 +61,66 @@ def pytest_collection_modifyitems(config, items):
         if item.get_closest_marker('multiprocess') and not item.get_closest_marker('flaky'):
             item.add_marker(pytest.mark.flaky(reruns=1, only_rerun=ECU_DEADLINE_MISSED))
 
+
+
+def _cpu_times() -> tuple[list[int], dict[int, tuple[int, str]]]:
+    """The machine's /proc/stat cpu line and every process's user+system ticks."""
+    with open('/proc/stat') as fh:
+        machine = [int(x) for x in fh.readline().split()[1:]]
+    procs = {}
+    for entry in os.scandir('/proc'):
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = Path(entry.path, 'stat').read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rfind(')') + 2:].split()
+        procs[int(entry.name)] = (int(fields[11]) + int(fields[12]),
+                                  stat[stat.find('(') + 1:stat.rfind(')')])
+    return machine, procs
+
+
+_LOAD_AT_START = pytest.StashKey()
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_setup(item):
+    if item.get_closest_marker('multiprocess') and Path('/proc/stat').exists():
+        item.stash[_LOAD_AT_START] = (time.monotonic(), *_cpu_times())
+    yield
+
+
+def host_load_text(start) -> str:
+    """How busy the host was since `start`, and who kept it busy: a full-graph test that
+    failed on time names the load it ran beside (steal: the hypervisor's, which no
+    priority inside the machine can win back)."""
+    began, machine0, procs0 = start
+    machine1, procs1 = _cpu_times()
+    delta = [b - a for a, b in zip(machine0, machine1, strict=True)]
+    total = sum(delta[:8]) or 1  # user nice system idle iowait irq softirq steal
+    busy = total - delta[3] - delta[4]
+    own = {os.getpid(), *(pid for pid, _ in _descendants(os.getpid()))}
+    outside = sorted(((ticks - procs0.get(pid, (0, ''))[0], pid, name)
+                      for pid, (ticks, name) in procs1.items() if pid not in own),
+                     reverse=True)[:3]
+    hz = os.sysconf('SC_CLK_TCK')
+    seconds = time.monotonic() - began
+    top = ', '.join(f'{name} (pid {pid}) {ticks / hz / seconds:.0%}'
+                    for ticks, pid, name in outside if ticks > 0) or 'none'
+    return (f'over {seconds:.0f} s: CPU {busy / total:.0%} busy of {os.cpu_count()} cores, '
+            f'steal {delta[7] / total:.0%}; busiest processes outside this test: {top}')
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    start = item.stash.get(_LOAD_AT_START, None)
+    if start is None or call.when not in ('setup', 'call'):
+        return
+    report = outcome.get_result()
+    if report.failed or report.outcome == 'rerun':
+        report.sections.append(('host load during the test', host_load_text(start)))
 
 
 @pytest.fixture(autouse=True)

@@ -7,6 +7,7 @@ report), so frames are handled the moment they arrive and the period does not dr
 from __future__ import annotations
 
 import argparse
+import gc
 import signal
 import sys
 import time
@@ -16,6 +17,7 @@ from pathlib import Path
 
 import can
 import yaml
+from eco_common.realtime import apply_own_scheduling
 
 from dbw_can_bridge.codec import load_auth_key
 from dbw_can_bridge.ecu import EcuConfig, EcuCore
@@ -213,6 +215,9 @@ def main(args=None) -> int:
     # disk under the run directory): such lines are dropped and counted.
     safe_output.install()
     ns = parse_args(args)
+    scheduling = apply_own_scheduling()  # after the imports, as every control-path process
+    if scheduling:
+        print(f'[dbw_ecu_sim] scheduling: {scheduling}', flush=True)
     try:
         settings = load_settings(ns)
         transport = resolve_transport(settings.can_interface, settings.can_channel)
@@ -235,6 +240,9 @@ def main(args=None) -> int:
     print(f'[dbw_ecu_sim] profile={settings.dbw_profile} vehicle={settings.vehicle} '
           f'on {transport.describe()} '
           f'hold_until_active={settings.ecu.hold_until_active}', flush=True)
+    # the start-up objects (cantools, yaml, the profile) out of every full collection
+    gc.collect()
+    gc.freeze()
     try:
         sim.run(ns.duration)
     finally:

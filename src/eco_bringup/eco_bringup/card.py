@@ -175,10 +175,11 @@ class Run:
     seed: int = spec(1, doc='seed for every random draw (ECU noise, V2X loss/noise)', min=0,
                      max=2**31 - 1)
     limits: Limits = spec(default_factory=Limits, doc='limits')
-    control_rt_priority: int = spec(10, doc='SCHED_RR priority of the control path (ECU '
-                                    'sim, bridge, tracker), so the 10-20 ms CAN loop keeps its '
-                                    'period beside the planner and the recorder on a small '
-                                    'machine; 0 = off. Falls back to control_nice without the '
+    control_rt_priority: int = spec(10, doc='base SCHED_RR priority of the control path '
+                                    '(tracker +2, ECU sim +1, bridge +0), so the 10-20 ms CAN '
+                                    'loop keeps its period beside the planner and the recorder '
+                                    'on a small machine; each process takes it after its '
+                                    'imports; 0 = off. Falls back to control_nice without the '
                                     'privilege', min=0, max=49)
     control_nice: int = spec(-5, doc='niceness of the control path when real-time priority is '
                              'off or not permitted; 0 = as started; < 0 needs root', min=-20,

@@ -146,12 +146,7 @@ class LaunchRun:
 
     # -- process events ------------------------------------------------------------------
     def on_start(self, name: str, pid: int) -> None:
-        from eco_bringup.supervisor import apply_scheduling
-        proc = self.procs[name]
-        proc.pid = pid
-        done = apply_scheduling(pid, proc.spec.rt_priority, proc.spec.nice)
-        if done:
-            self.log(name, f'[eco-run] scheduling: {done}\n'.encode())
+        self.procs[name].pid = pid
 
     def on_exit(self, name: str, returncode: int) -> list:
         proc = self.procs[name]
@@ -252,7 +247,8 @@ class LaunchRun:
         for proc in self.procs.values():
             name = proc.spec.name
             proc.action = ExecuteProcess(
-                cmd=list(proc.spec.argv), name=name, additional_env=dict(proc.spec.env),
+                cmd=list(proc.spec.argv), name=name,
+                additional_env=proc.spec.launch_env(),
                 output='log' if name == MONITOR else 'screen',
                 # the monitor's events stay readable to launch tests (launch_pytest's
                 # wait_for_output reads ExecuteProcess.get_stdout())

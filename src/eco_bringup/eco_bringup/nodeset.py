@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
+from eco_common.realtime import scheduling_env
 
 from eco_bringup.card import Card
 from eco_bringup.node_params import (
@@ -59,8 +60,18 @@ class ProcessSpec:
     # so state, plans and commands flow from its first frame, and the vehicle cannot move
     # (the tracker engages the ECU at once) before the recorder records the whole graph.
     start_stage: int = 0
-    nice: int = 0                # scheduling niceness applied at start (0: inherited)
-    rt_priority: int = 0         # SCHED_RR priority applied at start (0: normal scheduling)
+    nice: int = 0                # scheduling niceness the process takes (0: inherited)
+    rt_priority: int = 0         # SCHED_RR priority the process takes (0: normal scheduling)
+
+    def launch_env(self) -> dict[str, str]:
+        """The environment both front doors (eco-run, ros2 launch) start the process with.
+
+        The process takes its scheduling itself, once its imports are done and before its
+        first thread (eco_common.realtime): applied from outside, it came either too early
+        (the interpreter's start-up at real-time priority) or too late (launch's
+        ProcessStarted, after the middleware's threads).
+        """
+        return {**self.env, **scheduling_env(self.rt_priority, self.nice)}
 
 
 def resolve_executable(package: str, executable: str) -> str:
@@ -95,8 +106,21 @@ def child_env(card: Card, run_dir: Path) -> dict[str, str]:
 
 
 # The processes on the 10-20 ms CAN loop (the ECU's 100 ms command timeout is the hard
-# limit); the planner (100 ms cycle) and the recorder can wait.
-CONTROL_PATH = ('ecu', 'bridge', 'tracker')
+# limit); the planner (100 ms cycle) and the recorder can wait. Each is a step above the
+# card's control_rt_priority: the tracker, whose commands the ECU times out on, highest;
+# the ECU sim (the vehicle, a separate computer in a car) next; the bridge, whose odometry
+# the tracker can do without for a while (its timer keeps commanding), at the base. At
+# one shared priority a busy one made another wait out a whole 100 ms round-robin slice.
+CONTROL_PATH = {TRACKER: 2, ECU: 1, BRIDGE: 0}
+
+
+def control_scheduling(card: Card, key: str) -> dict:
+    """ProcessSpec scheduling fields of one process (normal scheduling off the path)."""
+    if key not in CONTROL_PATH:
+        return {}
+    base = card.run.control_rt_priority
+    return {'nice': card.run.control_nice,
+            'rt_priority': base + CONTROL_PATH[key] if base > 0 else 0}
 
 
 # (node key, ROS node name, stop order): the recorder starts first so the bag holds the whole
@@ -125,13 +149,11 @@ def node_set(card: Card, run_dir: Path, write: bool = True) -> list[ProcessSpec]
             write_ros_params(params_file, params[key])
         argv = (resolve_executable(defaults.package, defaults.executable), '--ros-args',
                 '--params-file', str(params_file), '-r', f'__node:={node_name}')
-        control = key in CONTROL_PATH
         ros_specs.append(ProcessSpec(
             name=key, package=defaults.package, executable=defaults.executable,
             argv=argv, env=env, ready_check=ReadyCheck('ros_node', '/' + node_name),
             stop_order=stop_order, params_file=str(params_file),
-            nice=card.run.control_nice if control else 0,
-            rt_priority=card.run.control_rt_priority if control else 0))
+            **control_scheduling(card, key)))
 
     ecu = dict(params[ECU])
     overrides = vehicle_overrides(card)
@@ -161,8 +183,7 @@ def node_set(card: Card, run_dir: Path, write: bool = True) -> list[ProcessSpec]
               str(ecu_file), '--interface', card.can.interface, '--channel', card.can.channel,
               '--seed', str(card.run.seed)),
         env=env, ready_check=ReadyCheck('ecu_reporting'), stop_order=40,
-        params_file=str(ecu_file), nice=card.run.control_nice,
-        rt_priority=card.run.control_rt_priority, start_stage=1)
+        params_file=str(ecu_file), start_stage=1, **control_scheduling(card, ECU))
     # --- the monitor that judges the test (eco_bringup.monitor): one process, so eco-run
     # and the launch file give the same verdict from the same code. It ends by itself with
     # the outcome, before the stop.

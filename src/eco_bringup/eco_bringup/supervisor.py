@@ -85,29 +85,6 @@ def _group_cpu_seconds(pgid: int) -> float:
     return total / CLK_TCK
 
 
-def apply_scheduling(pid: int, rt_priority: int, nice: int) -> str:
-    """Real-time priority, else niceness, for a just-started child; what was done.
-
-    Applied right after the exec, before the interpreter starts its threads, which inherit
-    the main thread's policy. The kernel's RT throttling (sched_rt_runtime_us) keeps a
-    runaway RT process from locking the machine.
-    """
-    done = []
-    if rt_priority > 0:
-        try:
-            os.sched_setscheduler(pid, os.SCHED_RR, os.sched_param(rt_priority))
-            return f'SCHED_RR priority {rt_priority}'
-        except OSError as err:
-            done.append(f'SCHED_RR {rt_priority} not permitted ({err.strerror})')
-    if nice:
-        try:
-            os.setpriority(os.PRIO_PROCESS, pid, nice)
-            done.append(f'nice {nice}')
-        except OSError as err:
-            done.append(f'nice {nice} not permitted ({err.strerror})')
-    return '; '.join(done)
-
-
 @dataclass
 class Supervisor:
     log_dir: Path
@@ -118,7 +95,7 @@ class Supervisor:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         log_path = self.log_dir / f'{spec.name}.log'
         env = dict(os.environ)
-        env.update(spec.env)
+        env.update(spec.launch_env())
         if extra_env:
             env.update(extra_env)
         log = open(log_path, 'ab', buffering=0)  # noqa: SIM115 - owned by the child
@@ -134,9 +111,6 @@ class Supervisor:
                                'is the workspace built and sourced '
                                '(source tools/eco_env.sh)?') from err
         log.close()  # the child holds its own descriptor
-        scheduling = apply_scheduling(proc.pid, spec.rt_priority, spec.nice)
-        if scheduling:
-            append_to_log(log_path, f'[eco-run] scheduling: {scheduling}\n'.encode())
         child = Child(spec, proc, log_path, time.monotonic())
         self.children.append(child)
         return child

@@ -31,7 +31,7 @@ import rclpy
 from dbw_can_bridge.codec import DbwCodec, Decoded, RollingCounter
 from dbw_can_bridge.protocol import SYSTEM_RPT, VEHICLE_STATE
 from dbw_can_bridge.transport import open_bus, resolve_transport
-from eco_bringup.supervisor import apply_scheduling
+from eco_common.realtime import ensure_thread_rt_priority, scheduling_env
 from nav_msgs.msg import Odometry
 from std_srvs.srv import SetBool
 
@@ -198,13 +198,11 @@ def summarise(mon: Monitor, t_active: float, gap_s: float) -> dict:
 def _start(name: str, argv: list[str], log_path: str | None,
            rt_priority: int, pythonpath: str | None = None) -> subprocess.Popen:
     err = open(log_path, 'w') if log_path else subprocess.DEVNULL  # noqa: SIM115
-    env = dict(os.environ)
+    env = {**os.environ, **scheduling_env(rt_priority, 0)}  # as eco-run starts the control path
     if pythonpath:
         env['PYTHONPATH'] = os.pathsep.join(p for p in (pythonpath, env.get('PYTHONPATH')) if p)
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, env=env,
                             start_new_session=True)
-    if rt_priority:  # as eco-run schedules the control path (card run.control_rt_priority)
-        print(f'{name}: {apply_scheduling(proc.pid, rt_priority, 0)}', file=sys.stderr)
     return proc
 
 
@@ -213,6 +211,8 @@ def _start(name: str, argv: list[str], log_path: str | None,
 # or collecting garbage, or another bench's control path on the same host).
 HOG = r'''
 import sys, time
+from eco_common.realtime import apply_own_scheduling
+apply_own_scheduling()
 burst, period = float(sys.argv[1]), float(sys.argv[2])
 while True:
     end = time.monotonic() + burst
@@ -283,8 +283,7 @@ def main(args=None) -> int:
         # best-effort samples whenever real-time threads hold both CPUs (its own losses are
         # not bridge gaps) and its command stream stalls (the ECU disengages). Set before
         # rclpy starts the middleware's threads, which inherit it.
-        print(f'monitor: {apply_scheduling(os.getpid(), opts.ecu_rt_priority, 0)}',
-              file=sys.stderr)
+        print(f'monitor: {ensure_thread_rt_priority(opts.ecu_rt_priority)}', file=sys.stderr)
     rclpy.init()
     mon = Monitor()
     out: dict = {}

@@ -77,10 +77,18 @@ def net():
     network.close()
 
 
+def _must_pass(run_dir: Path, result) -> None:
+    """A shared run that failed fails in its fixture: a failed fixture is run again for a
+    rerun (conftest's host-stall rule), a result cached for the module would not be."""
+    if result.returncode != 0:
+        pytest.fail(_tail(run_dir, result.stdout + result.stderr), pytrace=False)
+
+
 @pytest.fixture(scope='module')
 def eco_run_pass(net, tmp_path_factory):
     run_dir = tmp_path_factory.mktemp('eco-run') / 'run'
     result = net.run([*ECO_RUN, str(DEFAULT), '--run-dir', str(run_dir)], timeout=400)
+    _must_pass(run_dir, result)
     return run_dir, result
 
 
@@ -89,6 +97,7 @@ def launch_pass(net, tmp_path_factory):
     run_dir = tmp_path_factory.mktemp('launch') / 'run'
     started = time.monotonic()
     result = net.run(launch_argv(run_dir), env=ros2_env(), timeout=400)
+    _must_pass(run_dir, result)
     return run_dir, result, time.monotonic() - started
 
 

@@ -160,3 +160,18 @@ def test_launch_file_compiles_and_builds_where_launch_exists(tmp_path):
         return
     description = module.generate_launch_description()
     assert type(description).__name__ == 'LaunchDescription'
+
+
+def test_control_path_priorities_by_role(tmp_path):
+    """Tracker above the ECU sim above the bridge, each a step over the card's base; off
+    the path, nothing; base 0 switches real-time priority off (niceness stays)."""
+    _, specs = _specs(tmp_path)
+    env = {s.name: s.launch_env() for s in specs}
+    assert {name: e.get('ECO_RT_PRIORITY') for name, e in env.items()} == {
+        'recorder': None, 'ecu': '11', 'bridge': '10', 'spat': None, 'planner': None,
+        'tracker': '12', 'monitor': None}
+    assert {name for name, e in env.items() if 'ECO_NICE' in e} == {'ecu', 'bridge', 'tracker'}
+    _, off = _specs(tmp_path / 'off', ['run.control_rt_priority=0'])
+    assert not any('ECO_RT_PRIORITY' in s.launch_env() for s in off)
+    assert {s.name for s in off if s.launch_env().get('ECO_NICE') == '-5'} == {
+        'ecu', 'bridge', 'tracker'}

@@ -164,32 +164,65 @@ def test_cpu_is_sampled_per_child(tmp_path):
     assert cpu['busy'] > cpu['idle'] + 0.1, cpu
 
 
-def test_niceness_is_applied_to_the_child(tmp_path):
+# A child that takes its scheduling as every bench process does (eco_common.realtime),
+# after a start-up phase that must still run at normal scheduling.
+SCHEDULED_SLEEPER = textwrap.dedent("""
+    import os, sys, time
+    before = os.sched_getscheduler(0)
+    from eco_common.realtime import apply_own_scheduling
+    print('start-up policy', before, 'then:', apply_own_scheduling(), flush=True)
+    print(sys.argv[1], 'up', flush=True)
+    time.sleep(30)
+""")
+
+
+def _policy_nice(pid: int) -> tuple[int, int]:
+    import os
+    stat = Path(f'/proc/{pid}/stat').read_text()
+    return os.sched_getscheduler(pid), int(stat[stat.rfind(')') + 2:].split()[16])
+
+
+def test_niceness_is_taken_by_the_child(tmp_path):
     sleeper = tmp_path / 'sleeper.py'
-    sleeper.write_text('import time\nprint("sleeper up", flush=True)\ntime.sleep(30)\n')
+    sleeper.write_text(SCHEDULED_SLEEPER)
     sup = Supervisor(tmp_path / 'logs')
-    child = sup.start(ProcessSpec('sleeper', 't', 's', (sys.executable, str(sleeper)), {},
-                                  ReadyCheck('ros_node', '/s'), 0, nice=7))
+    child = sup.start(ProcessSpec('sleeper', 't', 's', (sys.executable, str(sleeper), 'sleeper'),
+                                  {}, ReadyCheck('ros_node', '/s'), 0, nice=7))
     _wait_logs(sup, ['sleeper'])
-    stat = Path(f'/proc/{child.proc.pid}/stat').read_text()
-    nice = int(stat[stat.rfind(')') + 2:].split()[16])
+    _policy, nice = _policy_nice(child.proc.pid)
     sup.stop_all(1.0)
     assert nice == 7
-    assert 'nice 7' in (tmp_path / 'logs' / 'sleeper.log').read_text()
+    assert 'then: nice 7' in (tmp_path / 'logs' / 'sleeper.log').read_text()
 
 
-def test_real_time_priority_or_a_named_fallback(tmp_path):
+def test_real_time_priority_after_the_start_up_or_a_named_fallback(tmp_path):
     import os
     sleeper = tmp_path / 'sleeper.py'
-    sleeper.write_text('import time\nprint("rt up", flush=True)\ntime.sleep(30)\n')
+    sleeper.write_text(SCHEDULED_SLEEPER)
     sup = Supervisor(tmp_path / 'logs')
-    child = sup.start(ProcessSpec('rt', 't', 's', (sys.executable, str(sleeper)), {},
+    child = sup.start(ProcessSpec('rt', 't', 's', (sys.executable, str(sleeper), 'rt'), {},
                                   ReadyCheck('ros_node', '/s'), 0, rt_priority=5, nice=3))
     _wait_logs(sup, ['rt'])
-    policy = os.sched_getscheduler(child.proc.pid)
+    policy, _nice = _policy_nice(child.proc.pid)
     log = (tmp_path / 'logs' / 'rt.log').read_text()
     sup.stop_all(1.0)
-    if 'SCHED_RR priority 5' in log:
+    # the interpreter's start-up ran at normal scheduling: nothing was applied from outside
+    assert f'start-up policy {os.SCHED_OTHER} ' in log, log
+    if 'then: SCHED_RR priority 5' in log:
         assert policy == os.SCHED_RR
-    else:  # unprivileged: the fallback is applied and named
+    else:  # unprivileged: the fallback is taken and named
         assert 'not permitted' in log and 'nice 3' in log
+
+
+def test_a_child_that_takes_no_scheduling_keeps_the_normal_one(tmp_path):
+    """The supervisor asks; only the process decides (a third-party node is not raised)."""
+    import os
+    sleeper = tmp_path / 'sleeper.py'
+    sleeper.write_text('import time\nprint("plain up", flush=True)\ntime.sleep(30)\n')
+    sup = Supervisor(tmp_path / 'logs')
+    child = sup.start(ProcessSpec('plain', 't', 's', (sys.executable, str(sleeper)), {},
+                                  ReadyCheck('ros_node', '/s'), 0, rt_priority=5))
+    _wait_logs(sup, ['plain'])
+    policy, _nice = _policy_nice(child.proc.pid)
+    sup.stop_all(1.0)
+    assert policy == os.SCHED_OTHER

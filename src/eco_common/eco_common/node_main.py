@@ -23,10 +23,16 @@ def run_node(make_node: Callable[[], object], args=None, executor=None,
     (e.g. the recorder after a write failure); it is returned after the clean-up.
     """
     from eco_common import safe_output
+    from eco_common.realtime import apply_own_scheduling
     from eco_common.shutdown import ShutdownGuard
     safe_output.install()  # a full disk drops log lines; it does not stop the node
     program = sys.argv[0].rsplit('/', 1)[-1] or 'node'
     guard = ShutdownGuard(program, shutdown_timeout_s).install()  # before init: rclpy chains to it
+    # The imports are done and no thread is running yet: the middleware's threads, started
+    # by rclpy.init, inherit this (eco_common.realtime).
+    scheduling = apply_own_scheduling()
+    if scheduling:
+        print(f'[{program}] scheduling: {scheduling}', file=sys.stderr, flush=True)
     rclpy.init(args=args)
     node = None
     code = 0
