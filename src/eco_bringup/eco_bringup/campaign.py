@@ -36,12 +36,13 @@ import yaml
 
 from eco_bringup import ladders
 from eco_bringup.card import (
-    PLANNERS,
     RUN_KINDS,
     apply_overrides,
     default_runs_dir,
     parse_card,
+    planner_name_problems,
     read_yaml,
+    select_planner,
     utc_stamp,
 )
 from eco_bringup.outcome import Exit, read_run_summary
@@ -122,9 +123,7 @@ def load_definition(path: Path) -> CampaignDef:
     if not isinstance(planners, list) or not planners:
         problems.append('planners: must be a non-empty list')
         planners = []
-    for i, p in enumerate(planners):
-        if p not in PLANNERS:
-            problems.append(f'planners[{i}]: {p!r} is not one of {", ".join(PLANNERS)}')
+    problems.extend(planner_name_problems(planners, 'planners'))
     seed = data.get('seed', 1)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         problems.append(f'seed: must be a non-negative integer, got {seed!r}')
@@ -189,9 +188,8 @@ def plan_runs(defn: CampaignDef, repeat: int = 1) -> list[PlannedRun]:
             for seed in seeds:
                 run_id = f'{test.id}-{planner}' + (f'-s{seed}' if repeat > 1 else '')
                 data = apply_overrides(base, ladders.step(test.disturbance or ladders.NONE))
-                data = apply_overrides(data, test.overrides)
+                data = select_planner(apply_overrides(data, test.overrides), planner)
                 data = apply_overrides(data, {'name': f'{defn.name}-{run_id}',
-                                              'planner.plugin': planner,
                                               'run.kind': defn.kind, 'run.seed': seed,
                                               'description': f'{defn.name}: {test.label}, '
                                                              f'{planner}'})
@@ -338,6 +336,10 @@ def main(args=None) -> int:
                              'the tables give mean, spread and 95 %% CI per cell')
     parser.add_argument('--disturbance', metavar='STEP',
                         help='base disturbance ladder step of every test (config/ladders.yaml)')
+    parser.add_argument('--planners', nargs='+', metavar='PLUGIN',
+                        help='the planner plugins to run instead of the campaign\'s own (any '
+                             'installed entry point of eco_planner.planners); the default '
+                             'directory then names them')
     parser.add_argument('--lockstep', action='store_true',
                         help='run the cards in the lockstep simulator (simulated time, no ROS '
                              'graph) instead of eco-run; writes <campaign dir>/lockstep/')
@@ -359,6 +361,11 @@ def main(args=None) -> int:
         if opts.disturbance:
             ladders.step(opts.disturbance)
             defn = dataclasses.replace(defn, disturbance=opts.disturbance)
+        if opts.planners:
+            problems = planner_name_problems(opts.planners, '--planners')
+            if problems:
+                raise CardError(problems)
+            defn = dataclasses.replace(defn, planners=tuple(dict.fromkeys(opts.planners)))
         runs = plan_runs(defn, opts.repeat)
     except CardError as err:
         print(f'eco-campaign: {err}', file=sys.stderr)
@@ -371,8 +378,10 @@ def main(args=None) -> int:
             return Exit.BAD_CARD
         runs = [r for r in runs if r.id in opts.only]
     root = Path(opts.output_dir) if opts.output_dir else default_runs_dir()
+    default_name = defn.name + ''.join(f'+{p}' for p in defn.planners) if opts.planners \
+        else defn.name
     camp_dir = (Path(opts.campaign_dir) if opts.campaign_dir
-                else root / 'campaigns' / defn.name).resolve()
+                else root / 'campaigns' / default_name).resolve()
     if opts.lockstep and not opts.campaign_dir:
         camp_dir = camp_dir.with_name(camp_dir.name + '-lockstep')
     if opts.dry_run:

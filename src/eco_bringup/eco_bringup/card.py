@@ -20,7 +20,6 @@ import yaml
 
 from eco_bringup.schema import CardError, build, deep_merge, set_path, spec, to_dict
 
-PLANNERS = ('optimization', 'analytical', 'stop_and_go')
 RUN_KINDS = ('resilience', 'robustness', 'both')
 TRIGGERS = ('none', 'arrival', 'time')
 ANCHORS = ('t0', 'absolute')
@@ -128,12 +127,25 @@ class Vehicle:
 
 @dataclass(frozen=True)
 class Planner:
-    plugin: str = spec('optimization', doc='planner plugin', choices=PLANNERS)
+    plugin: str = spec('optimization', doc='planner plugin: any installed entry point of '
+                       'eco_planner.planners (shipped: optimization, analytical, stop_and_go; '
+                       'eco-planner list)')
     params: dict[str, object] = spec(default_factory=dict,
                                      doc='eco_planner_node parameters (name: value)')
     plugin_params: dict[str, object] = spec(default_factory=dict,
-                                            doc='parameters of the chosen plugin, passed '
-                                                'as <plugin>.<name>')
+                                            doc='parameters of the chosen plugin (name: '
+                                                'value), checked against its declaration')
+    plugins: dict[str, dict[str, object]] = spec(default_factory=dict,
+                                      doc='parameters per plugin ({plugin: {name: value}}) for '
+                                          'campaigns and sweeps over several planners: each '
+                                          'planner gets its own table; plugin_params win for '
+                                          'the chosen plugin')
+
+    def chosen_plugin_params(self) -> dict[str, object]:
+        """The chosen plugin's own parameters: its planner.plugins table, then
+        planner.plugin_params over it."""
+        own = self.plugins.get(self.plugin)
+        return {**(own if isinstance(own, dict) else {}), **self.plugin_params}
 
 
 @dataclass(frozen=True)
@@ -259,7 +271,59 @@ def _semantic_problems(card: Card) -> list[str]:
     for table in ('params', 'plugin_params'):
         if 'planner' in getattr(card.planner, table):
             problems.append(f'planner.{table}.planner: choose the plugin with planner.plugin')
+    problems.extend(_planner_problems(card.planner))
     return problems
+
+
+def _planner_problems(planner: Planner) -> list[str]:
+    """The plugin is installed, and every plugin parameter the card gives is one it
+    declares, of its type and in its range (eco_planner_pkg.registry), before anything
+    is started or written."""
+    from eco_planner_pkg.registry import plugin_params_checked
+    problems: list[str] = []
+    plugin_params_checked(planner.plugin, planner.plugin_params, 'planner.plugin_params',
+                          problems)
+    if problems and problems[0].startswith('planner.plugin_params: unknown'):
+        problems[0] = 'planner.plugin' + problems[0][len('planner.plugin_params'):]
+    for name, table in sorted(planner.plugins.items()):
+        path = f'planner.plugins.{name}'
+        if not isinstance(table, dict):
+            problems.append(f'{path}: must be a mapping of parameter names to values')
+            continue
+        plugin_params_checked(name, table, path, problems)
+    return problems
+
+
+def planner_name_problems(names, path: str) -> list[str]:
+    """One line per name that is no installed planner plugin, with a suggestion."""
+    from eco_planner_pkg.registry import UnknownPlannerError, planner_class
+    problems = []
+    for i, name in enumerate(names):
+        try:
+            planner_class(str(name))
+        except UnknownPlannerError as err:
+            problems.append(f'{path}[{i}]: {err}')
+    return problems
+
+
+def select_planner(data: dict, planner: str) -> dict:
+    """A copy of card data that runs `planner`: what planner.plugin_params set for the
+    card's own plugin moves to planner.plugins.<that plugin>, so a campaign or a sweep
+    over several planners gives each only its own parameters."""
+    data = copy.deepcopy(data)
+    table = data.setdefault('planner', {})
+    if not isinstance(table, dict):
+        return data  # the card check names it
+    base = table.get('plugin', Planner().plugin)
+    own = table.get('plugin_params') or {}
+    if base != planner and isinstance(own, dict) and own:
+        plugins = table.setdefault('plugins', {})
+        if isinstance(plugins, dict):
+            base_table = plugins.get(base) if isinstance(plugins.get(base), dict) else {}
+            plugins[base] = {**base_table, **own}
+            table['plugin_params'] = {}
+    table['plugin'] = planner
+    return data
 
 
 def authenticated(card: Card) -> bool:
@@ -382,4 +446,4 @@ def dump_card(card: Card, path: Path) -> None:
 
 
 __all__ = ['Card', 'CardError', 'load_card', 'parse_card', 'resolve', 'dump_card',
-           'apply_overrides', 'PLANNERS', 'RUN_KINDS']
+           'apply_overrides', 'planner_name_problems', 'select_planner', 'RUN_KINDS']

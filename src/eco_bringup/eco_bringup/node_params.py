@@ -13,12 +13,13 @@ and a suggestion, found before anything is created.
 """
 from __future__ import annotations
 
-import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
+from eco_common.formatting import did_you_mean
+from eco_common.params import like_default
 from eco_control_pkg.envelope import EnvelopeConfig
 from eco_planner_pkg.plugin_api import PlannerLimits
 
@@ -122,6 +123,21 @@ def default_params(node: str) -> dict:
     for block in data.values():
         if isinstance(block, dict) and isinstance(block.get('ros__parameters'), dict):
             flat.update(flatten(block['ros__parameters']))
+    return flat
+
+
+def planner_defaults(plugin: str) -> dict:
+    """eco_planner_node's flat defaults for a run of `plugin`: its config file's, and the
+    plugin's own declared parameters as '<plugin>.<name>' (a third-party plugin is in no
+    shipped file). An uninstalled plugin adds nothing: the card check names it."""
+    from eco_planner_pkg.registry import UnknownPlannerError, planner_class
+    flat = default_params(PLANNER)
+    try:
+        cls = planner_class(plugin)
+    except UnknownPlannerError:
+        return flat
+    for spec in cls.parameters:
+        flat.setdefault(f'{plugin}.{spec.name}', spec.default)
     return flat
 
 
@@ -231,14 +247,6 @@ def _ecu(card: Card, vehicle: Mapping, run_dir: Path) -> dict:
     return out
 
 
-def _suggest(name: str, known: Mapping) -> str:
-    close = difflib.get_close_matches(name, list(known), n=3, cutoff=0.6)
-    if not close:
-        leaf = name.split('.')[-1]
-        close = [k for k in known if k.split('.')[-1] == leaf]
-    return f' (did you mean {", ".join(close)}?)' if close else ''
-
-
 def merge_checked(defaults: dict, mapped: dict, tables: list[tuple[dict, str, str]], exe: str,
                   problems: list[str]) -> dict:
     """Defaults, then the card's mapped values, then its free tables; names must exist.
@@ -259,34 +267,14 @@ def merge_checked(defaults: dict, mapped: dict, tables: list[tuple[dict, str, st
             name = prefix + key
             if defaults and name not in defaults:
                 problems.append(f'{free_path}.{key}: not a parameter of {exe}'
-                                f'{_suggest(name, defaults)}')
+                                f'{did_you_mean(name, defaults)}')
                 continue
-            typed, problem = _like_default(value, defaults.get(name))
+            typed, problem = like_default(value, defaults.get(name))
             if problem:
                 problems.append(f'{free_path}.{key} = {value!r}: {problem}')
                 continue
             merged[name] = typed
     return merged
-
-
-_TYPE_NAMES = {bool: 'a boolean', int: 'an integer', float: 'a number', str: 'a string',
-               list: 'a list'}
-
-
-def _like_default(value, default):
-    """(value as the parameter's type, None) or (None, why not). A ROS parameter keeps the
-    type of its declaration, so a YAML 500 for a double would stop the node at start; an
-    integer is taken as that number, anything else of another type is refused here."""
-    if default is None:
-        return value, None          # no defaults to compare with (package not built yet)
-    kind = type(default)
-    if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        return float(value), None
-    if kind is list and isinstance(value, (list, tuple)):
-        return list(value), None
-    if type(value) is kind:
-        return value, None
-    return None, f'must be {_TYPE_NAMES.get(kind, kind.__name__)}, like its default {default!r}'
 
 
 def vehicle_overrides(card: Card) -> dict:
@@ -310,16 +298,17 @@ def node_params(card: Card, run_dir: str | Path | None = None) -> dict[str, dict
         BRIDGE: (_bridge(card, run_dir), [(card.vehicle.bridge_params, 'vehicle.bridge_params',
                                            '')]),
         SPAT: (_spat(card), [(card.scenario.spat_params, 'scenario.spat_params', '')]),
-        # plugin_params are the chosen plugin's own, declared as '<plugin>.<name>'
+        # the chosen plugin's own parameters, declared as '<plugin>.<name>'
         PLANNER: (_planner(card), [(card.planner.params, 'planner.params', ''),
-                                   (card.planner.plugin_params, 'planner.plugin_params',
-                                    plugin + '.')]),
+                                   (card.planner.chosen_plugin_params(),
+                                    'planner.plugin_params', plugin + '.')]),
         TRACKER: (_tracker(card, run_dir), [(card.tracker.params, 'tracker.params', '')]),
         ECU: (_ecu(card, vehicle, run_dir), [(card.vehicle.ecu_params, 'vehicle.ecu_params',
                                               '')]),
     }
     problems: list[str] = []
-    out = {node: merge_checked(default_params(node), values, tables,
+    out = {node: merge_checked(planner_defaults(plugin) if node == PLANNER
+                               else default_params(node), values, tables,
                                DEFAULTS[node].executable, problems)
            for node, (values, tables) in mapped.items()}
     if problems:

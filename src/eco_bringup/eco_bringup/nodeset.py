@@ -89,10 +89,33 @@ def resolve_executable(package: str, executable: str) -> str:
     return shutil.which(executable) or executable
 
 
+class _QuotedStr(str):
+    """A string value written quoted: ROS's parameter-file parser reads a plain nan, inf
+    or true as a double or a bool, which a string parameter refuses (the node dies)."""
+
+
+class _RosParamsDumper(yaml.SafeDumper):
+    pass
+
+
+_RosParamsDumper.add_representer(
+    _QuotedStr, lambda dumper, text: dumper.represent_scalar('tag:yaml.org,2002:str', text,
+                                                            style="'"))
+
+
+def _quote_strings(value):
+    if isinstance(value, dict):
+        return {key: _quote_strings(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_quote_strings(item) for item in value]
+    return _QuotedStr(value) if isinstance(value, str) else value
+
+
 def write_ros_params(path: Path, flat: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     # '/**' applies to whatever name the node runs under (eco-run remaps it anyway).
-    path.write_text(yaml.safe_dump({'/**': {'ros__parameters': nest(flat)}}, sort_keys=True))
+    data = {'/**': {'ros__parameters': _quote_strings(nest(flat))}}
+    path.write_text(yaml.dump(data, Dumper=_RosParamsDumper, sort_keys=True))
 
 
 def child_env(card: Card, run_dir: Path) -> dict[str, str]:

@@ -103,6 +103,16 @@ def _check_params(value, path: str, problems: list[str]):
     return dict(value) if ok else None
 
 
+def _check_tables(value, path: str, problems: list[str]):
+    """Named free parameter tables ({name: {parameter: value}}), each as _check_params."""
+    if not isinstance(value, dict):
+        problems.append(f'{path}: must be a mapping of names to parameter tables')
+        return None
+    tables = {key: _check_params(item, _join(path, str(key)), problems)
+              for key, item in value.items()}
+    return None if any(t is None for t in tables.values()) else tables
+
+
 def build(cls, data, path: str, problems: list[str]):
     """Build dataclass `cls` from a mapping, recording problems instead of raising."""
     if data is None:
@@ -129,6 +139,9 @@ def build(cls, data, path: str, problems: list[str]):
         value = data[name]
         if _is_dataclass_type(tp):
             built = build(tp, value, sub, problems)
+        elif typing.get_origin(tp) is dict and \
+                typing.get_origin(typing.get_args(tp)[1]) is dict:
+            built = _check_tables(value, sub, problems)
         elif typing.get_origin(tp) is dict:
             built = _check_params(value, sub, problems)
         else:

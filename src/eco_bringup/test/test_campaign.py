@@ -63,7 +63,7 @@ def test_bad_definitions_are_named(tmp_path):
     with pytest.raises(CardError) as info:
         plan_runs(load_definition(bad))
     text = str(info.value)
-    assert "planners[0]: 'mpc' is not one of" in text
+    assert "planners[0]: unknown planner 'mpc'; available planners:" in text
     assert 'tests[1].id: duplicate id' in text
     assert 'colour: unknown key' in text
     good = tmp_path / 'good.yaml'

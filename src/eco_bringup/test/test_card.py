@@ -60,7 +60,8 @@ def test_minimal_card_gets_every_default():
     ({'name': 'x', 'scenario': {'v2x': {'loss': 1.5}}},
      'scenario.v2x.loss: 1.5 is above the maximum 1.0'),
     ({'name': 'x', 'planner': {'plugin': 'mpc'}},
-     "planner.plugin: 'mpc' is not one of optimization, analytical, stop_and_go"),
+     "planner.plugin: unknown planner 'mpc'; available planners: analytical, optimization, "
+     'stop_and_go'),
     ({'name': 'x', 'run': {'seed': 1.5}}, 'run.seed: must be an integer, got float'),
     ({'name': 'x', 'run': {'limits': {'end_on_exit': 'yes'}}},
      'run.limits.end_on_exit: must be true or false'),

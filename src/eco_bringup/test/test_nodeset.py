@@ -90,9 +90,8 @@ def test_a_plugin_parameter_typo_is_one_error_with_a_suggestion(tmp_path):
         _specs(tmp_path, ['planner.plugin_params.deadlin_ms=5'])
     assert len(err.value.problems) == 1, err.value.problems
     problem = err.value.problems[0]
-    assert problem.startswith('planner.plugin_params.deadlin_ms: not a parameter of '
-                              'eco_planner_node')
-    assert 'optimization.deadline_ms' in problem
+    assert problem.startswith("planner.plugin_params.deadlin_ms: not a parameter of planner "
+                              "'optimization' (did you mean deadline_ms?)")
     assert not (tmp_path / 'run').exists()  # found before anything is created
 
 

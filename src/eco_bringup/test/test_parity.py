@@ -48,9 +48,11 @@ def test_eco_run_and_the_lockstep_build_identical_flat_parameters(path, tmp_path
     assert set(lockstep) == set(written)
     for node in written:
         expected = dict(written[node])
-        if node == PLANNER and card.planner.plugin == 'optimization':
+        if node == PLANNER:
             # the one documented difference: no wall-clock deadline in simulated time
-            expected['optimization.deadline_ms'] = LOCKSTEP_DEADLINE_MS
+            expected['plan_deadline_ms'] = LOCKSTEP_DEADLINE_MS
+            if card.planner.plugin == 'optimization':
+                expected['optimization.deadline_ms'] = LOCKSTEP_DEADLINE_MS
         assert lockstep[node] == expected, node
 
 
@@ -131,4 +133,5 @@ def test_planner_settings_cover_every_declared_node_parameter():
     assert settings == CycleSettings()  # the dataclass defaults are the declared ones
     consumed = {f.name for f in dataclasses.fields(CycleSettings)} - {'continuity'}
     consumed |= {f'continuity.{f.name}' for f in dataclasses.fields(settings.continuity)}
+    consumed = (consumed - {'min_horizon_s'}) | {'contract.min_horizon_s'}
     assert {s.name for s in NODE_PARAMS} == consumed | set(LIMIT_KEYS) | {'planner'}

@@ -38,11 +38,15 @@ def test_network_rules():
 
 def test_bad_card_exits_2_naming_the_key(tmp_path):
     card = tmp_path / 'bad.yaml'
-    card.write_text('name: bad\nscenario: {signal: {red_s: -3}}\nplanner: {plugin: mpc}\n')
+    card.write_text('name: bad\nscenario: {signal: {red_s: -3}}\n')
     result = _eco_run(str(card))
     assert result.returncode == Exit.BAD_CARD
     assert 'scenario.signal.red_s: -3.0 s is below the minimum' in result.stderr
-    assert "planner.plugin: 'mpc' is not one of" in result.stderr
+    card.write_text('name: bad\nplanner: {plugin: optimisation}\n')
+    result = _eco_run(str(card))
+    assert result.returncode == Exit.BAD_CARD
+    assert ("planner.plugin: unknown planner 'optimisation' (did you mean optimization?); "
+            'available planners:') in result.stderr and 'Traceback' not in result.stderr
     result = _eco_run(str(DEFAULT), '--set', 'run.seed=x')
     assert result.returncode == Exit.BAD_CARD and 'run.seed: must be an integer' in result.stderr
 

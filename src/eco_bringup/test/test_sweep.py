@@ -23,8 +23,9 @@ def test_bootstrap_interval_is_repeatable_and_brackets_the_mean():
     assert a.ci_low < a.mean < a.ci_high and a.n == 6
     assert a.straddles(1.0) and stats.verdict(a, 1.0) == 'unresolved'
     assert stats.verdict(stats.summarize([x + 0.5 for x in xs]), 1.0) == 'resolved'
-    # fewer than MIN_RESOLVE_N values are never called resolved, one value has no interval
-    assert stats.verdict(stats.summarize([2.0, 2.1]), 1.0) == 'unresolved'
+    # fewer than MIN_RESOLVE_N values are neither resolved nor said to contain 1
+    assert stats.verdict(stats.summarize([2.0, 2.1]), 1.0) == 'n < 5'
+    assert stats.summarize([1.0]).ci_low is None
     assert stats.summarize([1.0]).ci_low is None and stats.summarize([]).mean is None
 
 
@@ -82,10 +83,10 @@ def test_sweep_writes_parquet_rows_with_ci_summary_and_resumes(tmp_path, capsys)
     for cell in cells:
         assert cell['ind_ci_low'] <= cell['ind_mean'] <= cell['ind_ci_high']
         assert cell['U(J)_std'] is not None and cell['RMSE_s_mean'] > 0
-        assert cell['verdict'] == 'unresolved'  # n = 2 < MIN_RESOLVE_N
+        assert cell['verdict'] == 'n < 5'  # n = 2 < MIN_RESOLVE_N
     text = (out / 'summary.md').read_text()
     assert '1 = the promised gain was kept; higher = better' in text
-    assert 'Evaluation convention `bench`' in text and '**unresolved** (n = 2 < 5)' in text
+    assert 'Evaluation convention `bench`' in text and '**n < 5** (n = 2)' in text
     assert 'ind_ci_low' in (out / 'summary.csv').read_text().splitlines()[0]
     # an interrupted sweep: one row finished, the Parquet file not written yet
     (out / runner.PARTIAL).write_text(json.dumps(rows[1], default=str) + '\n{"job": "x')

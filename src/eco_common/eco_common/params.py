@@ -17,6 +17,25 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
+_TYPE_NAMES = {bool: 'a boolean', int: 'an integer', float: 'a number', str: 'a string',
+               list: 'a list'}
+
+
+def like_default(value: Any, default: Any) -> tuple[Any, str | None]:
+    """(value as the parameter's type, None) or (None, why not). A ROS parameter keeps the
+    type of its declaration, so a YAML 500 for a double would stop the node at start; an
+    integer is taken as that number, anything else of another type is refused here."""
+    if default is None:
+        return value, None          # no defaults to compare with (package not built yet)
+    kind = type(default)
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value), None
+    if kind is list and isinstance(value, (list, tuple)):
+        return list(value), None
+    if type(value) is kind:
+        return value, None
+    return None, f'must be {_TYPE_NAMES.get(kind, kind.__name__)}, like its default {default!r}'
+
 
 class ParameterError(ValueError):
     """A parameter value is invalid; the message names the parameter and the reason."""
@@ -49,6 +68,13 @@ class ParamSpec:
                 desc.floating_point_range = [FloatingPointRange(
                     from_value=float(self.min), to_value=float(self.max), step=0.0)]
         return desc
+
+    def coerce(self, value: Any) -> tuple[Any, str | None]:
+        """(value as declared, None), or (None, why not): its type, then `problem`."""
+        typed, problem = like_default(value, self.default)
+        if problem is None:
+            problem = self.problem(typed)
+        return (None, problem) if problem else (typed, None)
 
     def problem(self, value: Any) -> str | None:
         """Why `value` is not acceptable, or None."""

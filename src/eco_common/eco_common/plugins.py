@@ -14,6 +14,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib.metadata import EntryPoint, entry_points
 
+from eco_common.formatting import did_you_mean
+
 _log = logging.getLogger(__name__)
 
 # Scanning the installed distributions' metadata takes ~10 ms, and a lockstep sweep builds
@@ -34,8 +36,8 @@ class UnknownPluginError(LookupError):
     """The requested plugin is not among the loadable ones; the message lists them."""
 
     def __init__(self, kind: str, name: str, available: list[str]):
-        super().__init__(f'unknown {kind} {name!r}; available {kind}s: '
-                         f'{", ".join(available) if available else "(none)"}')
+        super().__init__(f'unknown {kind} {name!r}{did_you_mean(name, available)}; available '
+                         f'{kind}s: {", ".join(available) if available else "(none)"}')
         self.name = name
         self.available = available
 

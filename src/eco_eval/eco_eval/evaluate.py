@@ -140,8 +140,10 @@ def summarize_planner_status(status: list[tuple[float, dict[str, str]]]) -> dict
     """Solve times and fallbacks from /planning/status 'planner' entries."""
     if not status:
         return {}
+    from eco_planner_pkg.status import fallback_cause
     solve = []
     fallbacks = 0
+    causes: dict[str, int] = {}
     for _t, values in status:
         try:
             solve.append(float(values.get('solve_ms', 'nan')))
@@ -149,9 +151,14 @@ def summarize_planner_status(status: list[tuple[float, dict[str, str]]]) -> dict
             pass
         if str(values.get('fallback', '')).lower() in ('true', '1', 'yes'):
             fallbacks += 1
+            cause = fallback_cause(str(values.get('status', ''))) or 'unnamed'
+            causes[cause] = causes.get(cause, 0) + 1
     solve = [x for x in solve if math.isfinite(x)]
     plugins = sorted({v.get('plugin', '') for _t, v in status} - {''})
-    summary = {'messages': len(status), 'fallbacks': fallbacks, 'plugins': plugins}
+    # each cause counted: the bench's own (planner_exception, deadline, contract) and what
+    # the plugin flagged itself (e.g. the optimization's solver_failed)
+    summary = {'messages': len(status), 'fallbacks': fallbacks,
+               'fallback_causes': dict(sorted(causes.items())), 'plugins': plugins}
     if solve:
         solve.sort()
         summary.update(solve_ms_median=solve[len(solve) // 2], solve_ms_max=solve[-1])

@@ -23,6 +23,13 @@ eco_planner_node:
     # a SPaT trust fault (a second publisher, an inconsistent document) holds this long after its
     #   last evidence (s): a stop is planned meanwhile; [0.1, 60.0]
     spat_fault_hold: 2.0
+    # a plugin call slower than this (ms, wall time) is not used: the bench's fallback plan is
+    #   published for that cycle; [1.0, 60000.0]
+    plan_deadline_ms: 80.0
+    contract:
+      # a plan must cover this much time (s) or reach the exit point, else the bench's fallback is
+      #   published (eco_planner_pkg.contract); [0.1, 600.0]; read-only
+      min_horizon_s: 2.0
     # an ego state older than this (s) gives no plan; [0.01, 10.0]
     ego_timeout: 0.5
     # SPaT signal group of the approach (-1: the first group); [-1, 1000000]

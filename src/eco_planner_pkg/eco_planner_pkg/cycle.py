@@ -23,6 +23,7 @@ from eco_common.spat_codec import SpatDocument
 from eco_common.spat_trust import SpatTrust, Verdict
 from eco_common.trajectory import EgoState, Trajectory
 
+from eco_planner_pkg.contract import PlanContract
 from eco_planner_pkg.parameters import LIMIT_KEYS, NODE_PARAMS
 from eco_planner_pkg.plugin_api import (
     META_CASE,
@@ -30,6 +31,7 @@ from eco_planner_pkg.plugin_api import (
     META_STATUS,
     META_T_ARRIVAL,
     META_V_ARRIVAL,
+    PlannerLimits,
     PlannerPlugin,
     SignalView,
 )
@@ -58,6 +60,8 @@ class CycleSettings:
         _DEFAULT['continuity.max_speed_error'])
     spat_fault_hold: float = _DEFAULT['spat_fault_hold']
     spat_max_bytes: int = _DEFAULT['spat_max_bytes']  # the node decodes /spat with this limit
+    plan_deadline_ms: float = _DEFAULT['plan_deadline_ms']
+    min_horizon_s: float = _DEFAULT['contract.min_horizon_s']
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> CycleSettings:
@@ -68,7 +72,8 @@ class CycleSettings:
                    ContinuityConfig(bool(values['continuity.enabled']),
                                     float(values['continuity.max_position_error']),
                                     float(values['continuity.max_speed_error'])),
-                   float(values['spat_fault_hold']), int(values['spat_max_bytes']))
+                   float(values['spat_fault_hold']), int(values['spat_max_bytes']),
+                   float(values['plan_deadline_ms']), float(values['contract.min_horizon_s']))
 
 
 @dataclass(frozen=True)
@@ -88,12 +93,21 @@ def configure_plugin(cls: type[PlannerPlugin], node_values: Mapping[str, Any],
     return plugin
 
 
+# The bench's own fallback planner: the stop-and-go benchmark obeys the light as it is and
+# as it is announced, stopping at the line unless it may cross.
+FALLBACK_PLANNER = 'stop_and_go'
+
+
 class PlannerCycle:
     def __init__(self, plugin: PlannerPlugin, plugin_name: str, settings: CycleSettings,
-                 clock: Callable[[], float] = time.perf_counter):
+                 clock: Callable[[], float] = time.perf_counter,
+                 fallback: PlannerPlugin | None = None):
         self.plugin = plugin
         self.plugin_name = plugin_name
         self.settings = settings
+        self.contract = PlanContract(plugin.limits, settings.min_horizon_s)
+        # the bench's fallback, configured with the plugin's limits
+        self.fallback = fallback or make_fallback(plugin.limits)
         self._clock = clock
         self.doc: SpatDocument | None = None
         self.spat_invalid = False
@@ -169,11 +183,17 @@ class PlannerCycle:
         try:
             traj = self.plugin.plan(start.state, view, now)
         except Exception as err:  # a plugin bug must not stop the cycle: report and go on
-            return CycleResult(None, PlannerReport(
-                self.plugin_name, (self._clock() - t0) * 1e3, 'error:planner_exception',
-                False, None, None, '', view.revision, spat_age_ms, ERROR, str(err)),
-                exception=f'{type(err).__name__}: {err}')
+            return self._bench_fallback(start.state, view, now, (self._clock() - t0) * 1e3,
+                                        'planner_exception', spat_age_ms,
+                                        f'{type(err).__name__}: {err}')
         solve_ms = (self._clock() - t0) * 1e3
+        if solve_ms > self.settings.plan_deadline_ms:
+            return self._bench_fallback(start.state, view, now, solve_ms,
+                                        f'deadline({solve_ms:.0f}ms)', spat_age_ms)
+        broken = self.contract.problem(traj, now, view)
+        if broken:
+            return self._bench_fallback(start.state, view, now, solve_ms,
+                                        f'contract:{broken}', spat_age_ms)
         self.last_plan = traj
         meta = traj.meta
         fallback = bool(meta.get(META_FALLBACK, False))
@@ -189,6 +209,39 @@ class PlannerCycle:
             self.plugin_name, solve_ms, status, fallback, meta.get(META_T_ARRIVAL),
             meta.get(META_V_ARRIVAL), str(meta.get(META_CASE, '')), view.revision,
             spat_age_ms, level, message))
+
+
+    def _bench_fallback(self, state: EgoState, view: SignalView, now: float, solve_ms: float,
+                        cause: str, spat_age_ms: float | None,
+                        exception: str = '') -> CycleResult:
+        """The plugin's result is not used: the bench's own plan, its cause reported."""
+        status = f'fallback:{cause}'
+        try:
+            plan = self.fallback.plan(state, view, now)
+        except Exception as err:  # noqa: BLE001 - then there is no plan: the tracker stops
+            return CycleResult(None, PlannerReport(
+                self.plugin_name, solve_ms, status + ';no_fallback_plan', True, None, None,
+                '', view.revision, spat_age_ms, ERROR,
+                f'{status}, and the bench fallback failed: {err}'), exception=exception)
+        meta = {**plan.meta, META_FALLBACK: True, META_STATUS: status}
+        plan = Trajectory(plan.t, plan.s, plan.v, plan.a, plan.stamp, plan.planner, meta)
+        self.last_plan = plan
+        message = f'{status}: the bench\'s {FALLBACK_PLANNER} plan' + (
+            f' ({exception})' if exception else '')
+        return CycleResult(plan, PlannerReport(
+            self.plugin_name, solve_ms, status, True, meta.get(META_T_ARRIVAL),
+            meta.get(META_V_ARRIVAL), str(meta.get(META_CASE, '')), view.revision,
+            spat_age_ms, WARN, message), exception=exception)
+
+
+def make_fallback(limits: PlannerLimits) -> PlannerPlugin:
+    """The bench's fallback planner with the given limits and its default parameters."""
+    cls = planner_class(FALLBACK_PLANNER)
+    params = dict(cls.default_params())
+    params.update({key: getattr(limits, key) for key in LIMIT_KEYS})
+    plugin = cls()
+    plugin.configure(params)
+    return plugin
 
 
 def make_planner_cycle(values: Mapping[str, Any], logger=None) -> PlannerCycle:

@@ -7,9 +7,11 @@ with the list of the ones that do load.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from importlib.metadata import EntryPoint
 from typing import Any
 
+from eco_common.formatting import did_you_mean
 from eco_common.plugins import PluginRegistry, UnknownPluginError
 
 from eco_planner_pkg.plugin_api import (
@@ -63,3 +65,32 @@ def load_planner(name: str, params: dict[str, Any] | None = None,
     plugin = planner_class(name, logger)()
     plugin.configure(dict(params or {}))
     return plugin
+
+
+def plugin_params_checked(name: str, values: Mapping[str, Any], path: str,
+                          problems: list[str]) -> dict[str, Any]:
+    """A card's table of one plugin's own parameters, each as the plugin declares it.
+
+    Unknown names (with a suggestion), wrong types and out-of-range values are added to
+    `problems` as one line each, '<path>.<key> …'; an unknown plugin is one line too. What
+    is valid is returned, typed (an integer given for a number becomes a float)."""
+    try:
+        cls = planner_class(name)
+    except UnknownPlannerError as err:
+        problems.append(f'{path}: {err}')
+        return {}
+    specs = {spec.name: spec for spec in cls.parameters}
+    typed: dict[str, Any] = {}
+    for key, value in values.items():
+        spec = specs.get(key)
+        if spec is None:
+            known = ', '.join(sorted(specs)) or '(none)'
+            problems.append(f'{path}.{key}: not a parameter of planner {name!r}'
+                            f'{did_you_mean(key, specs)}; its parameters: {known}')
+            continue
+        value, problem = spec.coerce(value)
+        if problem:
+            problems.append(f'{path}.{key}: {problem}')
+            continue
+        typed[key] = value
+    return typed

@@ -27,6 +27,19 @@ class PlannerReport:
     message: str = ''
 
 
+def fallback_cause(status: str) -> str:
+    """'deadline' from 'fallback:deadline(35.1ms)', 'contract' from 'fallback:contract:…';
+    '' for a status that is no fallback. The one parser of fallback causes (the report's
+    counts, the lockstep rows)."""
+    status = status.split(';', 1)[0]
+    if not status.startswith('fallback:'):
+        return ''
+    cause = status[len('fallback:'):]
+    for sep in ('(', ':'):
+        cause = cause.split(sep, 1)[0]
+    return cause or 'unnamed'
+
+
 def _num(x, fmt: str) -> str:
     """Fixed-point text ('' for none); absolute ROS times need ms resolution at ~1.8e9 s."""
     if x is None:

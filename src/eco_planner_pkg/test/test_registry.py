@@ -13,6 +13,7 @@ from eco_planner_pkg.registry import (
     planner_class,
     shipped_planners,
 )
+from eco_planner_pkg.testing import write_plugin_distribution
 
 BUNDLED = {'stop_and_go', 'analytical', 'optimization'}
 
@@ -40,14 +41,8 @@ def test_load_configures_with_params():
 
 
 def install_plugins(tmp_path, monkeypatch, module: str, source: str, entries: dict) -> Path:
-    """A real distribution on sys.path: `module` holding `source`, its planners registered
-    under the entry-point group as {name: 'module:Class'}."""
-    (tmp_path / f'{module}.py').write_text(source)
-    dist = tmp_path / f'{module}-0.0.dist-info'
-    dist.mkdir()
-    (dist / 'METADATA').write_text(f'Metadata-Version: 2.1\nName: {module}\nVersion: 0.0\n')
-    (dist / 'entry_points.txt').write_text(
-        '[eco_planner.planners]\n' + ''.join(f'{n} = {t}\n' for n, t in entries.items()))
+    """A real distribution on sys.path (eco_planner_pkg.testing)."""
+    write_plugin_distribution(tmp_path, module, source, entries)
     monkeypatch.syspath_prepend(str(tmp_path))
     return tmp_path
 

@@ -121,13 +121,16 @@ class LockstepConfig:
 
 def lockstep_params(card: Card, run_dir: str | None = None) -> dict[str, dict[str, Any]]:
     """node_params(card, run_dir) with the one documented lockstep difference: the
-    optimization planner's wall-clock deadline is lifted unless the card sets it."""
+    wall-clock deadlines (the node's plan_deadline_ms, the optimization plugin's own) are
+    lifted unless the card sets them."""
     params = node_params(card, run_dir)
-    explicit = {**card.planner.params, **{f'{card.planner.plugin}.{k}': v
-                                          for k, v in card.planner.plugin_params.items()}}
-    key = 'optimization.deadline_ms'
-    if card.planner.plugin == 'optimization' and key not in explicit:
-        params[PLANNER] = {**params[PLANNER], key: LOCKSTEP_DEADLINE_MS}
+    plugin = card.planner.plugin
+    explicit = {**card.planner.params,
+                **{f'{plugin}.{k}': v for k, v in card.planner.chosen_plugin_params().items()}}
+    lifted = ['plan_deadline_ms'] + (['optimization.deadline_ms'] if plugin == 'optimization'
+                                     else [])
+    params[PLANNER] = {**params[PLANNER], **{key: LOCKSTEP_DEADLINE_MS for key in lifted
+                                             if key not in explicit}}
     if card.vehicle.bridge_params:
         raise CardError([f'vehicle.bridge_params.{k}: not supported in lockstep (the bridge '
                          'core runs with its defaults)' for k in sorted(card.vehicle.bridge_params)])

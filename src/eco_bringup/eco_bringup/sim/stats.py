@@ -98,5 +98,8 @@ def difference(a: dict[int, float | None], b: dict[int, float | None]) -> tuple[
 
 
 def verdict(summary: Summary, compared: float) -> str:
-    """'resolved' when the interval excludes `compared`, else 'unresolved'."""
+    """'resolved' when the interval excludes `compared`, 'unresolved' when it contains it,
+    'n < 5' with fewer values than MIN_RESOLVE_N (no interval of so few says either)."""
+    if summary.n < MIN_RESOLVE_N:
+        return f'n < {MIN_RESOLVE_N}'
     return 'unresolved' if summary.straddles(compared) else 'resolved'

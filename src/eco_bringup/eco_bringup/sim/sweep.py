@@ -11,7 +11,6 @@ order. The rows hold no wall time for that reason (it is in the meta).
 """
 from __future__ import annotations
 
-import copy
 import csv
 import hashlib
 import io
@@ -26,7 +25,7 @@ from eco_common.formatting import format_value
 from eco_control_pkg.envelope import COUNT_KEYS
 from eco_eval.metrics import CONDITION_STD_FACTOR, DIRECTION
 
-from eco_bringup.card import Card
+from eco_bringup.card import Card, select_planner
 from eco_bringup.schema import set_path
 from eco_bringup.sim import stats
 
@@ -77,8 +76,7 @@ def build_jobs(base_card: dict, planners: list[str], axis: SweepAxis | None,
     for planner in planners:
         for value in values:
             for seed in seeds:
-                card = copy.deepcopy(base_card)
-                set_path(card, 'planner.plugin', planner, Card)
+                card = select_planner(base_card, planner)
                 set_path(card, 'run.seed', int(seed), Card)
                 if axis is not None:
                     set_path(card, axis.path, value, Card)
@@ -281,8 +279,8 @@ def cell_table(cells: list[dict]) -> str:
 def _verdict_words(verdict: str, n: int, straddle: str, resolved: str) -> str:
     if verdict == 'resolved':
         return resolved
-    if n < stats.MIN_RESOLVE_N:
-        return f'**unresolved** (n = {n} < {stats.MIN_RESOLVE_N})'
+    if n < stats.MIN_RESOLVE_N:  # no interval of so few values is evidence either way
+        return f'**n < {stats.MIN_RESOLVE_N}** (n = {n})'
     return f'**unresolved**: the interval {straddle}'
 
 

@@ -1,0 +1,103 @@
+"""The plan contract: what any plugin's plan must be before the bench publishes it.
+
+The bench runs planners it did not write, so a returned plan is checked here, in the cycle
+core that the node and the lockstep share (cycle.PlannerCycle), before it can reach the
+tracker. A plan that breaks a rule is replaced by the bench's own fallback (the
+stop-and-go benchmark, which stops at the line unless the signal lets the car cross), and
+the broken rule is the fallback's cause on /planning/status and in the report.
+
+| rule | why |
+|---|---|
+| a `Trajectory` of at least 2 samples, finite, times strictly increasing | anything else cannot be published or followed |
+| starts at the call's time (t[0] = now, within half a step) | the tracker follows the plan from `now` |
+| on the declared step (every Δt = dt, within 1 %) | the evaluation stitches plans on that grid |
+| covers `min_horizon_s`, or reaches the exit point | the tracker must not run off its end before the next plan |
+| 0 ≤ v ≤ v_max, a_min ≤ a ≤ a_max (with a small tolerance) | the card's limits, which the envelope and the evaluation assume |
+| position never decreases | a vehicle on an approach does not reverse |
+| crosses the stop line only where the signal view's rule is not stop | red, yellow, no or stale SPaT: stop before the line |
+
+The last rule leaves the dilemma to the bench: a plan that cannot stop for a yellow is
+replaced by the fallback, which brakes or, unable to stop, crosses with the flag.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from eco_common.trajectory import Trajectory
+
+from eco_planner_pkg.plugin_api import STOP, UNKNOWN_STATE, PlannerLimits, SignalView
+
+# Slack for numerical plans (a solver's constraint tolerance, a cubic's rounding).
+SPEED_TOLERANCE = 0.05     # m/s
+ACCEL_TOLERANCE = 0.05     # m/s²
+POSITION_TOLERANCE = 1e-3  # m a sample may fall behind the previous one
+STEP_TOLERANCE = 0.01      # share of dt
+LINE_TOLERANCE = 0.01      # m: a stop planned at the line is no crossing
+
+
+@dataclass(frozen=True)
+class PlanContract:
+    limits: PlannerLimits
+    min_horizon_s: float = 2.0
+
+    def problem(self, plan, now: float, view: SignalView | None = None) -> str:
+        """'' for a plan that keeps every rule, else the first broken one, short. Without
+        a signal view the crossing rule is not checked."""
+        if not isinstance(plan, Trajectory):
+            return f'not_a_trajectory({type(plan).__name__})'
+        lim = self.limits
+        t, s, v, a = plan.t, plan.s, plan.v, plan.a
+        if len(t) < 2:
+            return f'too_short({len(t)} sample)'
+        for name, values in (('t', t), ('s', s), ('v', v), ('a', a)):
+            # arrays stay writable after the constructor's check: look again
+            if len(values) != len(t) or not np.all(np.isfinite(values)):
+                return f'not_finite({name})'
+        if np.any(np.diff(t) <= 0):
+            return 'times_not_increasing'
+        if not math.isclose(float(t[0]), now, abs_tol=lim.dt / 2):
+            return f'start({float(t[0]) - now:+.3f}s from the call)'
+        steps = np.diff(t)
+        off = np.abs(steps - lim.dt) > STEP_TOLERANCE * lim.dt
+        if off.any():
+            return f'step({float(steps[int(np.argmax(off))]):.3f}s, declared {lim.dt:g}s)'
+        if float(t[-1]) - now < self.min_horizon_s - 1e-9 and float(s[-1]) < lim.exit_s:
+            return (f'horizon({float(t[-1]) - now:.2f}s, needs {self.min_horizon_s:g}s or the '
+                    'exit point)')
+        if float(v.max()) > lim.v_max + SPEED_TOLERANCE:
+            return f'limits(v {float(v.max()):.2f} > v_max {lim.v_max:g})'
+        if float(v.min()) < -SPEED_TOLERANCE:
+            return f'limits(v {float(v.min()):.2f} < 0)'
+        if float(a.max()) > lim.a_max + ACCEL_TOLERANCE:
+            return f'limits(a {float(a.max()):.2f} > a_max {lim.a_max:g})'
+        if float(a.min()) < lim.a_min - ACCEL_TOLERANCE:
+            return f'limits(a {float(a.min()):.2f} < a_min {lim.a_min:g})'
+        if float(np.diff(s).min()) < -POSITION_TOLERANCE:
+            return 'reverses(s decreases)'
+        crossing = crossing_time(plan, lim.stop_line)
+        if view is not None and crossing is not None and _forbidden(view, crossing):
+            return (f'crosses_on_stop({view.phase_at(crossing)} at the line '
+                    f'{crossing - now:.1f}s after the call)')
+        return ''
+
+
+def _forbidden(view: SignalView, t: float) -> bool:
+    """The view forbids crossing at t: a known stop phase (red, yellow), or no usable SPaT
+    at all. Beyond a valid document's last event the plugin's own extrapolation stands."""
+    if view.stale or not view.valid:
+        return True
+    return view.phase_at(t) != UNKNOWN_STATE and view.rule_at(t) == STOP
+
+
+def crossing_time(plan: Trajectory, line: float) -> float | None:
+    """When the plan passes `line` (interpolated; a stop planned on the line within
+    LINE_TOLERANCE does not), None if it starts past it or never passes it."""
+    reached = np.nonzero(plan.s > line + LINE_TOLERANCE)[0]
+    if len(reached) == 0 or reached[0] == 0:
+        return None
+    i = int(reached[0])
+    s0, s1 = float(plan.s[i - 1]), float(plan.s[i])
+    share = (line - s0) / (s1 - s0) if s1 > s0 else 1.0
+    return float(plan.t[i - 1] + share * (plan.t[i] - plan.t[i - 1]))
