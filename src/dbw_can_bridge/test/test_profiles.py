@@ -28,8 +28,9 @@ def test_the_bench_and_pacmod3_profiles_load_with_the_current_api():
 
 
 def test_an_unknown_profile_names_the_available_ones():
-    with pytest.raises(UnknownProfileError, match=r"unknown DBW profile 'pacmod9'; available "
-                                                  r'DBW profiles: .*eco_dbw.*pacmod3'):
+    with pytest.raises(UnknownProfileError, match=r"unknown DBW profile 'pacmod9' \(did you mean "
+                                                  r'pacmod3\?\); available DBW profiles: '
+                                                  r'.*eco_dbw.*pacmod3'):
         load_profile('pacmod9')
 
 
