@@ -77,6 +77,16 @@ class CycleSettings:
 
 
 @dataclass(frozen=True)
+class PlanCall:
+    """One cycle's plugin call: its time, start state and signal view."""
+    now: float
+    state: EgoState
+    view: SignalView
+    spat_problem: str
+    spat_age_ms: float | None
+
+
+@dataclass(frozen=True)
 class CycleResult:
     plan: Trajectory | None
     report: PlannerReport
@@ -168,6 +178,15 @@ class PlannerCycle:
         return view, age, why
 
     def step(self, now: float) -> CycleResult:
+        """One whole cycle in the caller's thread (the lockstep): begin, call, finish."""
+        call = self.begin(now)
+        if isinstance(call, CycleResult):
+            return call
+        return self.finish(call, *self.call_plugin(call))
+
+    def begin(self, now: float) -> PlanCall | CycleResult:
+        """The inputs of this cycle's plugin call, or the result when there is none to make
+        (no fresh ego state)."""
         self.cycles += 1
         view, spat_age, spat_problem = self.signal_view(now)
         spat_age_ms = spat_age * 1e3 if spat_age is not None else None
@@ -179,26 +198,42 @@ class PlannerCycle:
                 view.revision, spat_age_ms, ERROR, f'no plan: {why}'))
         ego = EgoState(odom[0], odom[1], self._accel, odom[2])
         start = replan_start(ego, self.last_plan, now, self.settings.continuity)
+        return PlanCall(now, start.state, view, spat_problem, spat_age_ms)
+
+    def call_plugin(self, call: PlanCall) -> tuple[object, str, float]:
+        """(what the plugin returned, its exception as text or '', wall ms). The only method
+        that runs the plugin: the node calls it in its worker thread."""
         t0 = self._clock()
         try:
-            traj = self.plugin.plan(start.state, view, now)
+            return self.plugin.plan(call.state, call.view, call.now), '', \
+                (self._clock() - t0) * 1e3
         except Exception as err:  # a plugin bug must not stop the cycle: report and go on
-            return self._bench_fallback(start.state, view, now, (self._clock() - t0) * 1e3,
-                                        'planner_exception', spat_age_ms,
-                                        f'{type(err).__name__}: {err}')
-        solve_ms = (self._clock() - t0) * 1e3
+            return None, f'{type(err).__name__}: {err}', (self._clock() - t0) * 1e3
+
+    def give_up(self, call: PlanCall, cause: str, solve_ms: float) -> CycleResult:
+        """The call is not waited for (the node's deadline passed): the bench's plan."""
+        return self._bench_fallback(call.state, call.view, call.now, solve_ms, cause,
+                                    call.spat_age_ms)
+
+    def finish(self, call: PlanCall, traj, exception: str, solve_ms: float) -> CycleResult:
+        """Judge what the plugin returned: exception, deadline, contract, then publish it."""
+        now, view, spat_age_ms = call.now, call.view, call.spat_age_ms
+        if exception:
+            return self._bench_fallback(call.state, view, now, solve_ms, 'planner_exception',
+                                        spat_age_ms, exception)
         if solve_ms > self.settings.plan_deadline_ms:
-            return self._bench_fallback(start.state, view, now, solve_ms,
+            return self._bench_fallback(call.state, view, now, solve_ms,
                                         f'deadline({solve_ms:.0f}ms)', spat_age_ms)
         broken = self.contract.problem(traj, now, view)
         if broken:
-            return self._bench_fallback(start.state, view, now, solve_ms,
+            return self._bench_fallback(call.state, view, now, solve_ms,
                                         f'contract:{broken}', spat_age_ms)
         self.last_plan = traj
         meta = traj.meta
         fallback = bool(meta.get(META_FALLBACK, False))
         status = str(meta.get(META_STATUS, 'ok'))
         level, message = OK, status
+        spat_problem = call.spat_problem
         if spat_problem:
             detail = f' ({self.trust.fault(now)})' if spat_problem == 'spat_untrusted' else ''
             level, message = WARN, f'{spat_problem}{detail}: planning a stop at the stop line'
@@ -209,7 +244,6 @@ class PlannerCycle:
             self.plugin_name, solve_ms, status, fallback, meta.get(META_T_ARRIVAL),
             meta.get(META_V_ARRIVAL), str(meta.get(META_CASE, '')), view.revision,
             spat_age_ms, level, message))
-
 
     def _bench_fallback(self, state: EgoState, view: SignalView, now: float, solve_ms: float,
                         cause: str, spat_age_ms: float | None,

@@ -23,6 +23,7 @@ solve_ms stays wall time.
 """
 from __future__ import annotations
 
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -38,7 +39,13 @@ from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
 
 from eco_common import topics
-from eco_planner_pkg.cycle import CycleSettings, PlannerCycle, configure_plugin
+from eco_planner_pkg.cycle import (
+    CycleResult,
+    CycleSettings,
+    PlanCall,
+    PlannerCycle,
+    configure_plugin,
+)
 from eco_planner_pkg.parameters import NODE_NAME, NODE_PARAMS
 from eco_planner_pkg.registry import UnknownPlannerError, planner_class
 from eco_planner_pkg.status import PlannerReport, report_to_msg
@@ -73,7 +80,11 @@ class EcoPlannerNode(Node):
         self.create_subscription(Odometry, topics.ODOM, self._on_odom, topics.qos_for(topics.ODOM))
         self.create_subscription(AccelStamped, topics.ACCEL, self._on_accel,
                                  topics.qos_for(topics.ACCEL))
+        self.calls = PluginCalls(self.cycle)
         self.timer = self.create_timer(float(self.cfg['replan_period']), self.replan)
+
+    def close(self):
+        self.calls.close()
 
     @property
     def plugin(self):
@@ -136,7 +147,8 @@ class EcoPlannerNode(Node):
     def replan(self):
         now = self._now()
         self._check_spat_publishers(now)
-        result = self.cycle.step(now)
+        call = self.cycle.begin(now)
+        result = call if isinstance(call, CycleResult) else self.calls.run(call)
         fault = self.cycle.trust.fault(now)
         if fault:
             self.get_logger().warning(f'SPaT untrusted, planning a stop: {fault}',
@@ -149,6 +161,65 @@ class EcoPlannerNode(Node):
 
     def _publish_status(self, now: float, report: PlannerReport):
         self.status_pub.publish(report_to_msg(report, now))
+
+
+class PluginCalls:
+    """The plugin runs in its own thread, so the node's deadline holds whatever the plugin
+    does: the timer waits at most plan_deadline_ms for the call, then publishes the bench's
+    fallback; while a call is still running, each later cycle publishes the fallback too
+    (cause deadline, 'busy'), and the late result is dropped (it was planned from an old
+    state). A plugin that never releases the GIL (a long call into C that holds it) still
+    stops the whole node: that is the plugin's to fix, or a case for an external planner."""
+
+    def __init__(self, cycle: PlannerCycle):
+        self.cycle = cycle
+        self._ready = threading.Condition()
+        self._job: PlanCall | None = None
+        self._done: tuple | None = None
+        self._busy_since: float | None = None  # monotonic start of a call not yet returned
+        self._closed = False
+        self.late_results = 0
+        self._thread = threading.Thread(target=self._work, name='planner_plugin', daemon=True)
+        self._thread.start()
+
+    def run(self, call: PlanCall) -> CycleResult:
+        deadline_s = self.cycle.settings.plan_deadline_ms * 1e-3
+        with self._ready:
+            busy = self._busy_since
+            if busy is None:
+                if self._done is not None:
+                    self.late_results += 1  # a call given up on returned meanwhile: dropped
+                self._job, self._done = call, None
+                self._busy_since = time.monotonic()
+                self._ready.notify_all()
+                finished = self._ready.wait_for(lambda: self._done is not None, deadline_s)
+                done, self._done = (self._done, None) if finished else (None, None)
+        # the bench's plan is made outside the lock: the worker may return meanwhile
+        if busy is not None:
+            running_ms = (time.monotonic() - busy) * 1e3
+            return self.cycle.give_up(call, f'deadline(busy {running_ms:.0f}ms)', running_ms)
+        if done is None:
+            return self.cycle.give_up(call, f'deadline({deadline_s * 1e3:.0f}ms)',
+                                      deadline_s * 1e3)
+        return self.cycle.finish(call, *done)
+
+    def _work(self):
+        while True:
+            with self._ready:
+                self._ready.wait_for(lambda: self._job is not None or self._closed)
+                if self._closed:
+                    return
+                call, self._job = self._job, None
+            outcome = self.cycle.call_plugin(call)
+            with self._ready:
+                self._busy_since = None
+                self._done = outcome
+                self._ready.notify_all()
+
+    def close(self):
+        with self._ready:
+            self._closed = True
+            self._ready.notify_all()
 
 
 def main(args=None):

@@ -259,3 +259,41 @@ def test_continuity_starts_the_next_plan_on_the_previous_one(context):
     assert later.s[0] > 0.0
     node.destroy_node()
     probe.node.destroy_node()
+
+
+SLOW = '''
+import time
+from eco_planner_pkg.plugins.stop_and_go import StopAndGoPlanner
+
+class Slow(StopAndGoPlanner):
+    name = "slow"
+
+    def plan(self, ego, signal, now):
+        time.sleep(2.0)  # a 2 s call: the node's deadline must hold anyway
+        return super().plan(ego, signal, now)
+'''
+
+
+def test_a_slow_plugin_is_not_waited_for_the_bench_plans_meanwhile(context, tmp_path,
+                                                                    monkeypatch):
+    from eco_planner_pkg.status import fallback_cause
+    from eco_planner_pkg.testing import write_plugin_distribution
+    write_plugin_distribution(tmp_path, 'eco_slow_planner', SLOW,
+                              {'slow': 'eco_slow_planner:Slow'})
+    monkeypatch.syspath_prepend(str(tmp_path))
+    node = planner_node(context, planner='slow')
+    probe = Probe(context)
+    feed = lambda: (probe.send_ego(), probe.send_spat())  # noqa: E731
+    started = time.monotonic()
+    # a plan every cycle (0.1 s), not one per 2 s: the bench's fallback, its cause named
+    assert run(context, node, probe, lambda: len(probe.plans) >= 8, feed, timeout=20.0)
+    took = time.monotonic() - started
+    node.close()
+    values = [msg_to_values(m) for m in probe.status]
+    assert all(v['fallback'] == 'true' and fallback_cause(v['status']) == 'deadline'
+               for v in values), [v['status'] for v in values]
+    assert any('busy' in v['status'] for v in values)
+    assert took < 5.0, took  # eight plans in well under the four calls they would take
+    assert len(msg_to_trajectory(probe.plans[-1])) > 2  # the bench's plan, a whole one
+    node.destroy_node()
+    probe.node.destroy_node()
