@@ -144,8 +144,7 @@ class Planner:
     def chosen_plugin_params(self) -> dict[str, object]:
         """The chosen plugin's own parameters: its planner.plugins table, then
         planner.plugin_params over it."""
-        own = self.plugins.get(self.plugin)
-        return {**(own if isinstance(own, dict) else {}), **self.plugin_params}
+        return {**self.plugins.get(self.plugin, {}), **self.plugin_params}
 
 
 @dataclass(frozen=True)
@@ -280,30 +279,30 @@ def _planner_problems(planner: Planner) -> list[str]:
     declares, of its type and in its range (eco_planner_pkg.registry), before anything
     is started or written."""
     from eco_planner_pkg.registry import plugin_params_checked
-    problems: list[str] = []
-    plugin_params_checked(planner.plugin, planner.plugin_params, 'planner.plugin_params',
-                          problems)
-    if problems and problems[0].startswith('planner.plugin_params: unknown'):
-        problems[0] = 'planner.plugin' + problems[0][len('planner.plugin_params'):]
-    for name, table in sorted(planner.plugins.items()):
-        path = f'planner.plugins.{name}'
-        if not isinstance(table, dict):
-            problems.append(f'{path}: must be a mapping of parameter names to values')
-            continue
-        plugin_params_checked(name, table, path, problems)
+    unknown = _unknown_planner(planner.plugin)
+    problems = [f'planner.plugin: {unknown}'] if unknown else []
+    if not unknown:  # an unknown plugin is one line, not one more per parameter
+        plugin_params_checked(planner.plugin, planner.plugin_params,
+                              'planner.plugin_params', problems)
+    for name, table in sorted(planner.plugins.items()):  # the schema made each a table
+        plugin_params_checked(name, table, f'planner.plugins.{name}', problems)
     return problems
+
+
+def _unknown_planner(name: str) -> str:
+    """'' for an installed planner plugin, else the registry's line with a suggestion."""
+    from eco_planner_pkg.registry import UnknownPlannerError, planner_class
+    try:
+        planner_class(str(name))
+    except UnknownPlannerError as err:
+        return str(err)
+    return ''
 
 
 def planner_name_problems(names, path: str) -> list[str]:
     """One line per name that is no installed planner plugin, with a suggestion."""
-    from eco_planner_pkg.registry import UnknownPlannerError, planner_class
-    problems = []
-    for i, name in enumerate(names):
-        try:
-            planner_class(str(name))
-        except UnknownPlannerError as err:
-            problems.append(f'{path}[{i}]: {err}')
-    return problems
+    return [f'{path}[{i}]: {why}' for i, name in enumerate(names)
+            if (why := _unknown_planner(name))]
 
 
 def select_planner(data: dict, planner: str) -> dict:

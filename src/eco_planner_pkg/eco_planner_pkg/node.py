@@ -178,7 +178,6 @@ class PluginCalls:
         self._done: tuple | None = None
         self._busy_since: float | None = None  # monotonic start of a call not yet returned
         self._closed = False
-        self.late_results = 0
         self._thread = threading.Thread(target=self._work, name='planner_plugin', daemon=True)
         self._thread.start()
 
@@ -187,8 +186,8 @@ class PluginCalls:
         with self._ready:
             busy = self._busy_since
             if busy is None:
-                if self._done is not None:
-                    self.late_results += 1  # a call given up on returned meanwhile: dropped
+                # a result left by a call given up on is dropped here (planned from an old
+                # state)
                 self._job, self._done = call, None
                 self._busy_since = time.monotonic()
                 self._ready.notify_all()
