@@ -44,25 +44,6 @@ def vcan_net(isolated_net):
     return isolated_net
 
 
-# A real-time full graph on a shared 2-core host: the one failure the host causes by itself
-# is a control-path process not scheduled for more than the ECU's 100 ms command timeout
-# (its log says "the process was not scheduled", the ECU answers with reason TIMEOUT). A
-# multi-process test that fails that way, and only that way, is run once more; pytest
-# reports the rerun (R), so the miss is seen, and a second miss fails the test. Every other
-# failure fails at once. Measured: 5 of ~25 full-graph runs under heavy load from other
-# jobs' real-time soaks, 1 of ~25 on a quiet host (docs/DEVELOPING.md).
-ECU_DEADLINE_MISSED = [r'reason TIMEOUT', r'the process was not scheduled']
-
-
-def pytest_collection_modifyitems(config, items):
-    if not config.pluginmanager.hasplugin('rerunfailures'):
-        return  # e.g. the launch_pytest session, which loads its plugins explicitly
-    for item in items:
-        if item.get_closest_marker('multiprocess') and not item.get_closest_marker('flaky'):
-            item.add_marker(pytest.mark.flaky(reruns=1, only_rerun=ECU_DEADLINE_MISSED))
-
-
-
 def _cpu_times() -> tuple[list[int], dict[int, tuple[int, str]]]:
     """The machine's /proc/stat cpu line and every process's user+system ticks."""
     with open('/proc/stat') as fh:
@@ -119,7 +100,7 @@ def pytest_runtest_makereport(item, call):
     if start is None or call.when not in ('setup', 'call'):
         return
     report = outcome.get_result()
-    if report.failed or report.outcome == 'rerun':
+    if report.failed:
         report.sections.append(('host load during the test', host_load_text(start)))
 
 

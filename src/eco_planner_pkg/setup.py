@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'eco_planner_node = eco_planner_pkg.node:main',
+            'eco-planner = eco_planner_pkg.planner_cli:main',
         ],
         'eco_planner.planners': [
             'stop_and_go = eco_planner_pkg.plugins.stop_and_go:StopAndGoPlanner',

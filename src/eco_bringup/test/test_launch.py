@@ -78,8 +78,8 @@ def net():
 
 
 def _must_pass(run_dir: Path, result) -> None:
-    """A shared run that failed fails in its fixture: a failed fixture is run again for a
-    rerun (conftest's host-stall rule), a result cached for the module would not be."""
+    """A shared run that failed fails in its fixture, with the run's own output, so every
+    test that shares it says why."""
     if result.returncode != 0:
         pytest.fail(_tail(run_dir, result.stdout + result.stderr), pytrace=False)
 

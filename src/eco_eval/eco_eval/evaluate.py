@@ -140,9 +140,9 @@ def summarize_planner_status(status: list[tuple[float, dict[str, str]]]) -> dict
     """Solve times and fallbacks from /planning/status 'planner' entries."""
     if not status:
         return {}
-    from eco_planner_pkg.status import fallback_cause
+    from eco_planner_pkg.status import fallback_broke, fallback_cause
     solve = []
-    fallbacks = 0
+    fallbacks = broke = 0
     causes: dict[str, int] = {}
     for _t, values in status:
         try:
@@ -153,12 +153,15 @@ def summarize_planner_status(status: list[tuple[float, dict[str, str]]]) -> dict
             fallbacks += 1
             cause = fallback_cause(str(values.get('status', ''))) or 'unnamed'
             causes[cause] = causes.get(cause, 0) + 1
+            broke += fallback_broke(str(values.get('status', '')))
     solve = [x for x in solve if math.isfinite(x)]
     plugins = sorted({v.get('plugin', '') for _t, v in status} - {''})
     # each cause counted: the bench's own (planner_exception, deadline, contract) and what
-    # the plugin flagged itself (e.g. the optimization's solver_failed)
+    # the plugin flagged itself (e.g. the optimization's solver_failed); and how many of the
+    # bench's fallback plans broke the contract themselves (replaced by a bounded stop)
     summary = {'messages': len(status), 'fallbacks': fallbacks,
-               'fallback_causes': dict(sorted(causes.items())), 'plugins': plugins}
+               'fallback_causes': dict(sorted(causes.items())),
+               'fallback_broke_contract': broke, 'plugins': plugins}
     if solve:
         solve.sort()
         summary.update(solve_ms_median=solve[len(solve) // 2], solve_ms_max=solve[-1])

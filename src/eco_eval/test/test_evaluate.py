@@ -36,6 +36,7 @@ def test_eco_eval_cruise_run_gives_r_one_and_exact_fuel(cruise_run, capsys):
     assert report['config']['weights'] == {'w1': 1.0, 'w2': 1.0}
     assert report['config']['window_s'] == [0.0, 190.0]
     assert report['planner_status'] == {'messages': 280, 'fallbacks': 0, 'fallback_causes': {},
+                                        'fallback_broke_contract': 0,
                                         'plugins': ['synthetic'], 'solve_ms_median': 2.5,
                                         'solve_ms_max': 2.5}
     md = (cruise_run / 'report.md').read_text()

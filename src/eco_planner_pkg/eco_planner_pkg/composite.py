@@ -9,12 +9,19 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from eco_common.trajectory import Trajectory
+from eco_common.trajectory import EgoState, Trajectory
 
 from eco_planner_pkg.arrival import physical_start
 from eco_planner_pkg.openloop import bound_problems
 from eco_planner_pkg.plugin_api import PlannerLimits
-from eco_planner_pkg.profiles import Kinematic, Profile, speed_change
+from eco_planner_pkg.profiles import (
+    MIN_DECEL,
+    Kinematic,
+    Profile,
+    decel_for_distance,
+    speed_change,
+    stop_segments,
+)
 
 
 class Piece(Protocol):
@@ -40,6 +47,34 @@ def cruise_from(t0: float, state: Kinematic, limits: PlannerLimits) -> Profile:
     v0, a0 = physical_start(state.v, state.a, limits)
     segs = speed_change(v0, a0, limits.v_exp, limits.a_max, -limits.a_min, jerk)
     return Profile(t0, Kinematic(state.s, v0, a0), segs)
+
+
+@dataclass(frozen=True)
+class BoundedStop:
+    """A jerk-limited stop at the stop line, then standing (and with a departure time a
+    restart to v_exp); `before_line` is False when even |a_min| stops past the line."""
+    pieces: list
+    before_line: bool
+    t_depart: float | None
+    t_stopped: float
+
+
+def bounded_stop(ego: EgoState, now: float, limits: PlannerLimits,
+                 t_depart: float | None = None) -> BoundedStop:
+    """The gentlest jerk-limited stop at the line, |a_min| if even that is too late."""
+    jerk = min(limits.j_max, -limits.j_min)
+    v0, a0 = physical_start(ego.v, ego.a, limits)
+    d = limits.stop_line - ego.s
+    decel = decel_for_distance(v0, a0, d, MIN_DECEL, -limits.a_min, jerk) if d > 0 else None
+    before_line = decel is not None
+    stop = Profile(now, Kinematic(ego.s, v0, a0),
+                   stop_segments(v0, a0, decel if before_line else -limits.a_min, jerk))
+    pieces = [stop, Wait(stop.end_time, stop.end_state.s)]
+    go_at = None
+    if t_depart is not None:
+        go_at = max(t_depart, stop.end_time)
+        pieces.append(cruise_from(go_at, Kinematic(stop.end_state.s, 0.0, 0.0), limits))
+    return BoundedStop(pieces, before_line, go_at, stop.end_time)
 
 
 def sample_times(now: float, limits: PlannerLimits, horizon: float) -> np.ndarray:

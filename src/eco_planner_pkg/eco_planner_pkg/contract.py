@@ -25,6 +25,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from eco_common.crossing import crossing_time as motion_crossing_time
+from eco_common.crossing import reached
 from eco_common.trajectory import Trajectory
 
 from eco_planner_pkg.plugin_api import STOP, UNKNOWN_STATE, PlannerLimits, SignalView
@@ -35,6 +37,7 @@ ACCEL_TOLERANCE = 0.05     # m/s²
 POSITION_TOLERANCE = 1e-3  # m a sample may fall behind the previous one
 STEP_TOLERANCE = 0.01      # share of dt
 LINE_TOLERANCE = 0.01      # m: a stop planned at the line is no crossing
+CROSSES_ON_STOP = 'crosses_on_stop'
 
 
 @dataclass(frozen=True)
@@ -77,13 +80,13 @@ class PlanContract:
         if float(np.diff(s).min()) < -POSITION_TOLERANCE:
             return 'reverses(s decreases)'
         crossing = crossing_time(plan, lim.stop_line)
-        if view is not None and crossing is not None and _forbidden(view, crossing):
-            return (f'crosses_on_stop({view.phase_at(crossing)} at the line '
+        if view is not None and crossing is not None and forbids_crossing(view, crossing):
+            return (f'{CROSSES_ON_STOP}({view.phase_at(crossing)} at the line '
                     f'{crossing - now:.1f}s after the call)')
         return ''
 
 
-def _forbidden(view: SignalView, t: float) -> bool:
+def forbids_crossing(view: SignalView, t: float) -> bool:
     """The view forbids crossing at t: a known stop phase (red, yellow), or no usable SPaT
     at all. Beyond a valid document's last event the plugin's own extrapolation stands."""
     if view.stale or not view.valid:
@@ -92,12 +95,10 @@ def _forbidden(view: SignalView, t: float) -> bool:
 
 
 def crossing_time(plan: Trajectory, line: float) -> float | None:
-    """When the plan passes `line` (interpolated; a stop planned on the line within
-    LINE_TOLERANCE does not), None if it starts past it or never passes it."""
-    reached = np.nonzero(plan.s > line + LINE_TOLERANCE)[0]
-    if len(reached) == 0 or reached[0] == 0:
+    """When the plan passes `line` + LINE_TOLERANCE (eco_common.crossing's comparison: a
+    stop planned on the line, to a solver's tolerance, does not); None if it never does or
+    starts past it already."""
+    beyond = line + LINE_TOLERANCE
+    if reached(float(plan.s[0]), beyond):
         return None
-    i = int(reached[0])
-    s0, s1 = float(plan.s[i - 1]), float(plan.s[i])
-    share = (line - s0) / (s1 - s0) if s1 > s0 else 1.0
-    return float(plan.t[i - 1] + share * (plan.t[i] - plan.t[i - 1]))
+    return motion_crossing_time(plan.t, plan.s, beyond, plan.v)

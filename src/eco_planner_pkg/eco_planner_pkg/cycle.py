@@ -23,7 +23,8 @@ from eco_common.spat_codec import SpatDocument
 from eco_common.spat_trust import SpatTrust, Verdict
 from eco_common.trajectory import EgoState, Trajectory
 
-from eco_planner_pkg.contract import PlanContract
+from eco_planner_pkg.composite import bounded_stop, compose
+from eco_planner_pkg.contract import CROSSES_ON_STOP, PlanContract
 from eco_planner_pkg.parameters import LIMIT_KEYS, NODE_PARAMS
 from eco_planner_pkg.plugin_api import (
     META_CASE,
@@ -37,7 +38,7 @@ from eco_planner_pkg.plugin_api import (
 )
 from eco_planner_pkg.registry import planner_class
 from eco_planner_pkg.replan_start import ContinuityConfig, replan_start
-from eco_planner_pkg.status import PlannerReport
+from eco_planner_pkg.status import FALLBACK_BROKE, PlannerReport
 
 OK, WARN, ERROR = 0, 1, 2
 
@@ -106,6 +107,7 @@ def configure_plugin(cls: type[PlannerPlugin], node_values: Mapping[str, Any],
 # The bench's own fallback planner: the stop-and-go benchmark obeys the light as it is and
 # as it is announced, stopping at the line unless it may cross.
 FALLBACK_PLANNER = 'stop_and_go'
+HOLD_S = 10.0  # s the last resort's plan stands at the line after its stop
 
 
 class PlannerCycle:
@@ -257,11 +259,24 @@ class PlannerCycle:
                 self.plugin_name, solve_ms, status + ';no_fallback_plan', True, None, None,
                 '', view.revision, spat_age_ms, ERROR,
                 f'{status}, and the bench fallback failed: {err}'), exception=exception)
+        source = f'the bench\'s {FALLBACK_PLANNER} plan'
+        broken = self.contract.problem(plan, now, view)
+        if broken:
+            # the fallback is checked like any plugin; where it breaks a rule the last resort
+            # is a bounded stop at the line, unless that cannot stop before the line either
+            # while the fallback's only fault is crossing (a dilemma it drives through)
+            stop = bounded_stop(state, now, self.plugin.limits)
+            if stop.before_line or not broken.startswith(CROSSES_ON_STOP):
+                horizon = max(stop.t_stopped - now, 0.0) + HOLD_S
+                plan = compose(now, stop.pieces, self.plugin.limits,
+                               max(self.settings.min_horizon_s, horizon), FALLBACK_PLANNER,
+                               **{META_CASE: 'stop'})
+                source = 'a bounded stop at the line'
+            status += f';{FALLBACK_BROKE}{broken}'
         meta = {**plan.meta, META_FALLBACK: True, META_STATUS: status}
         plan = Trajectory(plan.t, plan.s, plan.v, plan.a, plan.stamp, plan.planner, meta)
         self.last_plan = plan
-        message = f'{status}: the bench\'s {FALLBACK_PLANNER} plan' + (
-            f' ({exception})' if exception else '')
+        message = f'{status}: {source}' + (f' ({exception})' if exception else '')
         return CycleResult(plan, PlannerReport(
             self.plugin_name, solve_ms, status, True, meta.get(META_T_ARRIVAL),
             meta.get(META_V_ARRIVAL), str(meta.get(META_CASE, '')), view.revision,

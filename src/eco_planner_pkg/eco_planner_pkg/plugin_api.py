@@ -54,6 +54,7 @@ META_T_ARRIVAL = 't_arrival'
 META_V_ARRIVAL = 'v_arrival'
 META_FALLBACK = 'fallback'
 META_STATUS = 'status'
+META_KEYS = (META_CASE, META_T_ARRIVAL, META_V_ARRIVAL, META_FALLBACK, META_STATUS)
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+MIN_DECEL = 0.05  # m/s², the gentlest deceleration an exact stop at a line is searched from
 
 @dataclass(frozen=True)
 class Segment:

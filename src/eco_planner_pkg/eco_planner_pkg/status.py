@@ -27,6 +27,16 @@ class PlannerReport:
     message: str = ''
 
 
+# Marks a status whose bench fallback itself broke the plan contract (cycle.PlannerCycle):
+# 'fallback:<cause>;fallback_broke:<rule>'.
+FALLBACK_BROKE = 'fallback_broke:'
+
+
+def fallback_broke(status: str) -> bool:
+    """Whether the bench's own fallback plan broke the contract in this cycle."""
+    return any(part.startswith(FALLBACK_BROKE) for part in status.split(';')[1:])
+
+
 def fallback_cause(status: str) -> str:
     """'deadline' from 'fallback:deadline(35.1ms)', 'contract' from 'fallback:contract:…';
     '' for a status that is no fallback. The one parser of fallback causes (the report's

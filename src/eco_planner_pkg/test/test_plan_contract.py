@@ -152,3 +152,41 @@ def test_fallback_causes_are_parsed_in_one_place():
     assert fallback_cause('fallback:contract:limits(v 12 > v_max 11);spat_stale') == 'contract'
     assert fallback_cause('fallback:solver_failed(2)') == 'solver_failed'
     assert fallback_cause('ok') == ''
+
+
+def _faulty_plugin(fault: str):
+    from eco_planner_pkg.registry import load_planner
+    return load_planner('faulty', {'fault': fault})
+
+
+def test_the_bench_fallback_is_checked_too_and_a_bounded_stop_is_the_last_resort(faulty):
+    """A fallback that drives through the red (here a faulty one put in its place) is not
+    published: a bounded stop at the line is, and the status says the fallback broke."""
+    from eco_planner_pkg.cycle import CycleSettings, PlannerCycle
+    from eco_planner_pkg.status import fallback_broke
+    cycle = PlannerCycle(_faulty_plugin('raise'), 'faulty', CycleSettings(),
+                         fallback=_faulty_plugin('none'))
+    cycle.on_spat(_red_document(NOW), NOW)
+    cycle.on_odom(100.0, 10.0, NOW, NOW)
+    result = cycle.step(NOW)
+    status = result.report.status
+    assert status.startswith('fallback:planner_exception;fallback_broke:crosses_on_stop')
+    assert fallback_broke(status) and not fallback_broke('fallback:deadline(90ms)')
+    assert 'a bounded stop at the line' in result.report.message
+    plan = result.plan
+    assert crossing_time(plan, LIMITS.stop_line) is None
+    assert plan.v[-1] == 0.0 and plan.s[-1] <= LIMITS.stop_line + 1e-6
+    assert PlanContract(LIMITS).problem(plan, NOW, _view(NOW)) == ''
+
+
+def test_a_fallback_that_cannot_stop_before_the_line_drives_through_it_flagged(faulty):
+    """The dilemma: 10 m/s, 2 m before the line: no stop ends before it, so the bench's
+    fallback's crossing is published (flagged), not a stop in the middle of the junction."""
+    cycle = make_planner_cycle({'planner': 'faulty', 'faulty.fault': 'raise'})
+    cycle.on_spat(_red_document(NOW), NOW)
+    cycle.on_odom(LIMITS.stop_line - 2.0, 10.0, NOW, NOW)
+    result = cycle.step(NOW)
+    assert result.report.status.startswith(
+        'fallback:planner_exception;fallback_broke:crosses_on_stop')
+    assert result.plan.planner == 'stop_and_go'
+    assert crossing_time(result.plan, LIMITS.stop_line) is not None

@@ -10,7 +10,7 @@ from eco_common.crossing import crossing_time
 from eco_common.spat_codec import STATES, SignalEvent, SignalGroup, SpatDocument
 from eco_common.trajectory import EgoState
 from eco_planner_pkg.openloop import bound_problems, crossing_problem
-from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
+from eco_planner_pkg.plugin_api import META_KEYS, PlannerLimits, SignalView
 from eco_planner_pkg.registry import load_planner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -62,7 +62,7 @@ def test_every_call_gives_a_valid_plan_or_a_flagged_fallback(name, case, ego, fr
     np.testing.assert_allclose(np.diff(traj.t), LIM.dt, atol=1e-9)
     assert traj.s[0] == pytest.approx(ego.s)
     assert len(traj) >= 2
-    for key in ('case', 't_arrival', 'v_arrival', 'fallback', 'status'):
+    for key in META_KEYS:
         assert key in traj.meta
     if traj.meta['fallback']:
         assert traj.meta['status'] != 'ok'

@@ -71,3 +71,61 @@ def test_offline_benchmark_equals_the_plugin_replanned_with_perfect_tracking(ext
     assert len(t) == len(offline.t)
     np.testing.assert_allclose(s, offline.s, atol=1e-9)
     np.testing.assert_allclose(v, offline.v, atol=1e-9)
+
+
+def _red_for(now: float, seconds: float):
+    from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument
+    end = now + seconds
+    return SpatDocument(1, 1, now, LIM.stop_line, (SignalGroup(1, (
+        SignalEvent('red', now - 30.0, end, end, end),
+        SignalEvent('green', end, now + 90.0, now + 90.0, now + 90.0))),))
+
+
+@pytest.mark.parametrize('red_left', [1.0, 3.0, 10.0])
+def test_the_driver_never_plans_through_a_red_it_can_stop_for(red_left):
+    """From standstill or a crawl short of the line (the tracked vehicle stopped short) the
+    driver used to accelerate, find the jerk-limited stop too late and brake past the line
+    in red (s = 159.5 m, v = 0, red for 3 s more: across 2.3 s later); 2514 of 7413 such
+    starts did. Wherever |a_min| can still stop before the line, its plan does not cross
+    before the green."""
+    from eco_planner_pkg.arrival import physical_start
+    from eco_planner_pkg.plugin_api import SignalView
+    from eco_planner_pkg.profiles import stop_distance
+    from eco_planner_pkg.registry import load_planner
+    now = 1000.0
+    view = SignalView(_red_for(now, red_left), None)
+    planner = load_planner('stop_and_go', {})
+    jerk = min(LIM.j_max, -LIM.j_min)
+    checked = 0
+    for d in np.concatenate([np.linspace(0.005, 2.0, 40), np.linspace(2.0, 60.0, 59)]):
+        for v0 in (0.0, 0.1, 0.3, 1.0, 2.0):
+            for a0 in (-0.3, 0.0, 0.3):
+                v, a = physical_start(v0, a0, LIM)
+                if stop_distance(v, a, -LIM.a_min, jerk) > d:
+                    continue  # cannot stop before the line at all: not this rule's case
+                plan = planner.plan(EgoState(LIM.stop_line - d, v0, a0, now), view, now)
+                across = crossing_time(plan.t, plan.s, LIM.stop_line + 0.01, plan.v)
+                assert across is None or across >= now + red_left - 1e-6, (d, v0, a0)
+                checked += 1
+    assert checked > 1000
+
+
+def test_standing_at_the_line_in_red_it_waits_there():
+    from eco_planner_pkg.plugin_api import SignalView
+    from eco_planner_pkg.registry import load_planner
+    now = 1000.0
+    plan = load_planner('stop_and_go', {}).plan(EgoState(LIM.stop_line - 0.25, 0.0, 0.0, now),
+                                                SignalView(_red_for(now, 3.0), None), now)
+    before_green = plan.t < now + 3.0
+    assert np.all(plan.v[before_green] == 0.0)
+    assert np.all(plan.s[before_green] == LIM.stop_line - 0.25)
+
+
+def test_an_accelerating_approach_stops_for_the_red():
+    """J^B from 4 m/s at 80 m, red for 34.8 s: the driver, still accelerating when the stop
+    had to begin, crossed at 10.4 s in red; the exact stop distance now counts the
+    acceleration's ramp-down."""
+    jb = simulate_benchmark([(0.0, reference_spat())], EgoState(80.0, 4.0, 0.0, 0.0), 190.0,
+                            LIM)
+    assert crossing_time(jb.t, jb.s, 160.0, jb.v) >= 34.8 - 1e-6
+    assert not jb.meta['fallback']

@@ -14,7 +14,13 @@ from eco_common.params import ParamSpec
 from eco_common.trajectory import EgoState, Trajectory
 
 from eco_planner_pkg import arrival as arr
-from eco_planner_pkg.composite import Wait, compose, cruise_from, flag_if_out_of_bounds
+from eco_planner_pkg.composite import (
+    Wait,
+    bounded_stop,
+    compose,
+    cruise_from,
+    flag_if_out_of_bounds,
+)
 from eco_planner_pkg.cubic import Cubic, restart_cubic, stop_cubic
 from eco_planner_pkg.plugin_api import (
     META_CASE,
@@ -26,10 +32,9 @@ from eco_planner_pkg.plugin_api import (
     PlannerPlugin,
     SignalView,
 )
-from eco_planner_pkg.profiles import Kinematic, Profile, decel_for_distance, stop_segments
+from eco_planner_pkg.profiles import Kinematic
 
 NAME = 'analytical'
-MIN_DECEL = 0.05  # m/s², the gentlest deceleration the bounded stop searches from
 
 
 def _meta(case, t_arrival, v_arrival, fallback, status, plan: arr.ArrivalPlan | None, **extra):
@@ -48,23 +53,10 @@ def bounded_stop_plan(ego: EgoState, now: float, limits: PlannerLimits, horizon:
 
     With t_depart the plan restarts to v_exp once stopped and t_depart has come.
     """
-    jerk = min(limits.j_max, -limits.j_min)
-    v0, a0 = arr.physical_start(ego.v, ego.a, limits)
-    d = limits.stop_line - ego.s
-    decel = decel_for_distance(v0, a0, d, MIN_DECEL, -limits.a_min, jerk) if d > 0 else None
-    status = f'fallback:{reason}'
-    if decel is None:
-        decel = -limits.a_min
-        status += ':cannot_stop_before_line'
-    stop = Profile(now, Kinematic(ego.s, v0, a0), stop_segments(v0, a0, decel, jerk))
-    pieces = [stop, Wait(stop.end_time, stop.end_state.s)]
-    t_arrival = None
-    if t_depart is not None:
-        go_at = max(t_depart, stop.end_time)
-        pieces.append(cruise_from(go_at, Kinematic(stop.end_state.s, 0.0, 0.0), limits))
-        t_arrival = go_at
-    meta = _meta(arr.STOP, t_arrival, 0.0, True, status, plan)
-    return compose(now, pieces, limits, horizon, planner, **meta)
+    stop = bounded_stop(ego, now, limits, t_depart)
+    status = f'fallback:{reason}' + ('' if stop.before_line else ':cannot_stop_before_line')
+    meta = _meta(arr.STOP, stop.t_depart, 0.0, True, status, plan)
+    return compose(now, stop.pieces, limits, horizon, planner, **meta)
 
 
 def _stop_and_restart(ego: EgoState, now: float, limits: PlannerLimits, horizon: float,

@@ -26,6 +26,7 @@ from eco_common.trajectory import EgoState, Trajectory
 
 from eco_planner_pkg.arrival import PASS_MARGIN, physical_start
 from eco_planner_pkg.composite import cruise_from, cut_at_exit, flag_if_out_of_bounds
+from eco_planner_pkg.contract import crossing_time, forbids_crossing
 from eco_planner_pkg.plugin_api import (
     GO,
     META_CASE,
@@ -41,6 +42,7 @@ from eco_planner_pkg.plugin_api import (
     SignalView,
 )
 from eco_planner_pkg.profiles import (
+    MIN_DECEL,
     Kinematic,
     Profile,
     decel_for_distance,
@@ -50,8 +52,8 @@ from eco_planner_pkg.profiles import (
 
 NAME = 'stop_and_go'
 CRUISING, BRAKING, STOPPED, EMERGENCY = 'cruising', 'braking', 'stopped', 'emergency'
+ENTERS_ON_STOP = 'enters_on_stop'  # flag: the plan enters where the view forbids it
 STOP_TOLERANCE = 0.3    # m before the line that counts as "at the line"
-MIN_DECEL = 0.05        # m/s², gentlest deceleration searched for an exact stop
 
 
 @dataclass(frozen=True)
@@ -124,12 +126,21 @@ def drive(start: EgoState, t0: float, phase_at: Callable[[float], str], limits: 
                 dwell_done = True
                 mode = CRUISING
                 profile = cruise_from(t, state, limits)
+        elif mode == CRUISING and d <= STOP_TOLERANCE and state.v <= 1e-9 \
+                and state.a <= 1e-9:
+            # standing at the line (within STOP_TOLERANCE): wait there, do not creep on
+            mode = STOPPED
+            stopped_since = t
+            ever_stopped = True
+            profile = Profile(t, state, [])
         elif mode == CRUISING:
-            # a cheap lower bound first: the exact stop distance is only needed near the line
-            if d <= state.v ** 2 / (2 * settings.comfort_decel) + state.v * (
+            # a cheap bound first (valid without a rising acceleration, whose ramp-down
+            # adds distance): the exact stop distance is only needed near the line
+            if state.a > 0.0 or d <= state.v ** 2 / (2 * settings.comfort_decel) + state.v * (
                     2 * settings.comfort_decel / jerk + dt) + 1.0:
                 needed = stop_distance(state.v, state.a, settings.comfort_decel, jerk)
-                if d <= needed + state.v * dt + 1e-6:
+                if d <= needed + state.v * dt + 1e-6 or _too_late_after_step(
+                        profile.state_at(t + dt), limits.stop_line, b_max, jerk):
                     decel = decel_for_distance(state.v, state.a, d, MIN_DECEL, b_max, jerk)
                     if decel is not None:
                         mode = BRAKING
@@ -165,6 +176,15 @@ def drive(start: EgoState, t0: float, phase_at: Callable[[float], str], limits: 
         state = nxt
     return DriveResult(np.array(ts), np.array(ss), np.array(vs), np.array(as_), t_arrival,
                        v_arrival, ever_stopped, emergency, red_entry)
+
+
+def _too_late_after_step(ahead: Kinematic, stop_line: float, b_max: float,
+                         jerk: float) -> bool:
+    """Whether, one more step on, not even |a_min| stops before the line. At low speed with
+    a rising acceleration (leaving a stop short of the line) the comfort rule's one-step
+    margin v dt misses how fast the jerk-limited stop distance grows, and the driver ran
+    through a red it could have stopped for."""
+    return stop_distance(ahead.v, ahead.a, b_max, jerk) > stop_line - ahead.s + 1e-9
 
 
 def _to_trajectory(res: DriveResult, stamp: float, limits: PlannerLimits,
@@ -235,4 +255,13 @@ class StopAndGoPlanner(PlannerPlugin):
     def plan(self, ego, signal, now):
         res = drive(ego, now, signal.phase_at, self.limits, self.settings,
                     now + float(self.params['horizon']), self.limits.exit_s)
-        return _to_trajectory(res, now, self.limits)
+        traj = _to_trajectory(res, now, self.limits)
+        crossing = crossing_time(traj, self.limits.stop_line)
+        if not traj.meta[META_FALLBACK] and crossing is not None \
+                and forbids_crossing(signal, crossing):
+            # the driver enters where a plan may not (a yellow that begins as it reaches
+            # the line, in the dilemma zone): a real driver's choice, flagged as such
+            meta = {**traj.meta, META_FALLBACK: True,
+                    META_STATUS: f'fallback:{ENTERS_ON_STOP}({signal.phase_at(crossing)})'}
+            traj = Trajectory(traj.t, traj.s, traj.v, traj.a, traj.stamp, traj.planner, meta)
+        return traj
