@@ -80,7 +80,9 @@ MAY_IMPORT = {
     'eco_control_pkg': {'eco_common', 'dbw_can_bridge'},
     'eval_recorder': {'eco_common', 'eco_bag', 'dbw_can_bridge'},
     'eco_eval': {'eco_common', 'eco_bag', 'eco_planner_pkg', 'eval_recorder'},
-    'eco_bringup': set(PACKAGES) - {'eco_bringup'},
+    'eco_bringup': set(PACKAGES) - {'eco_bringup', 'eco_external_planner_example'},
+    # a planner outside the bench: it knows the topic contract, nothing of the workspace
+    'eco_external_planner_example': set(),
 }
 # Pairs that stay forbidden even if a row above is widened, each with its reason.
 FORBIDDEN = {

@@ -29,6 +29,7 @@ setup(
             'stop_and_go = eco_planner_pkg.plugins.stop_and_go:StopAndGoPlanner',
             'analytical = eco_planner_pkg.plugins.analytical:AnalyticalPlanner',
             'optimization = eco_planner_pkg.plugins.optimization:OptimizationPlanner',
+            'external = eco_planner_pkg.plugins.external:ExternalPlanner',
         ],
     },
 )

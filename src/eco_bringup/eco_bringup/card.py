@@ -13,6 +13,8 @@ import copy
 import dataclasses
 import os
 import re
+import shlex
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +23,7 @@ import yaml
 from eco_bringup.schema import CardError, build, deep_merge, set_path, spec, to_dict
 
 RUN_KINDS = ('resilience', 'robustness', 'both')
+PLANNING_LATENCIES = ('none', 'measured', 'fixed')  # run.planning_latency (the lockstep's)
 TRIGGERS = ('none', 'arrival', 'time')
 ANCHORS = ('t0', 'absolute')
 CAN_INTERFACES = ('', 'socketcan', 'udp_multicast', 'virtual')
@@ -126,9 +129,21 @@ class Vehicle:
 
 
 @dataclass(frozen=True)
+class ExternalProcess:
+    command: str = spec('', doc='with planner.plugin: external, the command line of the '
+                        'planner that runs as its own ROS 2 process (split as a shell would, '
+                        'run without one); eco-run and the launch file start, supervise and '
+                        'stop it. Its plans on /planning/external/trajectory pass the plan '
+                        'contract before the tracker sees them (docs/PLANNERS.md)')
+    node: str = spec('external_planner', doc='its ROS node name: eco-run waits for it in '
+                     'the graph before the vehicle starts')
+
+
+@dataclass(frozen=True)
 class Planner:
     plugin: str = spec('optimization', doc='planner plugin: any installed entry point of '
-                       'eco_planner.planners (shipped: optimization, analytical, stop_and_go; '
+                       'eco_planner.planners (shipped: optimization, analytical, stop_and_go, '
+                       'external for a planner process of its own; '
                        'eco-planner list)')
     params: dict[str, object] = spec(default_factory=dict,
                                      doc='eco_planner_node parameters (name: value)')
@@ -140,6 +155,8 @@ class Planner:
                                           'campaigns and sweeps over several planners: each '
                                           'planner gets its own table; plugin_params win for '
                                           'the chosen plugin')
+    external: ExternalProcess = spec(default_factory=ExternalProcess,
+                                     doc='an out-of-process planner')
 
     def chosen_plugin_params(self) -> dict[str, object]:
         """The chosen plugin's own parameters: its planner.plugins table, then
@@ -195,6 +212,17 @@ class Run:
     control_nice: int = spec(-5, doc='niceness of the control path when real-time priority is '
                              'off or not permitted; 0 = as started; < 0 needs root', min=-20,
                              max=19)
+    planning_latency: str = spec('none', doc='lockstep only (the full graph has the real one): '
+                                 'when a plan takes effect. none: at its stamp, the node\'s '
+                                 'deadline lifted (repeatable, the default); measured: after '
+                                 'the plugin call\'s wall time, under the node\'s '
+                                 'plan_deadline_ms as the node applies it (a slow planner '
+                                 'falls back as in the car; not repeatable); fixed: after '
+                                 'planning_latency_ms, under the same deadline (repeatable)',
+                                 choices=PLANNING_LATENCIES)
+    planning_latency_ms: float = spec(50.0, doc='the computation time charged per plan with '
+                                      'planning_latency: fixed', unit='ms', min=0.0,
+                                      max=10000.0)
 
 
 @dataclass(frozen=True)
@@ -271,7 +299,32 @@ def _semantic_problems(card: Card) -> list[str]:
         if 'planner' in getattr(card.planner, table):
             problems.append(f'planner.{table}.planner: choose the plugin with planner.plugin')
     problems.extend(_planner_problems(card.planner))
+    problems.extend(_external_problems(card.planner))
     return problems
+
+
+EXTERNAL_PLANNER = 'external'  # the plugin that takes its plans from another process
+
+
+def _external_problems(planner: Planner) -> list[str]:
+    command = planner.external.command.strip()
+    if planner.plugin == EXTERNAL_PLANNER:
+        if not command:
+            return ['planner.external.command: planner.plugin external needs the command '
+                    'that starts the planner process']
+        try:
+            program = shlex.split(command)[0]
+        except ValueError as err:
+            return [f'planner.external.command: {err}']
+        if shutil.which(program) is None:
+            return [f'planner.external.command: {program!r}: no such program (not a path to '
+                    'an executable, nor on PATH)']
+        if not re.fullmatch(r'[A-Za-z_][A-Za-z0-9_]*', planner.external.node):
+            return [f'planner.external.node: {planner.external.node!r} is not a ROS node name']
+    elif command:
+        return [f'planner.external.command: only used with planner.plugin external (the card '
+                f'runs {planner.plugin!r})']
+    return []
 
 
 def _planner_problems(planner: Planner) -> list[str]:

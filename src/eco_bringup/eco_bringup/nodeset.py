@@ -8,6 +8,7 @@ fails before anything starts.
 """
 from __future__ import annotations
 
+import shlex
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,7 +16,7 @@ from pathlib import Path
 import yaml
 from eco_common.realtime import scheduling_env
 
-from eco_bringup.card import Card
+from eco_bringup.card import EXTERNAL_PLANNER, Card
 from eco_bringup.node_params import (
     ALL_PARAMS_FILE,
     BRIDGE,
@@ -214,7 +215,20 @@ def node_set(card: Card, run_dir: Path, write: bool = True) -> list[ProcessSpec]
         name=MONITOR, package='eco_bringup', executable='eco-monitor',
         argv=(resolve_executable('eco_bringup', 'eco-monitor'), '--run-dir', str(run_dir)),
         env=env, ready_check=ReadyCheck('ros_node', '/eco_run_monitor'), stop_order=5)
-    return [ros_specs[0], ecu_spec, *ros_specs[1:], monitor_spec]
+    external = external_planner_spec(card, env)
+    return [ros_specs[0], ecu_spec, *ros_specs[1:], *external, monitor_spec]
 
 
 MONITOR = 'monitor'  # the name of the monitor process in the node set
+EXTERNAL = 'external_planner'  # the out-of-process planner's process (planner.plugin: external)
+
+
+def external_planner_spec(card: Card, env: dict[str, str]) -> list[ProcessSpec]:
+    """The planner process of a card with planner.plugin: external (none otherwise): started
+    with the ROS nodes, waited for by its node name, stopped just after the tracker."""
+    if card.planner.plugin != EXTERNAL_PLANNER:
+        return []
+    argv = tuple(shlex.split(card.planner.external.command))
+    return [ProcessSpec(name=EXTERNAL, package='', executable=argv[0], argv=argv, env=env,
+                        ready_check=ReadyCheck('ros_node', '/' + card.planner.external.node),
+                        stop_order=12)]

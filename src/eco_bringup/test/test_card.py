@@ -59,9 +59,8 @@ def test_minimal_card_gets_every_default():
      'scenario.signal.red_s: -1.0 s is below the minimum 0.1 s'),
     ({'name': 'x', 'scenario': {'v2x': {'loss': 1.5}}},
      'scenario.v2x.loss: 1.5 is above the maximum 1.0'),
-    ({'name': 'x', 'planner': {'plugin': 'mpc'}},
-     "planner.plugin: unknown planner 'mpc'; available planners: analytical, optimization, "
-     'stop_and_go'),
+    ({'name': 'x', 'planner': {'plugin': 'mpc'}},  # then every installed one, a user's too
+     "planner.plugin: unknown planner 'mpc'; available planners: analytical, "),
     ({'name': 'x', 'run': {'seed': 1.5}}, 'run.seed: must be an integer, got float'),
     ({'name': 'x', 'run': {'limits': {'end_on_exit': 'yes'}}},
      'run.limits.end_on_exit: must be true or false'),

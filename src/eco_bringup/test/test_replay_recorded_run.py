@@ -24,6 +24,7 @@ from pathlib import Path
 import pytest
 from eco_bag.bag_reader import load_run, read_raw
 from eco_eval.replan import MATCH_SHARE
+from eco_eval.replan_cli import replay_window
 from eco_isolation import IsolatedNetwork, IsolationUnavailable
 
 pytestmark = [pytest.mark.multiprocess, pytest.mark.slow]
@@ -141,7 +142,11 @@ def test_replan_with_the_recorded_planner_reproduces_its_arrival_times(recorded_
     new = _messages(out / 'run.mcap')
     original = _messages(recorded_run / 'run.mcap')
     assert new['/recorded/planning/trajectory'] == original['/planning/trajectory']
-    assert len(new['/planning/trajectory']) == s['new_plans']
+    # every new plan made while the replay ran was compared; the planner may record one
+    # more after the inputs stopped (its timer on the last /clock), which is not
+    lo, hi = replay_window(load_run(recorded_run))
+    stamps = [p.stamp for p in load_run(out).plans]
+    assert sum(lo <= t <= hi for t in stamps) == s['new_plans'], (len(stamps), lo, hi)
 
 
 @pytest.mark.timeout(300)

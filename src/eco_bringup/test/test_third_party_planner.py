@@ -71,9 +71,13 @@ def test_the_card_takes_an_installed_plugin_and_its_parameters(glide):
 
 
 def test_a_typo_or_a_bad_value_is_one_line_with_a_suggestion(glide):
-    assert _problems(glide, 'planner.plugin=glid') == [
-        "planner.plugin: unknown planner 'glid' (did you mean glide?); available planners: "
-        'analytical, glide, optimization, stop_and_go']
+    typo, = _problems(glide, 'planner.plugin=glid')
+    assert typo.startswith("planner.plugin: unknown planner 'glid' (did you mean glide?); "
+                           'available planners: ')
+    # every installed planner is listed (a user's own plugins too), in order
+    listed = typo.split('available planners: ')[1].split(', ')
+    assert {'analytical', 'glide', 'optimization', 'stop_and_go'} <= set(listed)
+    assert listed == sorted(listed)
     problems = _problems(glide, 'planner.plugin=glide', 'planner.plugin_params.decel=2',
                          'planner.plugin_params.decel_limit=9',
                          'planner.plugin_params.label=3')

@@ -7,6 +7,9 @@ SPAT = '/spat'
 ODOM = '/vehicle/odom'
 ACCEL = '/vehicle/accel'
 TRAJECTORY = '/planning/trajectory'
+# an out-of-process planner's plans (planner.plugin: external); the bench checks each and
+# publishes it on TRAJECTORY (docs/PLANNERS.md, "Your planner as its own process")
+EXTERNAL_TRAJECTORY = '/planning/external/trajectory'
 PLANNING_STATUS = '/planning/status'
 CONTROL_STATUS = '/control/status'
 DBW_STATUS = '/dbw/status'

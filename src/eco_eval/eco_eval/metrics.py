@@ -23,6 +23,8 @@ from eco_common.trajectory import Trajectory
 
 # How R and G read, stated in every report (METHOD.md).
 DIRECTION = '1 = the promised gain was kept; higher = better'
+# The indicators need a promised gain: Σ U(J*) − U(J^B) at least this (utility units).
+PROMISE_MIN = 1e-9
 # Conditioning rule of METHOD.md: a single run's indicator is ill-conditioned when its
 # denominator |Σ U(J*) − U(J^B)| is below this share of |U(J^B)| ...
 CONDITION_SHARE = 0.02
@@ -277,10 +279,14 @@ def conditioning(u_benchmark: float, u_stitched: float) -> str:
 
 
 def indicator(name: str, u_executed: float, u_benchmark: float, u_stitched: float) -> Indicator:
+    """(U(J) − U(J^B)) / (Σ U(J*) − U(J^B)): the share of the planned gain that survived.
+    Undefined unless the plans promise a gain: with Σ U(J*) ≤ U(J^B) both terms can be
+    negative, and a ratio above 1 would read a run worse than the benchmark as a success."""
     denominator = u_stitched - u_benchmark
-    if not math.isfinite(denominator) or abs(denominator) < 1e-9:
+    if not math.isfinite(denominator) or denominator < PROMISE_MIN:
         return Indicator(name, None, 'the plans promise no gain over the benchmark '
-                                     f'(Σ U(J*) − U(J^B) = {denominator:.3g})')
+                                     f'(Σ U(J*) − U(J^B) = {denominator:.3g} ≤ 0), so a '
+                                     'share of it is not defined')
     return Indicator(name, (u_executed - u_benchmark) / denominator,
                      ill_conditioned=conditioning(u_benchmark, u_stitched))
 

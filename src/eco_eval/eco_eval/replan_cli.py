@@ -272,7 +272,9 @@ def replay_into_planner(setup: Setup, ns, children: Children, interrupted) -> No
         rclpy.try_shutdown()
 
 
-def _window(source: RunData) -> tuple[float, float]:
+def replay_window(source: RunData) -> tuple[float, float]:
+    """The first and last time the replay covers: plans outside it are not compared (they
+    were made before the inputs arrived or after they stopped, though recorded)."""
     stamps = [t for t, _ in source.spat]
     if source.executed is not None and len(source.executed):
         stamps += [float(source.executed.t[0]), float(source.executed.t[-1])]
@@ -282,7 +284,7 @@ def _window(source: RunData) -> tuple[float, float]:
 def compare_runs(setup: Setup, new: RunData, tolerance: float) -> R.Comparison:
     from eco_eval.evaluate import EvalOptions, resolve_config
     cfg, _notes = resolve_config(setup.source, EvalOptions())
-    window = _window(setup.source)
+    window = replay_window(setup.source)
     return R.compare(new.plans, new.planning_status, setup.source.plans,
                      setup.source.planning_status, setup.source.spat, setup.stop_line, cfg,
                      setup.period, window[0], tolerance, setup.group_id, window,

@@ -109,6 +109,13 @@ def test_indicator_undefined_without_planned_gain():
     assert r.value is None and 'no gain' in r.reason
 
 
+def test_a_promise_worse_than_the_benchmark_is_no_indicator():
+    """The plans promise less than stop-and-go (U(J*) −61.4 < U(J^B) −49.3) and the run
+    did worse still: the ratio would be 1.01, read as 'kept more than promised'."""
+    r = M.indicator('G', -61.5, -49.3, -61.4)
+    assert r.value is None and '≤ 0' in r.reason and r.text() == 'G undefined'
+
+
 def test_trajectory_outside_window_is_an_error():
     with pytest.raises(M.EvaluationError, match='never enters'):
         M.trajectory_metrics(cruise(1.0, 0.0, 5.0, s0=-100.0), M.EvalConfig())

@@ -1,5 +1,6 @@
 # GENERATED from the ParamSpecs of eco_planner_node (eco_planner_pkg.parameters:NODE_PARAMS,
 # eco_planner_pkg.plugins.analytical:AnalyticalPlanner.parameters,
+# eco_planner_pkg.plugins.external:ExternalPlanner.parameters,
 # eco_planner_pkg.plugins.optimization:OptimizationPlanner.parameters,
 # eco_planner_pkg.plugins.stop_and_go:StopAndGoPlanner.parameters): do not edit. To change a
 # default, description or range, edit the spec and run
@@ -72,6 +73,10 @@ eco_planner_node:
       horizon: 60.0
       # an arrival must leave this much green before the window ends (s); [0.0, 30.0]; read-only
       window_margin: 0.0
+    external:
+      # an external plan older than this at the call (s, by its stamp) is not used: the bench falls
+      #   back; [0.05, 5.0]; read-only
+      max_age: 0.3
     optimization:
       # fixed horizon N (steps of dt); the solver is built once for it; [20, 2000]; read-only
       horizon_steps: 360

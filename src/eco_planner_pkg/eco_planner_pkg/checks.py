@@ -125,6 +125,10 @@ def check_plugin(name: str, count: int = SITUATIONS, seed: int = SEED) -> list[C
         return [CheckResult('loads', False, reasons.last or f'{eps[name].value}: unusable')]
     results.append(CheckResult('loads', True, f'{eps[name].value}, API {cls.api_version}, '
                                f'{len(cls.parameters)} parameter(s)'))
+    if hasattr(cls, 'offer'):  # plugins.external: the plans come from another process
+        return [*results, CheckResult('plans', None, 'its plans come from a process of its '
+                                      'own (planner.plugin: external); the contract checks '
+                                      'each at run time: try it with eco-run')]
     limits = PlannerLimits()
     try:
         plugin: PlannerPlugin = cls()

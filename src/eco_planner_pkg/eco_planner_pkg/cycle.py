@@ -225,7 +225,7 @@ class PlannerCycle:
                                         spat_age_ms, exception)
         if solve_ms > self.settings.plan_deadline_ms:
             return self._bench_fallback(call.state, view, now, solve_ms,
-                                        f'deadline({solve_ms:.0f}ms)', spat_age_ms)
+                                        deadline_cause(solve_ms), spat_age_ms)
         broken = self.contract.problem(traj, now, view)
         if broken:
             return self._bench_fallback(call.state, view, now, solve_ms,
@@ -281,6 +281,13 @@ class PlannerCycle:
             self.plugin_name, solve_ms, status, True, meta.get(META_T_ARRIVAL),
             meta.get(META_V_ARRIVAL), str(meta.get(META_CASE, '')), view.revision,
             spat_age_ms, WARN, message), exception=exception)
+
+
+def deadline_cause(ms: float, busy: bool = False) -> str:
+    """The cause of a deadline fallback: the call outlived plan_deadline_ms (`ms`, what was
+    waited), or an earlier call still runs (`busy`, running for `ms`). The node and the
+    lockstep's latency models give the same causes."""
+    return f'deadline(busy {ms:.0f}ms)' if busy else f'deadline({ms:.0f}ms)'
 
 
 def make_fallback(limits: PlannerLimits) -> PlannerPlugin:

@@ -29,7 +29,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, declare_all
-from eco_common.plan_msg import trajectory_to_msg
+from eco_common.plan_msg import msg_to_trajectory, trajectory_to_msg
 from eco_common.spat_codec import SpatError, decode
 from eco_common.time_util import to_sec
 from geometry_msgs.msg import AccelStamped
@@ -45,6 +45,7 @@ from eco_planner_pkg.cycle import (
     PlanCall,
     PlannerCycle,
     configure_plugin,
+    deadline_cause,
 )
 from eco_planner_pkg.parameters import NODE_NAME, NODE_PARAMS
 from eco_planner_pkg.registry import UnknownPlannerError, planner_class
@@ -80,6 +81,13 @@ class EcoPlannerNode(Node):
         self.create_subscription(Odometry, topics.ODOM, self._on_odom, topics.qos_for(topics.ODOM))
         self.create_subscription(AccelStamped, topics.ACCEL, self._on_accel,
                                  topics.qos_for(topics.ACCEL))
+        self.external_rejected = 0
+        if hasattr(plugin, 'offer'):
+            # an out-of-process planner (plugins.external): its plans arrive on a topic, and
+            # the cycle checks each like any plugin's
+            self.external_sub = self.create_subscription(
+                JointTrajectory, topics.EXTERNAL_TRAJECTORY, self._on_external_plan,
+                topics.qos_for(topics.EXTERNAL_TRAJECTORY))
         self.calls = PluginCalls(self.cycle)
         self.timer = self.create_timer(float(self.cfg['replan_period']), self.replan)
 
@@ -133,6 +141,26 @@ class EcoPlannerNode(Node):
                 f'SPaT rejected ({self.cycle.spat_rejected} so far): {verdict.reason}',
                 throttle_duration_sec=1.0)
 
+    def _on_external_plan(self, msg: JointTrajectory):
+        publishers = self.external_sub.get_publisher_count()
+        if publishers > 1:
+            # one planner publishes there; a second publisher could be anyone on the domain
+            self.cycle.plugin.refuse(f'{publishers} publishers on '
+                                     f'{topics.EXTERNAL_TRAJECTORY}: no external plan is used')
+            self.get_logger().warning(f'{publishers} publishers on '
+                                      f'{topics.EXTERNAL_TRAJECTORY}: external plans refused',
+                                      throttle_duration_sec=1.0)
+            return
+        try:
+            plan = msg_to_trajectory(msg, self.plugin_name)
+        except (ValueError, IndexError) as err:
+            self.external_rejected += 1
+            self.get_logger().warning(
+                f'external plan rejected ({self.external_rejected} so far): {err}',
+                throttle_duration_sec=1.0)
+            return
+        self.cycle.plugin.offer(plan)
+
     def _on_odom(self, msg: Odometry):
         self.cycle.on_odom(msg.pose.pose.position.x, msg.twist.twist.linear.x,
                            to_sec(msg.header.stamp), self._now())
@@ -154,7 +182,8 @@ class EcoPlannerNode(Node):
             self.get_logger().warning(f'SPaT untrusted, planning a stop: {fault}',
                                       throttle_duration_sec=2.0)
         if result.exception:
-            self.get_logger().error(f'planner {self.plugin_name} raised: {result.exception}')
+            self.get_logger().error(f'planner {self.plugin_name} raised: {result.exception}',
+                                    throttle_duration_sec=1.0)  # every cause is counted
         if result.plan is not None:
             self.traj_pub.publish(trajectory_to_msg(result.plan))
         self._publish_status(now, result.report)
@@ -196,10 +225,9 @@ class PluginCalls:
         # the bench's plan is made outside the lock: the worker may return meanwhile
         if busy is not None:
             running_ms = (time.monotonic() - busy) * 1e3
-            return self.cycle.give_up(call, f'deadline(busy {running_ms:.0f}ms)', running_ms)
+            return self.cycle.give_up(call, deadline_cause(running_ms, busy=True), running_ms)
         if done is None:
-            return self.cycle.give_up(call, f'deadline({deadline_s * 1e3:.0f}ms)',
-                                      deadline_s * 1e3)
+            return self.cycle.give_up(call, deadline_cause(deadline_s * 1e3), deadline_s * 1e3)
         return self.cycle.finish(call, *done)
 
     def _work(self):

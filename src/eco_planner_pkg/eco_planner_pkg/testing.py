@@ -25,3 +25,51 @@ def write_plugin_distribution(directory: Path, module: str, source: str,
     (dist / 'entry_points.txt').write_text(
         f'[{GROUP}]\n' + ''.join(f'{name} = {target}\n' for name, target in entries.items()))
     return directory
+
+
+# A plugin with the five faults a third-party planner can have, ten calls each while the
+# vehicle approaches the red line: it raises, returns NaN, takes 150 ms (past the node's
+# 80 ms deadline), plans straight through the red, returns a 2-sample plan; otherwise it is
+# the shipped analytical planner. The bench's fault tests (full graph and lockstep) run it.
+FAULT_CYCLE = '''
+import time
+import numpy as np
+from eco_common.trajectory import Trajectory
+from eco_planner_pkg.plugins.analytical import AnalyticalPlanner
+
+FAULTS = ((40, "raise"), (50, "nan"), (60, "slow"), (80, "red"), (90, "short"))
+
+
+class Faulty(AnalyticalPlanner):
+    name = "faultcycle"
+
+    def configure(self, params):
+        super().configure(params)
+        self.calls = 0
+
+    def plan(self, ego, signal, now):
+        self.calls += 1
+        fault = next((f for start, f in FAULTS if start <= self.calls < start + 10), None)
+        if fault == "raise":
+            raise RuntimeError("boom")
+        if fault == "slow":
+            time.sleep(0.15)
+        plan = super().plan(ego, signal, now)
+        if fault == "nan":
+            plan.s[5] = float("nan")
+        elif fault in ("red", "short"):
+            n = 2 if fault == "short" else 400
+            t = now + self.limits.dt * np.arange(n)
+            v = np.full(n, max(ego.v, 5.0))
+            plan = Trajectory.from_arrays(t, ego.s + v * (t - now), v, np.zeros(n), now,
+                                          self.name, case="cruise", t_arrival=None,
+                                          v_arrival=None, fallback=False, status="ok")
+        return plan
+'''
+
+
+def install_fault_cycle(directory: Path) -> Path:
+    """The 'faultcycle' plugin installed as a distribution under `directory` (put it on
+    sys.path or PYTHONPATH)."""
+    return write_plugin_distribution(directory, 'eco_faultcycle_planner', FAULT_CYCLE,
+                                     {'faultcycle': 'eco_faultcycle_planner:Faulty'})

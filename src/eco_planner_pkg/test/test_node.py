@@ -1,6 +1,7 @@
 """In-process node tests: real rclpy, real DDS (loopback in the test namespace)."""
 import time
 
+import numpy as np
 import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -297,3 +298,51 @@ def test_a_slow_plugin_is_not_waited_for_the_bench_plans_meanwhile(context, tmp_
     assert len(msg_to_trajectory(probe.plans[-1])) > 2  # the bench's plan, a whole one
     node.destroy_node()
     probe.node.destroy_node()
+
+
+def _external_plan(probe, s0: float, v: float = 10.0, n: int = 100) -> JointTrajectory:
+    from eco_common.plan_msg import trajectory_to_msg
+    from eco_common.trajectory import Trajectory
+    now = probe.now()
+    t = now + 0.1 * np.arange(n)
+    return trajectory_to_msg(Trajectory.from_arrays(t, s0 + v * (t - now), np.full(n, v),
+                                                    np.zeros(n), now))
+
+
+def test_an_external_planners_plans_pass_the_contract_and_a_second_publisher_is_refused(
+        context):
+    """planner external: the plans another process publishes are the node's plugin output,
+    checked as any; with a second publisher on the topic none is used (the bench's plan,
+    with the reason)."""
+    node = planner_node(context, planner='external')
+    probe = Probe(context)
+    theirs = probe.node.create_publisher(JointTrajectory, topics.EXTERNAL_TRAJECTORY,
+                                         topics.qos_for(topics.EXTERNAL_TRAJECTORY))
+
+    def feed():
+        probe.send_spat(t0=probe.t0 - 40.0)  # green for the next 50 s
+        probe.send_ego(s=100.0, v=10.0)
+        theirs.publish(_external_plan(probe, 100.0))
+
+    def statuses():
+        return [msg_to_values(m) for m in probe.status]
+    try:
+        assert run(context, node, probe, lambda: any(
+            v['status'] == 'ok' and v['plugin'] == 'external' for v in statuses()), feed)
+        intruder_node = rclpy.create_node('intruder', context=context)
+        intruder = intruder_node.create_publisher(JointTrajectory, topics.EXTERNAL_TRAJECTORY,
+                                                  topics.qos_for(topics.EXTERNAL_TRAJECTORY))
+        probe.status.clear()
+
+        def feed_both():
+            feed()
+            intruder.publish(_external_plan(probe, 100.0, v=10.5))
+        assert run(context, node, probe, lambda: any(
+            '2 publishers on /planning/external/trajectory' in m.status[0].message
+            and msg_to_values(m)['status'] == 'fallback:planner_exception'
+            for m in probe.status), feed_both)
+        intruder_node.destroy_node()
+    finally:
+        node.close()
+        node.destroy_node()
+        probe.node.destroy_node()

@@ -15,7 +15,7 @@ from eco_planner_pkg.registry import (
 )
 from eco_planner_pkg.testing import write_plugin_distribution
 
-BUNDLED = {'stop_and_go', 'analytical', 'optimization'}
+BUNDLED = {'stop_and_go', 'analytical', 'optimization', 'external'}
 
 
 def test_bundled_plugins_are_registered():

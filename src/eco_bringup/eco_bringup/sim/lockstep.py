@@ -44,11 +44,11 @@ from eco_control_pkg.parameters import SPECS as TRACKER_SPECS
 from eco_control_pkg.parameters import make_tracker_core, profile_values
 from eco_control_pkg.schedule import CommandSchedule, ScheduleConfig
 from eco_eval.evaluate import EvalOptions, RunReport, evaluate_run
-from eco_planner_pkg.cycle import make_planner_cycle
+from eco_planner_pkg.cycle import CycleResult, make_planner_cycle
 from eco_planner_pkg.status import report_values
 from spat_sim.factory import make_spat_core
 
-from eco_bringup.card import Card, apply_overrides, parse_card
+from eco_bringup.card import EXTERNAL_PLANNER, Card, apply_overrides, parse_card
 from eco_bringup.lifecycle import Lifecycle
 from eco_bringup.node_params import (
     BRIDGE,
@@ -62,6 +62,8 @@ from eco_bringup.node_params import (
     vehicle_overrides,
 )
 from eco_bringup.schema import CardError
+from eco_bringup.sim.latency import MEASURED, PlanningLatency
+from eco_bringup.sim.latency import NONE as NO_LATENCY
 from eco_common import spat_codec
 from eco_eval import metrics as M
 
@@ -73,6 +75,8 @@ START_TIME_S = 100.0      # simulated ROS time of the start (any epoch works; > 
 LOCKSTEP_DEADLINE_MS = 10000.0
 _EPS = 1e-9
 DEFAULT_NAME = 'lockstep'
+EXTERNAL_IN_LOCKSTEP = ('planner.plugin: external runs its planner as a process of its own, '
+                        'which the lockstep cannot start: run it in the full graph (eco-run)')
 
 
 @dataclass(frozen=True)
@@ -91,7 +95,10 @@ class LockstepConfig:
             data = data.to_dict()
         raw = dict(data or {})
         raw.setdefault('name', DEFAULT_NAME)
-        card = parse_card(apply_overrides(raw, overrides), 'lockstep card')
+        raw = apply_overrides(raw, overrides)
+        if (raw.get('planner') or {}).get('plugin') == EXTERNAL_PLANNER:
+            raise CardError([EXTERNAL_IN_LOCKSTEP])  # before the card asks for its command
+        card = parse_card(raw, 'lockstep card')
         return cls(card, lockstep_params(card))
 
     @property
@@ -122,15 +129,22 @@ class LockstepConfig:
 def lockstep_params(card: Card, run_dir: str | None = None) -> dict[str, dict[str, Any]]:
     """node_params(card, run_dir) with the one documented lockstep difference: the
     wall-clock deadlines (the node's plan_deadline_ms, the optimization plugin's own) are
-    lifted unless the card sets them."""
+    lifted unless the card sets them or its run.planning_latency charges planning time
+    (sim/latency.py)."""
     params = node_params(card, run_dir)
     plugin = card.planner.plugin
     explicit = {**card.planner.params,
                 **{f'{plugin}.{k}': v for k, v in card.planner.chosen_plugin_params().items()}}
-    lifted = ['plan_deadline_ms'] + (['optimization.deadline_ms'] if plugin == 'optimization'
-                                     else [])
+    latency = card.run.planning_latency
+    # with a latency model the node's deadline holds as in the car; the optimization
+    # plugin's own wall-clock deadline stays lifted unless the call's wall time is the model
+    lifted = (['plan_deadline_ms'] if latency == NO_LATENCY else []) + (
+        ['optimization.deadline_ms'] if plugin == 'optimization' and latency != MEASURED
+        else [])
     params[PLANNER] = {**params[PLANNER], **{key: LOCKSTEP_DEADLINE_MS for key in lifted
                                              if key not in explicit}}
+    if plugin == EXTERNAL_PLANNER:
+        raise CardError([EXTERNAL_IN_LOCKSTEP])
     if card.vehicle.bridge_params:
         raise CardError([f'vehicle.bridge_params.{k}: not supported in lockstep (the bridge '
                          'core runs with its defaults)' for k in sorted(card.vehicle.bridge_params)])
@@ -188,6 +202,7 @@ class LockstepResult:
     speed_margin: float = math.nan
     report: RunReport | None = None
     evaluation_error: str = ''
+    latency_model: str = NO_LATENCY        # run.planning_latency as applied (sim/latency.py)
 
     @property
     def v_peak(self) -> float:
@@ -238,6 +253,8 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
                             if name not in motion)
 
     cycle = make_planner_cycle(config.params[PLANNER])  # as eco_planner_node builds it
+    latency = PlanningLatency(cycle, card.run.planning_latency, card.run.planning_latency_ms)
+    published: list[tuple[float, CycleResult]] = []     # results not yet published
     replan_period = cycle.settings.replan_period
     planner_spat_limit = cycle.settings.spat_max_bytes
     tracker_spat_limit = int(tv['spat_max_bytes'])
@@ -316,7 +333,10 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
 
         if now >= next_replan - _EPS:
             next_replan = round(next_replan + replan_period, 9)
-            result = cycle.step(now)
+            published.append(latency.cycle_at(now))
+            published.sort(key=lambda item: item[0])  # a deadline may outlast the period
+        while published and published[0][0] <= now + _EPS:
+            _at, result = published.pop(0)
             status.append((now, report_values(result.report)))
             if result.plan is not None:
                 plans.append(result.plan)
@@ -343,6 +363,7 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
         config=config, executed=exec_series, truth=truth_series, plans=plans,
         spat=received_spat, spat_generated=generated, planner_status=status, t0=t0,
         end_reason=end_reason, sim_time_s=float(truth_series.t[-1] - t_start),
+        latency_model=latency.label,
         wall_time_s=0.0, crossing=_stop_line_crossing(lifecycle),
         revisions=sorted({doc.revision for _t, doc in received_spat}), tracker_modes=modes,
         tracker_errors=errors, envelope=tracker.controller.envelope_counts,

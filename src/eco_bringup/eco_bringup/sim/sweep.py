@@ -24,6 +24,7 @@ import numpy as np
 from eco_common.formatting import format_value
 from eco_control_pkg.envelope import COUNT_KEYS
 from eco_eval.metrics import CONDITION_STD_FACTOR, DIRECTION
+from eco_planner_pkg.status import fallback_cause
 
 from eco_bringup.card import Card, select_planner
 from eco_bringup.schema import set_path
@@ -32,8 +33,8 @@ from eco_bringup.sim import stats
 ROW_COLUMNS = ('job', 'test', 'planner', 'parameter', 'value', 'seed', 'kind', 'R', 'G',
                'ill_conditioned', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'RMSE_v', 'E',
                'T_pass', 'stops', 'plan_p95_5s_m', 'crossing_state', 'crossing_margin_s',
-               'end_reason', 'fallbacks', 'v_peak', 'v_over', *COUNT_KEYS, 'sim_time_s',
-               'error')
+               'end_reason', 'fallbacks', 'deadline_fallbacks', 'latency_model', 'v_peak',
+               'v_over', *COUNT_KEYS, 'sim_time_s', 'error')
 # the columns summarised with mean, std and CI in every cell
 SUMMARISED = ('U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s')
 
@@ -101,6 +102,9 @@ def run_job(job: SweepJob) -> tuple[int, dict]:
                crossing_margin_s=_finite(result.crossing.margin_s), end_reason=result.end_reason,
                sim_time_s=round(result.sim_time_s, 3),
                fallbacks=sum(1 for _t, st in result.planner_status if st['fallback'] == 'true'),
+               deadline_fallbacks=sum(1 for _t, st in result.planner_status
+                                      if fallback_cause(st['status']) == 'deadline'),
+               latency_model=result.latency_model,
                v_peak=round(result.v_peak, 3), v_over=round(result.v_over, 3),
                **result.envelope, error=result.evaluation_error)
     rep = result.report
@@ -161,7 +165,11 @@ def envelope_columns(group: list[dict]) -> dict:
             'v_over_max': _max([r.get('v_over') for r in group]),
             'governor_steps_mean': _mean([r.get('governor_steps') for r in group]),
             'guard_steps_mean': _mean([r.get('guard_steps') for r in group]),
-            'dilemma_entries': sum(r.get('dilemma_entries') or 0 for r in group)}
+            'dilemma_entries': sum(r.get('dilemma_entries') or 0 for r in group),
+            'fallbacks_mean': _mean([r.get('fallbacks') for r in group]),
+            'deadline_fallbacks_mean': _mean([r.get('deadline_fallbacks') for r in group]),
+            'latency_model': ', '.join(sorted({r.get('latency_model') or 'none'
+                                               for r in group}))}
 
 
 def aggregate(rows: list[dict], parameter: str) -> list[dict]:
@@ -253,10 +261,15 @@ def cell_table(cells: list[dict]) -> str:
         'n', 'R/G: mean ± std [95 % CI]', 'vs 1', 'U(J)', 'U(J^B)',
         'U(J*)', 'RMSE (m)', 'on green', 'min margin (s)', 'stops: mean (max)',
         'v over v_max: max (m/s)', 'governor / guard steps: mean', 'dilemma',
-        'conditioning']
+        'fallbacks (deadline): mean', 'conditioning']
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '|'.join(['---'] * len(head)) + '|']
     for c in cells:
-        ind = f"{c['indicator']} = {_interval(c, 'ind')}"
+        ind = (f"{c['indicator']} = {_interval(c, 'ind')}" if c['n_defined']
+               else f"{c['indicator']} undefined")
+        undefined = c['n'] - c['invalid'] - c['n_defined']
+        if undefined and c['n_defined']:
+            # e.g. runs whose plans promised no gain over the benchmark (eco_eval.metrics)
+            ind += f' ({undefined} of {c["n"]} runs undefined)'
         if c['conditioning']:
             ind += ' (ill-conditioned)'
         verdict = _verdict_words(c['verdict'], c['n_defined'], 'contains 1',
@@ -272,7 +285,10 @@ def cell_table(cells: list[dict]) -> str:
             format_value(c['v_over_max'], 3),
             f"{format_value(c['governor_steps_mean'], 0)} / "
             f"{format_value(c['guard_steps_mean'], 0)}",
-            str(c['dilemma_entries']), c['conditioning'] or 'ok']) + ' |')
+            str(c['dilemma_entries']),
+            f"{format_value(c['fallbacks_mean'], 1)} ({format_value(c['deadline_fallbacks_mean'], 1)})"
+            + ('' if c['latency_model'] == 'none' else f" [{c['latency_model']}]"),
+            c['conditioning'] or 'ok']) + ' |')
     return '\n'.join(lines) + '\n'
 
 
@@ -285,17 +301,22 @@ def _verdict_words(verdict: str, n: int, straddle: str, resolved: str) -> str:
 
 
 def difference_table(diffs: list[dict], parameter: str) -> str:
+    """One row per planner difference; the swept parameter's column only where the rows
+    have a value (a campaign's cells are its tests)."""
     if not diffs:
         return ''
-    lines = [f'| test | {parameter} | difference | mean ± std [95 % CI] | pairing | verdict |',
-             '|---|---|---|---|---|---|']
+    values = any(d['value'] is not None for d in diffs)
+    head = ['test'] + ([parameter] if values else []) + [
+        'difference', 'mean ± std [95 % CI]', 'pairing', 'verdict']
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '|'.join(['---'] * len(head)) + '|']
     for d in diffs:
         s = stats.Summary(d['n'], d['diff_mean'], d['diff_std'], d['diff_ci_low'],
                           d['diff_ci_high'])
         verdict = _verdict_words(d['verdict'], d['n'], 'contains 0', 'resolved')
-        lines.append(f"| {d['test'] or '–'} | {format_value(d['value'])} | "
-                     f"{d['indicator']}({d['a']}) − {d['indicator']}({d['b']}) | {s.text()} "
-                     f"| {d['pairing']} | {verdict} |")
+        cells = [d['test'] or '–'] + ([format_value(d['value'])] if values else []) + [
+            f"{d['indicator']}({d['a']}) − {d['indicator']}({d['b']})", s.text(),
+            d['pairing'], verdict]
+        lines.append('| ' + ' | '.join(cells) + ' |')
     return '\n'.join(lines) + '\n'
 
 
