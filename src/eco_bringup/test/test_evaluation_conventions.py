@@ -36,16 +36,21 @@ def test_end_at_the_stop_line_keeps_the_benchmarks_wait_at_the_red(scenario1):
     assert full.benchmark.utility < full.executed.utility
 
 
-def test_paper_convention_flags_g_as_ill_conditioned_with_its_reason(scenario1):
+def test_paper_convention_gives_no_g_where_its_plans_promise_no_gain(scenario1):
+    """Fuel only, to the stop line: the stitched plans promise slightly less than the
+    benchmark (Σ U(J*) − U(J^B) ≈ −0.016), where the ratio read G = 1.083, "above 1", for
+    a run worse than the benchmark. It is undefined, with the reason, in every output."""
     r = evaluate_run(scenario1, EvalOptions(convention='paper'))
     assert r.config.weights.w_time == 0.0 and r.config.s_end == 160.0
     g = r.indicators[0]
-    assert g.name == 'G' and g.value is not None and 'below 2 %' in g.ill_conditioned
+    assert g.name == 'G' and g.value is None and 'promise no gain' in g.reason
     text = rep.markdown_report(r)
-    assert 'G is ill-conditioned' in text and DIRECTION in text and '`paper`' in text
-    assert f'G = {g.value:.4f} (ill-conditioned: ' in rep.markdown_table([r])
+    assert f'G undefined: {g.reason}' in text and DIRECTION in text and '`paper`' in text
+    assert 'G undefined' in rep.markdown_table([r])
+    assert rep.report_dict(r)['indicators']['G']['value'] is None
     bench = evaluate_run(scenario1, EvalOptions())
     assert not bench.indicators[0].ill_conditioned and bench.convention == 'bench'
+    assert bench.indicators[0].value is not None
     assert rep.report_dict(bench)['direction'] == DIRECTION
 
 
