@@ -3,30 +3,16 @@ file's node set starts it, the lockstep refuses it; each mistake is one line."""
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import pytest
-from eco_bringup.card import CardError, load_card, resolve
+from eco_bringup.card import CardError
 from eco_bringup.nodeset import EXTERNAL, node_set
 from eco_bringup.sim.lockstep import LockstepConfig
-
-DEFAULT = Path(__file__).resolve().parents[1] / 'config' / 'cards' / 'default.yaml'
-ENV = {'ECO_CAN_INTERFACE': 'udp_multicast'}
-
-
-def _card(tmp_path, *overrides):
-    return resolve(load_card(DEFAULT, list(overrides)),
-                   env={**ENV, 'ECO_RUNS_DIR': str(tmp_path / 'runs')})
-
-
-def _problems(tmp_path, *overrides) -> list[str]:
-    with pytest.raises(CardError) as info:
-        _card(tmp_path, *overrides)
-    return info.value.problems
+from eco_bringup.testing import card_problems, default_card
 
 
 def test_the_node_set_starts_the_planner_process_the_card_names(tmp_path):
-    card = _card(tmp_path, 'planner.plugin=external',
+    card = default_card(tmp_path, 'planner.plugin=external',
                  f'planner.external.command={sys.executable} -m my_planner --fast',
                  'planner.external.node=my_planner')
     specs = {s.name: s for s in node_set(card, tmp_path / 'run', write=False)}
@@ -34,19 +20,19 @@ def test_the_node_set_starts_the_planner_process_the_card_names(tmp_path):
     assert spec.argv == (sys.executable, '-m', 'my_planner', '--fast')
     assert spec.ready_check.value == '/my_planner'
     assert specs['planner'].stop_order < spec.stop_order < specs['spat'].stop_order
-    plain = _card(tmp_path)
+    plain = default_card(tmp_path)
     assert EXTERNAL not in {s.name for s in node_set(plain, tmp_path / 'plain', write=False)}
 
 
 def test_each_mistake_is_one_line(tmp_path):
-    assert _problems(tmp_path, 'planner.plugin=external') == [
+    assert card_problems(tmp_path, 'planner.plugin=external') == [
         'planner.external.command: planner.plugin external needs the command that starts '
         'the planner process']
-    assert _problems(tmp_path, 'planner.plugin=external',
+    assert card_problems(tmp_path, 'planner.plugin=external',
                      'planner.external.command=no_such_planner_program') == [
         "planner.external.command: 'no_such_planner_program': no such program (not a path "
         'to an executable, nor on PATH)']
-    assert _problems(tmp_path, 'planner.external.command=ls') == [
+    assert card_problems(tmp_path, 'planner.external.command=ls') == [
         "planner.external.command: only used with planner.plugin external (the card runs "
         "'optimization')"]
 

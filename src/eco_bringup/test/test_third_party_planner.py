@@ -8,14 +8,13 @@ from pathlib import Path
 
 import pytest
 import yaml
-from eco_bringup.card import CardError, load_card, parse_card, resolve, select_planner
+from eco_bringup.card import CardError, parse_card, resolve, select_planner
 from eco_bringup.node_params import PLANNER, node_params
 from eco_bringup.nodeset import write_ros_params
+from eco_bringup.testing import DEFAULT_CARD, TEST_ENV, card_problems, default_card
 from eco_planner_pkg.testing import write_plugin_distribution
 
 PKG = Path(__file__).resolve().parents[1]
-DEFAULT = PKG / 'config' / 'cards' / 'default.yaml'
-ENV = {'ECO_CAN_INTERFACE': 'udp_multicast'}
 
 GLIDE = '''
 from eco_common.params import ParamSpec
@@ -45,19 +44,8 @@ def glide(tmp_path, monkeypatch):
     return tmp_path
 
 
-def _card(tmp_path, *overrides):
-    return resolve(load_card(DEFAULT, list(overrides)),
-                   env={**ENV, 'ECO_RUNS_DIR': str(tmp_path / 'runs')})
-
-
-def _problems(tmp_path, *overrides) -> list[str]:
-    with pytest.raises(CardError) as info:
-        _card(tmp_path, *overrides)
-    return info.value.problems
-
-
 def test_the_card_takes_an_installed_plugin_and_its_parameters(glide):
-    card = _card(glide, 'planner.plugin=glide', 'planner.plugin_params.decel_limit=2',
+    card = default_card(glide, 'planner.plugin=glide', 'planner.plugin_params.decel_limit=2',
                  'planner.plugin_params.label=nan')
     params = node_params(card, glide / 'run')[PLANNER]
     assert params['planner'] == 'glide'
@@ -71,14 +59,14 @@ def test_the_card_takes_an_installed_plugin_and_its_parameters(glide):
 
 
 def test_a_typo_or_a_bad_value_is_one_line_with_a_suggestion(glide):
-    typo, = _problems(glide, 'planner.plugin=glid')
+    typo, = card_problems(glide, 'planner.plugin=glid')
     assert typo.startswith("planner.plugin: unknown planner 'glid' (did you mean glide?); "
                            'available planners: ')
     # every installed planner is listed (a user's own plugins too), in order
     listed = typo.split('available planners: ')[1].split(', ')
     assert {'analytical', 'glide', 'optimization', 'stop_and_go'} <= set(listed)
     assert listed == sorted(listed)
-    problems = _problems(glide, 'planner.plugin=glide', 'planner.plugin_params.decel=2',
+    problems = card_problems(glide, 'planner.plugin=glide', 'planner.plugin_params.decel=2',
                          'planner.plugin_params.decel_limit=9',
                          'planner.plugin_params.label=3')
     assert problems[0].startswith("planner.plugin_params.decel: not a parameter of planner "
@@ -89,13 +77,13 @@ def test_a_typo_or_a_bad_value_is_one_line_with_a_suggestion(glide):
 
 
 def test_each_planner_of_a_campaign_or_sweep_gets_its_own_parameters(glide):
-    base = yaml.safe_load(DEFAULT.read_text())
+    base = yaml.safe_load(DEFAULT_CARD.read_text())
     base.setdefault('planner', {})['plugin_params'] = {'deadline_ms': 30.0}  # optimization's
     base['planner']['plugins'] = {'glide': {'decel_limit': 1.5}}
     runs = {}
     for planner in ('glide', 'optimization', 'analytical'):
         data = select_planner(base, planner)
-        card = resolve(parse_card(data, planner), env={**ENV, 'ECO_RUNS_DIR': str(glide)})
+        card = resolve(parse_card(data, planner), env={**TEST_ENV, 'ECO_RUNS_DIR': str(glide)})
         runs[planner] = node_params(card, glide / planner)[PLANNER]
     assert runs['glide']['glide.decel_limit'] == 1.5
     assert runs['optimization']['optimization.deadline_ms'] == 30.0
@@ -120,7 +108,7 @@ def test_eco_campaign_runs_the_planners_it_is_given(glide, capsys):
 def test_eco_sweep_builds_its_jobs_through_the_registry(glide):
     from eco_bringup.sim import sweep as S
     from eco_bringup.sim.sweep_cli import check_cells
-    base = yaml.safe_load(DEFAULT.read_text())
+    base = yaml.safe_load(DEFAULT_CARD.read_text())
     jobs = S.build_jobs(base, ['glide', 'optimization'], None, [1])
     check_cells(jobs)
     assert [job.card['planner']['plugin'] for job in jobs] == ['glide', 'optimization']
@@ -131,7 +119,7 @@ def test_eco_sweep_builds_its_jobs_through_the_registry(glide):
 def test_the_lockstep_runs_it_with_the_cards_parameters(glide):
     glide_module = importlib.import_module('eco_glide_planner')  # installed by the fixture
     from eco_bringup.sim.lockstep import LockstepConfig, run_lockstep
-    card = _card(glide, 'planner.plugin=glide', 'planner.plugin_params.decel_limit=2.5')
+    card = default_card(glide, 'planner.plugin=glide', 'planner.plugin_params.decel_limit=2.5')
     result = run_lockstep(LockstepConfig.from_card(card.to_dict()))
     assert glide_module.SEEN['decel_limit'] == 2.5
     assert result.crossing.state == 'green'

@@ -19,6 +19,10 @@ def _child(code: str) -> subprocess.Popen:
 
 IGNORES = '''
 import signal, sys, time
+# SIGINT's Python handler is installed only when SIGINT was not ignored at the start, and
+# an ignored disposition is inherited from the parent (a pytest that ran a bench main()):
+# the child sets its own rule, so the test is about stop_group and not about its parent
+signal.signal(signal.SIGINT, signal.default_int_handler)
 for name in {names}:
     signal.signal(getattr(signal, name), signal.SIG_IGN)
 print('ready', flush=True)
@@ -29,7 +33,9 @@ time.sleep(60)
 def test_an_orderly_child_ends_on_the_first_signal():
     proc = _child(IGNORES.format(names='()'))
     sent = []
-    assert stop_group(proc, escalation(5.0, 5.0), sent.append) == -signal.SIGINT
+    # failed once in a whole suite beside a busy host (2026-12-24, the exit code unknown):
+    # the first wait is long, so only a child that ignores SIGINT reaches SIGTERM
+    assert stop_group(proc, escalation(30.0, 5.0), sent.append) == -signal.SIGINT
     assert sent == [signal.SIGINT]
 
 

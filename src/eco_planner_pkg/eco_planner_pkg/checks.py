@@ -20,7 +20,6 @@ bench replaces it at run time and counts it, and the check reports how many ther
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -90,18 +89,11 @@ def situations(limits: PlannerLimits, count: int = SITUATIONS,
 
 
 def shape_problem(plan, now: float, limits: PlannerLimits) -> str:
-    """'' for a Trajectory the bench can publish and stitch (from now, on the grid, finite,
-    with the meta keys), else what is wrong."""
-    if not isinstance(plan, Trajectory):
-        return f'returned {type(plan).__name__}, not a Trajectory'
-    if len(plan.t) < 2:
-        return f'{len(plan.t)} sample'
-    if not all(np.all(np.isfinite(x)) for x in (plan.t, plan.s, plan.v, plan.a)):
-        return 'not finite'
-    if not math.isclose(float(plan.t[0]), now, abs_tol=limits.dt / 2):
-        return f'starts {float(plan.t[0]) - now:+.3f} s from the call'
-    if not np.allclose(np.diff(plan.t), limits.dt, atol=1e-6):
-        return f'not on the {limits.dt:g} s grid'
+    """'' for a plan the bench can read and stitch (the contract's rules of form, with
+    its tolerances) that carries the meta keys, else what is wrong."""
+    shape = PlanContract(limits).shape_problem(plan, now)
+    if shape:
+        return shape
     missing = [k for k in META_KEYS if k not in plan.meta]
     return f'meta lacks {", ".join(missing)}' if missing else ''
 

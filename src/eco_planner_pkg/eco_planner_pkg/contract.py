@@ -48,24 +48,11 @@ class PlanContract:
     def problem(self, plan, now: float, view: SignalView | None = None) -> str:
         """'' for a plan that keeps every rule, else the first broken one, short. Without
         a signal view the crossing rule is not checked."""
-        if not isinstance(plan, Trajectory):
-            return f'not_a_trajectory({type(plan).__name__})'
+        shape = self.shape_problem(plan, now)
+        if shape:
+            return shape
         lim = self.limits
         t, s, v, a = plan.t, plan.s, plan.v, plan.a
-        if len(t) < 2:
-            return f'too_short({len(t)} sample)'
-        for name, values in (('t', t), ('s', s), ('v', v), ('a', a)):
-            # arrays stay writable after the constructor's check: look again
-            if len(values) != len(t) or not np.all(np.isfinite(values)):
-                return f'not_finite({name})'
-        if np.any(np.diff(t) <= 0):
-            return 'times_not_increasing'
-        if not math.isclose(float(t[0]), now, abs_tol=lim.dt / 2):
-            return f'start({float(t[0]) - now:+.3f}s from the call)'
-        steps = np.diff(t)
-        off = np.abs(steps - lim.dt) > STEP_TOLERANCE * lim.dt
-        if off.any():
-            return f'step({float(steps[int(np.argmax(off))]):.3f}s, declared {lim.dt:g}s)'
         if float(t[-1]) - now < self.min_horizon_s - 1e-9 and float(s[-1]) < lim.exit_s:
             return (f'horizon({float(t[-1]) - now:.2f}s, needs {self.min_horizon_s:g}s or the '
                     'exit point)')
@@ -79,11 +66,43 @@ class PlanContract:
             return f'limits(a {float(a.min()):.2f} < a_min {lim.a_min:g})'
         if float(np.diff(s).min()) < -POSITION_TOLERANCE:
             return 'reverses(s decreases)'
-        crossing = crossing_time(plan, lim.stop_line)
-        if view is not None and crossing is not None and forbids_crossing(view, crossing):
+        crossing = None if view is None else forbidden_crossing(plan, view, lim.stop_line)
+        if crossing is not None:
             return (f'{CROSSES_ON_STOP}({view.phase_at(crossing)} at the line '
                     f'{crossing - now:.1f}s after the call)')
         return ''
+
+    def shape_problem(self, plan, now: float) -> str:
+        """The rules of form alone (a Trajectory, finite, increasing, from `now`, on the
+        grid): '' or the first broken one. `eco-planner check` asks these of every plan,
+        even one the plugin flags as its own fallback, because the bench cannot even read
+        a plan that breaks them."""
+        if not isinstance(plan, Trajectory):
+            return f'not_a_trajectory({type(plan).__name__})'
+        lim = self.limits
+        t = plan.t
+        if len(t) < 2:
+            return f'too_short({len(t)} sample)'
+        for name, values in (('t', t), ('s', plan.s), ('v', plan.v), ('a', plan.a)):
+            # arrays stay writable after the constructor's check: look again
+            if len(values) != len(t) or not np.all(np.isfinite(values)):
+                return f'not_finite({name})'
+        if np.any(np.diff(t) <= 0):
+            return 'times_not_increasing'
+        if not math.isclose(float(t[0]), now, abs_tol=lim.dt / 2):
+            return f'start({float(t[0]) - now:+.3f}s from the call)'
+        steps = np.diff(t)
+        off = np.abs(steps - lim.dt) > STEP_TOLERANCE * lim.dt
+        if off.any():
+            return f'step({float(steps[int(np.argmax(off))]):.3f}s, declared {lim.dt:g}s)'
+        return ''
+
+
+def forbidden_crossing(plan: Trajectory, view: SignalView, line: float) -> float | None:
+    """When `plan` passes `line` where `view` forbids it (the contract's last rule), or
+    None; a planner asks it too, to flag its own plan as a fallback."""
+    crossing = crossing_time(plan, line)
+    return crossing if crossing is not None and forbids_crossing(view, crossing) else None
 
 
 def forbids_crossing(view: SignalView, t: float) -> bool:

@@ -26,7 +26,7 @@ from eco_common.trajectory import EgoState, Trajectory
 
 from eco_planner_pkg.arrival import PASS_MARGIN, physical_start
 from eco_planner_pkg.composite import cruise_from, cut_at_exit, flag_if_out_of_bounds
-from eco_planner_pkg.contract import crossing_time, forbids_crossing
+from eco_planner_pkg.contract import forbidden_crossing
 from eco_planner_pkg.plugin_api import (
     GO,
     META_CASE,
@@ -256,9 +256,9 @@ class StopAndGoPlanner(PlannerPlugin):
         res = drive(ego, now, signal.phase_at, self.limits, self.settings,
                     now + float(self.params['horizon']), self.limits.exit_s)
         traj = _to_trajectory(res, now, self.limits)
-        crossing = crossing_time(traj, self.limits.stop_line)
-        if not traj.meta[META_FALLBACK] and crossing is not None \
-                and forbids_crossing(signal, crossing):
+        crossing = None if traj.meta[META_FALLBACK] else forbidden_crossing(
+            traj, signal, self.limits.stop_line)
+        if crossing is not None:
             # the driver enters where a plan may not (a yellow that begins as it reaches
             # the line, in the dilemma zone): a real driver's choice, flagged as such
             meta = {**traj.meta, META_FALLBACK: True,
