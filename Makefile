@@ -14,7 +14,7 @@ PKG_INPUTS := $(shell find src -name package.xml -o -name setup.py -o -name setu
 PYTEST_ARGS ?=
 CARD ?= src/eco_bringup/config/cards/default.yaml
 
-.PHONY: setup setup-ray venv build test lint params demo campaigns bench clean ros2-tools
+.PHONY: setup setup-ray setup-sumo venv build test lint params demo campaigns bench clean ros2-tools
 
 setup: $(VENV)/.stamp install/.stamp
 
@@ -25,6 +25,13 @@ setup-ray: setup $(VENV)/.ray-stamp
 
 $(VENV)/.ray-stamp: requirements-ray.txt
 	$(VENV)/bin/pip install --quiet -r requirements-ray.txt
+	@touch $@
+
+# Optional: SUMO's actuated intersection (scenario.signal.source: sumo), about 800 MB.
+setup-sumo: setup $(VENV)/.sumo-stamp
+
+$(VENV)/.sumo-stamp: requirements-sumo.txt
+	$(VENV)/bin/pip install --quiet -r requirements-sumo.txt
 	@touch $@
 
 $(VENV)/.stamp: requirements.txt
@@ -65,9 +72,9 @@ else
 endif
 
 # The whole suite runs inside a private, loopback-only network namespace. It installs the
-# optional Ray group too, so the Ray backend's test runs (and fails, not skips, without it).
-test: setup ros2-tools setup-ray
-	$(ENV) && ECO_REQUIRE_RAY=1 tools/netns-run python -m pytest $(PYTEST_ARGS)
+# optional Ray and SUMO groups too, so their tests run (and fail, not skip, without them).
+test: setup ros2-tools setup-ray setup-sumo
+	$(ENV) && ECO_REQUIRE_RAY=1 ECO_REQUIRE_SUMO=1 tools/netns-run python -m pytest $(PYTEST_ARGS)
 
 lint: setup
 	$(ENV) && ruff check src tests tools
@@ -79,8 +86,9 @@ params: setup
 demo: setup
 	$(ENV) && tools/netns-run eco-run $(CARD)
 
-campaigns: setup
-	$(ENV) && tools/netns-run eco-campaign paper-resilience && tools/netns-run eco-campaign paper-robustness
+campaigns: setup setup-sumo
+	$(ENV) && tools/netns-run eco-campaign paper-resilience && tools/netns-run eco-campaign paper-robustness \
+		&& tools/netns-run eco-campaign sumo-actuated
 
 bench: setup
 	$(ENV) && tools/netns-run eco-bench all

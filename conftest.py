@@ -44,6 +44,31 @@ def vcan_net(isolated_net):
     return isolated_net
 
 
+def optional_group(module: str, required_by: str, setup: str):
+    """The module of an optional dependency group; `make test` installs the group and sets
+    `required_by`=1, so CI fails here instead of skipping the tests that need it."""
+    import importlib
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        if os.environ.get(required_by) == '1':
+            pytest.fail(f'{required_by}=1 but {module} is not importable ({setup})',
+                        pytrace=False)
+        pytest.skip(f'{module} is an optional group ({setup})')
+
+
+@pytest.fixture
+def sumo():
+    """libsumo (make setup-sumo), required under make test (ECO_REQUIRE_SUMO=1)."""
+    return optional_group('libsumo', 'ECO_REQUIRE_SUMO', 'make setup-sumo')
+
+
+@pytest.fixture
+def ray_group():
+    """ray (make setup-ray), required under make test (ECO_REQUIRE_RAY=1)."""
+    return optional_group('ray', 'ECO_REQUIRE_RAY', 'make setup-ray')
+
+
 def _cpu_times() -> tuple[list[int], dict[int, tuple[int, str]]]:
     """The machine's /proc/stat cpu line and every process's user+system ticks."""
     with open('/proc/stat') as fh:

@@ -51,12 +51,14 @@ PIP_ONLY = {
     'cantools': 'cantools',
     'casadi': 'casadi',
     'crccheck': 'crccheck',
+    'libsumo': 'libsumo',
     'lz4': 'lz4',
     'mcap': 'mcap',
     'mcap_ros2': 'mcap-ros2-support',
     'pyarrow': 'pyarrow',
     'ray': 'ray',
     'rosbags': 'rosbags',
+    'sumo': 'eclipse-sumo',
     'zstandard': 'zstandard',
 }
 # Declared although no code imports them: the library that needs them loads them.

@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'spat_sim_node = spat_sim.node:main',
+            'eco-sumo-honesty = spat_sim.sumo.honesty:main',
         ],
     },
 )

@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from eco_common.signal_truth import SignalRecord, TruthError
+from eco_common.signal_truth import decode as truth_decode
 from eco_common.spat_codec import SpatDocument, SpatError
 from eco_common.spat_codec import decode as decode_spat
 from eco_common.time_util import to_sec
@@ -89,6 +91,11 @@ class RunData:
     planning_status: list[tuple[float, dict[str, str]]]
     truncated: bool = False
     notes: list[str] = field(default_factory=list)
+    # the signal as it ran (state, start), where the source is actuated (SUMO): the
+    # ground truth of the judge and of J^B (eco_common.signal_truth); empty for a plan
+    signal_truth: list[tuple[str, float]] = field(default_factory=list)
+    # and when cross traffic reached the major road's detectors (SUMO)
+    detector_actuations: list[float] = field(default_factory=list)
 
     @property
     def run_kind_from_card(self) -> str:
@@ -390,6 +397,8 @@ def build_run(source: str, files: list[str], raw: list[RawMessage],
     spat_rejected = plans_rejected = 0
     status: list[tuple[float, dict[str, str]]] = []
     notes: list[str] = []
+    truth = SignalRecord()            # /spat/truth: the signal as it ran (SUMO)
+    truth_rejected = 0
     for m in raw:
         counts[m.topic] = counts.get(m.topic, 0) + 1
         if m.topic == T.ODOM:
@@ -414,6 +423,12 @@ def build_run(source: str, files: list[str], raw: list[RawMessage],
                 spat.append((m.log_time_ns * 1e-9, decode_spat(decode(m).data)))
             except SpatError:
                 spat_rejected += 1
+        elif m.topic == T.SPAT_TRUTH:
+            try:
+                if not truth_decode(decode(m).data).into(truth):
+                    truth_rejected += 1
+            except TruthError:
+                truth_rejected += 1
         elif m.topic == T.PLANNING_STATUS:
             arr = decode(m)
             for st in arr.status:
@@ -428,8 +443,12 @@ def build_run(source: str, files: list[str], raw: list[RawMessage],
         except yaml.YAMLError as err:
             notes.append(f'stored card is not valid YAML: {err}')
     plans.sort(key=lambda p: p.stamp)
+    if truth_rejected:
+        notes.append(f'{truth_rejected} /spat/truth message(s) rejected (malformed, or not '
+                     'following the record)')
     return RunData(source, files, executed, plans, spat, spat_rejected, plans_rejected, card,
-                   metadata, counts, status, truncated, notes)
+                   metadata, counts, status, truncated, notes, truth.phases(),
+                   list(truth.actuations))
 
 
 def _executed_series(t, s, v, at, aa, notes) -> Series | None:

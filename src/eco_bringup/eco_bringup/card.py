@@ -19,6 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
+from spat_sim.factory import SIGNAL_SOURCES
+from spat_sim.sumo.intersection import DEFAULT_WARMUP_S
+from spat_sim.sumo.scenario import SumoScenario
 
 from eco_bringup.schema import CardError, build, deep_merge, set_path, spec, to_dict
 
@@ -30,6 +33,51 @@ CAN_INTERFACES = ('', 'socketcan', 'udp_multicast', 'virtual')
 NAME_RE = re.compile(r'^[A-Za-z0-9][A-Za-z0-9_.-]*$')
 
 
+_SUMO = SumoScenario()  # the SUMO scenario's defaults are spat_sim's, not repeated here
+
+
+@dataclass(frozen=True)
+class MajorGreen:
+    min_s: float = spec(_SUMO.major_green.min_s, doc='minDur of the major green', unit='s', min=0.1, max=600)
+    max_s: float = spec(_SUMO.major_green.max_s, doc='maxDur of the major green', unit='s', min=0.1, max=600)
+
+
+@dataclass(frozen=True)
+class MinorGreen:
+    min_s: float = spec(_SUMO.minor_green.min_s, doc="minDur of the ego's green", unit='s', min=0.1, max=600)
+    max_s: float = spec(_SUMO.minor_green.max_s, doc="maxDur of the ego's green", unit='s', min=0.1, max=600)
+
+
+@dataclass(frozen=True)
+class SumoSignal:
+    """scenario.signal.sumo: the actuated intersection with traffic (spat_sim.sumo)."""
+    demand: dict[str, object] = spec(
+        default_factory=lambda: dict(_SUMO.demand),
+        doc='vehicles per hour per movement FROM-TO of the arms N/E/S/W (the ego drives '
+            'W-E alone); the sweeps\' demand level is N-S + S-N')
+    major_vph: float = spec(0.0, doc='the demand level: veh/h through the major road, both '
+                            'directions; > 0 replaces the N-S and S-N entries of demand with '
+                            'half each (eco-sweep --demand sets it)', unit='veh/h', min=0.0,
+                            max=7200.0)
+    major_lanes: int = spec(_SUMO.major_lanes, doc='lanes of the major (N-S) road each way', min=1, max=4)
+    major_speed: float = spec(_SUMO.major_speed, doc='speed limit of the major road', unit='m/s',
+                              min=1.0, max=40.0)
+    minor_speed: float = spec(_SUMO.minor_speed, doc="speed limit of the ego's road", unit='m/s',
+                              min=1.0, max=40.0)
+    major_green: MajorGreen = spec(default_factory=MajorGreen,
+                                   doc="the major green: the ego's red with the yellow and "
+                                       'all-reds around it')
+    minor_green: MinorGreen = spec(default_factory=MinorGreen, doc="the ego's green")
+    all_red_s: float = spec(_SUMO.all_red_s, doc='all-red after each yellow', unit='s', min=0.0, max=10.0)
+    max_gap_s: float = spec(_SUMO.max_gap_s, doc='a green is extended while the next vehicle is at most '
+                            'this far behind (passing time)', unit='s', min=0.1, max=30.0)
+    detector_gap_s: float = spec(_SUMO.detector_gap_s, doc='detectors sit this many seconds of travel ahead of '
+                                 'each stop line', unit='s', min=0.1, max=30.0)
+    step_s: float = spec(_SUMO.step_s, doc="SUMO's step", unit='s', min=0.01, max=1.0)
+    warmup_s: float = spec(DEFAULT_WARMUP_S, doc='SUMO runs alone this long before the test starts '
+                           '(traffic in steady state)', unit='s', min=0.0, max=3600.0)
+
+
 @dataclass(frozen=True)
 class SignalPlan:
     red_s: float = spec(34.8, doc='red duration of the approach', unit='s', min=0.1, max=600)
@@ -39,6 +87,12 @@ class SignalPlan:
                        'absolute: the cycle starts at cycle_start', choices=ANCHORS)
     cycle_start: float = spec(0.0, doc='ROS time at which red begins (anchor: absolute)',
                               unit='s', min=0.0)
+    source: str = spec('plan', doc='plan: the fixed-time plan above with the red extension; '
+                       'sumo: the actuated intersection with traffic of scenario.signal.sumo '
+                       '(make setup-sumo; the plan above is not used, yellow_s is)',
+                       choices=SIGNAL_SOURCES)
+    sumo: SumoSignal = spec(default_factory=SumoSignal, doc='the SUMO intersection '
+                            '(source: sumo)')
 
 
 @dataclass(frozen=True)
@@ -292,6 +346,7 @@ def _semantic_problems(card: Card) -> list[str]:
     if sc.signal.anchor == 'absolute' and sc.signal.cycle_start <= 0:
         problems.append('scenario.signal.cycle_start: anchor absolute needs the ROS time at '
                         'which the red begins (> 0)')
+    problems.extend(_sumo_problems(card))
     if card.can.channel and not card.can.interface:
         problems.append('can.channel: a channel needs can.interface as well')
     problems.extend(_profile_problems(card.vehicle, authenticated(card)))
@@ -301,6 +356,45 @@ def _semantic_problems(card: Card) -> list[str]:
     problems.extend(_planner_problems(card.planner))
     problems.extend(_external_problems(card.planner))
     return problems
+
+
+def _sumo_problems(card: Card) -> list[str]:
+    """The SUMO scenario's own checks (movements, demand, min/max green) and what a SUMO
+    signal cannot be combined with; one line each, before anything starts."""
+    sig = card.scenario.signal
+    if sig.source != 'sumo':
+        return []
+    import importlib.util
+
+    from spat_sim.sumo.scenario import ScenarioError
+    problems = []
+    if importlib.util.find_spec('libsumo') is None:
+        problems.append('scenario.signal.source: sumo needs SUMO, which is not installed '
+                        '(make setup-sumo)')
+    try:
+        sumo_scenario_of(card)
+    except ScenarioError as err:
+        problems.append(str(err))
+    if card.scenario.red_extension.seconds > 0:
+        problems.append('scenario.red_extension.seconds: with signal.source sumo the red is '
+                        "extended by SUMO's actuated controller, not by the card")
+    return problems
+
+
+def sumo_scenario_of(card: Card):
+    """The card's SUMO intersection (scenario.signal.sumo with the stop line, the yellow,
+    the ego's entry and the run's seed); raises spat_sim's ScenarioError naming the key."""
+    from spat_sim.sumo.scenario import GreenBounds, SumoScenario
+    sc, sumo = card.scenario, card.scenario.signal.sumo
+    scenario = SumoScenario(
+        stop_line=sc.stop_line, start_s=card.vehicle.start_s, yellow_s=sc.signal.yellow_s,
+        seed=card.run.seed, demand=dict(sumo.demand), major_lanes=sumo.major_lanes,
+        major_speed=sumo.major_speed, minor_speed=sumo.minor_speed,
+        major_green=GreenBounds(sumo.major_green.min_s, sumo.major_green.max_s),
+        minor_green=GreenBounds(sumo.minor_green.min_s, sumo.minor_green.max_s),
+        all_red_s=sumo.all_red_s, max_gap_s=sumo.max_gap_s,
+        detector_gap_s=sumo.detector_gap_s, step_s=sumo.step_s)
+    return scenario.with_demand(sumo.major_vph) if sumo.major_vph > 0 else scenario
 
 
 EXTERNAL_PLANNER = 'external'  # the plugin that takes its plans from another process

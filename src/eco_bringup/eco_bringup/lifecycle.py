@@ -8,6 +8,7 @@ may be late, lossy or noisy on purpose).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from eco_common.crossing import crossing_between, reached
@@ -50,6 +51,35 @@ class SignalTruth:
         return bool(self.generator.actuator.fired)
 
 
+class RecordedTruth:
+    """The signal SUMO showed (eco_common.signal_truth.SignalRecord): with `source: sumo`
+    there is one signal, spat_sim's, and this is its record, never what it predicted.
+    In the lockstep `advance(t)` brings SUMO past t first; the monitor's record comes
+    from /spat/truth and is final only up to `final_until` (the judge waits for it)."""
+
+    def __init__(self, record, advance=None):
+        self.record = record
+        self._advance = advance
+
+    @property
+    def final_until(self) -> float:
+        return self.record.final_until
+
+    def observe(self, t: float, s: float, v: float) -> None:
+        if self._advance is not None:
+            self._advance(t)
+
+    def state_at(self, t: float) -> str:
+        return self.record.state_at(t)
+
+    def green_margin(self, t: float) -> float:
+        return self.record.green_margin(t)
+
+    @property
+    def extension_fired(self) -> bool:
+        return False  # SUMO's controller extends its greens itself; no card extension fires
+
+
 @dataclass(frozen=True)
 class Violation:
     time: float
@@ -67,7 +97,7 @@ class Violation:
 class Lifecycle:
     stop_line: float
     exit_point: float
-    truth: SignalTruth
+    truth: SignalTruth | RecordedTruth
     end_on_exit: bool = True
     t0: float | None = None
     crossing_time: float | None = None
@@ -81,12 +111,16 @@ class Lifecycle:
     last_v: float = 0.0
     samples: int = 0
     max_s: float = field(default=float('-inf'))
+    _judged: bool = False
 
     @classmethod
-    def from_card(cls, card: Card, start_time: float) -> Lifecycle:
-        from eco_bringup.node_params import SPAT, node_params
-        return cls(card.scenario.stop_line, card.exit_point,
-                   SignalTruth(node_params(card)[SPAT], start_time),
+    def from_card(cls, card: Card, start_time: float, truth=None) -> Lifecycle:
+        """`truth`: the signal as it runs when the caller has it (RecordedTruth of a SUMO
+        source); by default spat_sim's own generator, fed the same odometry."""
+        if truth is None:
+            from eco_bringup.node_params import SPAT, node_params
+            truth = SignalTruth(node_params(card)[SPAT], start_time)
+        return cls(card.scenario.stop_line, card.exit_point, truth,
                    card.run.limits.end_on_exit)
 
     def on_state(self, t: float, s: float, v: float) -> None:
@@ -97,18 +131,33 @@ class Lifecycle:
         self.truth.observe(t, s, v)
         if self.crossing_time is None and self.last_s is not None \
                 and not reached(self.last_s, self.stop_line) and reached(s, self.stop_line):
-            when = self._interpolate_time(self.stop_line, t, s, v)
-            self.crossing_time = when
-            self.crossing_state = self.truth.state_at(when)
-            self.crossing_margin_s = self.truth.green_margin(when)
+            self.crossing_time = self._interpolate_time(self.stop_line, t, s, v)
             self.crossing_speed = v
-            if self.crossing_state != 'green':
-                self.violation = Violation(when, self.crossing_state, v,
-                                           self.crossing_margin_s)
+        self._judge_crossing()
         self.last_t, self.last_s, self.last_v = t, s, v
         self.max_s = max(self.max_s, s)
-        if self.end_on_exit and s >= self.exit_point:
+        # a crossing still waiting for its signal record keeps the test going
+        if self.end_on_exit and s >= self.exit_point and not self.judging:
             self.ended = True
+
+    @property
+    def judging(self) -> bool:
+        """The stop line was crossed and the signal at that time is not final yet (a
+        recorded truth tells a phase change only once it has happened)."""
+        return self.crossing_time is not None and not self._judged
+
+    def _judge_crossing(self) -> None:
+        when = self.crossing_time
+        if when is None or self._judged:
+            return
+        if when >= getattr(self.truth, 'final_until', math.inf):
+            return
+        self._judged = True
+        self.crossing_state = self.truth.state_at(when) or 'unknown'
+        self.crossing_margin_s = self.truth.green_margin(when)
+        if self.crossing_state != 'green':
+            self.violation = Violation(when, self.crossing_state, self.crossing_speed,
+                                       self.crossing_margin_s)
 
     def _interpolate_time(self, target: float, t: float, s: float, v: float) -> float:
         if self.last_s is None or self.last_t is None or reached(self.last_s, target) \

@@ -27,7 +27,7 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from eco_bringup.lifecycle import Lifecycle
+from eco_bringup.lifecycle import Lifecycle, RecordedTruth
 from eco_bringup.outcome import Exit, Outcome, dbw_reason, ecu_timeouts, judge_checks, tracker_note
 from eco_common import topics
 
@@ -49,6 +49,7 @@ class Observed:
     spat_count: int = 0
     spat_doc: object = None
     spat_errors: int = 0
+    truth_errors: int = 0          # /spat/truth messages the judge did not take
     planning: dict = field(default_factory=dict)
     planning_count: int = 0
     control: dict = field(default_factory=dict)
@@ -73,6 +74,9 @@ class RunMonitor(Node):
         self.create_subscription(Odometry, topics.ODOM, self._on_odom,
                                  topics.qos_for(topics.ODOM))
         self.create_subscription(String, topics.SPAT, self._on_spat, topics.qos_for(topics.SPAT))
+        if isinstance(lifecycle.truth, RecordedTruth):
+            self.create_subscription(String, topics.SPAT_TRUTH, self._on_truth,
+                                     topics.qos_for(topics.SPAT_TRUTH))
         self.create_subscription(DiagnosticArray, topics.PLANNING_STATUS, self._on_planning,
                                  topics.qos_for(topics.PLANNING_STATUS))
         self.create_subscription(DiagnosticArray, topics.CONTROL_STATUS, self._on_control,
@@ -114,6 +118,18 @@ class RunMonitor(Node):
         except SpatError:
             self.seen.spat_errors += 1
 
+
+    def _on_truth(self, msg: String) -> None:
+        """SUMO's signal as it ran: the judge's record. A message that does not follow it
+        (malformed, older, another state for a known start) is counted and dropped."""
+        from eco_common.signal_truth import TruthError, decode
+        try:
+            message = decode(msg.data)
+        except TruthError:
+            self.seen.truth_errors += 1
+            return
+        if not message.into(self.lifecycle.truth.record):
+            self.seen.truth_errors += 1
 
     def _on_planning(self, msg: DiagnosticArray) -> None:
         self.seen.planning_count += 1
@@ -453,7 +469,12 @@ def main(args=None) -> int:
     # SIGINT/SIGTERM: end now (interrupted); later ones are ignored.
     guard = ShutdownGuard('eco-monitor', deadline_s=5.0, raise_first=False).install()
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
-    monitor = RunMonitor(Lifecycle.from_card(card, time.time()))  # ROS time is wall time
+    truth = None
+    if card.scenario.signal.source == 'sumo':  # one signal: spat_sim's SUMO, by its record
+        from eco_common.signal_truth import SignalRecord
+        truth = RecordedTruth(SignalRecord())
+    # ROS time is wall time
+    monitor = RunMonitor(Lifecycle.from_card(card, time.time(), truth))
     judge = Judge(card, run_dir, specs, monitor)
     executor = SingleThreadedExecutor()
     executor.add_node(monitor)

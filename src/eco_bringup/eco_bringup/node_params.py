@@ -23,7 +23,7 @@ from eco_common.params import like_default
 from eco_control_pkg.envelope import EnvelopeConfig
 from eco_planner_pkg.plugin_api import PlannerLimits
 
-from eco_bringup.card import Card, authenticated
+from eco_bringup.card import Card, authenticated, sumo_scenario_of
 from eco_bringup.schema import CardError
 
 # node key -> (package, default config file, executable)
@@ -147,10 +147,19 @@ def vehicle_defaults() -> dict:
 
 # ---- what the card decides, per node ----------------------------------------------------
 
-def _spat(card: Card) -> dict:
+def _sumo(card: Card, run_dir: Path | None) -> dict:
+    if card.scenario.signal.source != 'sumo':
+        return {'source': 'plan'}
+    from spat_sim.factory import sumo_flat
+    return {'source': 'sumo', **sumo_flat(sumo_scenario_of(card), card.scenario.signal.sumo.warmup_s),
+            'sumo_dir': str(run_dir / 'sumo') if run_dir is not None else ''}
+
+
+def _spat(card: Card, run_dir: Path | None = None) -> dict:
     sc = card.scenario
     sig, ext, v2x = sc.signal, sc.red_extension, sc.v2x
     return {
+        **_sumo(card, run_dir),
         'stop_line': sc.stop_line,
         'red_s': sig.red_s,
         'green_s': sig.green_s,
@@ -290,14 +299,16 @@ def node_params(card: Card, run_dir: str | Path | None = None) -> dict[str, dict
     `run_dir` (default: the card's output.run_dir) matters to the recorder and, with
     can.authentication, to the per-run key's path.
     """
-    run_dir = Path(run_dir if run_dir is not None else card.output.run_dir or '.')
+    given = run_dir if run_dir is not None else card.output.run_dir
+    run_dir = Path(given or '.')
     plugin = card.planner.plugin
     vehicle = vehicle_defaults()
     mapped = {
         RECORDER: (_recorder(card, run_dir), [(card.recorder.params, 'recorder.params', '')]),
         BRIDGE: (_bridge(card, run_dir), [(card.vehicle.bridge_params, 'vehicle.bridge_params',
                                            '')]),
-        SPAT: (_spat(card), [(card.scenario.spat_params, 'scenario.spat_params', '')]),
+        SPAT: (_spat(card, Path(given) if given else None),
+               [(card.scenario.spat_params, 'scenario.spat_params', '')]),
         # the chosen plugin's own parameters, declared as '<plugin>.<name>'
         PLANNER: (_planner(card), [(card.planner.params, 'planner.params', ''),
                                    (card.planner.chosen_plugin_params(),

@@ -29,3 +29,12 @@ def card_problems(tmp_path: Path, *overrides: str) -> list[str]:
     except CardError as err:
         return err.problems
     raise AssertionError(f'the card with {list(overrides)} was accepted')
+
+
+def run_tail(run_dir: Path, text: str, lines: int = 8) -> str:
+    """A failed run's story for an assertion message: the end of its output, then the last
+    lines of each process log of the run directory."""
+    logs_dir = Path(run_dir) / 'logs'
+    logs = [f'--- {log.name}\n' + '\n'.join(log.read_text(errors='replace').splitlines()[-lines:])
+            for log in (sorted(logs_dir.glob('*.log')) if logs_dir.is_dir() else [])]
+    return text[-4000:] + '\n' + '\n'.join(logs)

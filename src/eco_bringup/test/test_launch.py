@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 import yaml
 from eco_bag.bag_recover import TRUNCATED_SUFFIX
+from eco_bringup.testing import run_tail
 from eco_ros2 import NO_ROS2, ros2_env
 from mcap.reader import make_reader
 
@@ -38,14 +39,6 @@ needs_ros2_launch = pytest.mark.skipif(ros2_env() is None, reason=NO_ROS2)
 def launch_argv(run_dir: Path, *extra: str) -> list[str]:
     return ['ros2', 'launch', 'eco_bringup', 'eco_test.launch.py', f'card:={DEFAULT}',
             f'run_dir:={run_dir}', *extra]
-
-
-def _tail(run_dir: Path, text: str) -> str:
-    logs = []
-    for log in sorted((run_dir / 'logs').glob('*.log')) if (run_dir / 'logs').is_dir() else []:
-        logs.append(f'--- {log.name}\n' + '\n'.join(log.read_text(errors='replace')
-                                                   .splitlines()[-8:]))
-    return text[-4000:] + '\n' + '\n'.join(logs)
 
 
 def run_files(run_dir: Path) -> set[str]:
@@ -81,7 +74,7 @@ def _must_pass(run_dir: Path, result) -> None:
     """A shared run that failed fails in its fixture, with the run's own output, so every
     test that shares it says why."""
     if result.returncode != 0:
-        pytest.fail(_tail(run_dir, result.stdout + result.stderr), pytrace=False)
+        pytest.fail(run_tail(run_dir, result.stdout + result.stderr), pytrace=False)
 
 
 @pytest.fixture(scope='module')
@@ -106,7 +99,7 @@ def launch_pass(net, tmp_path_factory):
 def test_launch_runs_a_whole_test_and_ends_by_itself(launch_pass):
     run_dir, result, _took = launch_pass
     out = result.stdout + result.stderr
-    assert result.returncode == 0, _tail(run_dir, out)
+    assert result.returncode == 0, run_tail(run_dir, out)
     summary = json.loads((run_dir / 'eco-run.json').read_text())
     assert summary['outcome'] == 'PASS' and 'passed the exit point' in summary['cause']
     assert summary['stop_line_crossing_state'] == 'green'
@@ -123,7 +116,7 @@ def test_launch_runs_a_whole_test_and_ends_by_itself(launch_pass):
 @pytest.mark.timeout(820)
 def test_same_card_same_files_under_eco_run_and_launch(eco_run_pass, launch_pass):
     run_dir, result = eco_run_pass
-    assert result.returncode == 0, _tail(run_dir, result.stdout + result.stderr)
+    assert result.returncode == 0, run_tail(run_dir, result.stdout + result.stderr)
     launch_dir = launch_pass[0]
     assert launch_pass[1].returncode == 0
     assert run_files(run_dir) == run_files(launch_dir)
@@ -146,9 +139,9 @@ def test_terminal_ctrl_c_under_launch_leaves_an_indexed_bag(net, tmp_path):
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         out, _ = proc.communicate()
-        pytest.fail('ros2 launch did not end within 120 s of Ctrl-C\n' + _tail(run_dir, out))
+        pytest.fail('ros2 launch did not end within 120 s of Ctrl-C\n' + run_tail(run_dir, out))
     count = indexed_count(run_dir / 'run.mcap')
-    assert count > 0 and metadata_count(run_dir) == count, _tail(run_dir, out)
+    assert count > 0 and metadata_count(run_dir) == count, run_tail(run_dir, out)
     assert 'Traceback' not in (run_dir / 'logs' / 'recorder.log').read_text() \
         if (run_dir / 'logs' / 'recorder.log').exists() else True
     assert json.loads((run_dir / 'monitor.json').read_text())['outcome'] == 'INTERRUPTED'
@@ -296,7 +289,7 @@ def test_disk_filling_up_during_the_run(net, small_disk, tmp_path):
     result = subprocess.CompletedProcess(proc.args, proc.returncode, stdout.read_text(),
                                          stderr.read_text())
     out = result.stdout + result.stderr
-    assert result.returncode == 10, _tail(run_dir, out)  # DISK_FULL stays the exit code
+    assert result.returncode == 10, run_tail(run_dir, out)  # DISK_FULL stays the exit code
     assert 'Traceback' not in out, out[-4000:]
     summary = summary_on_stderr(result.stderr)  # the disk refused eco-run.json
     drive = summary['drive_outcome']

@@ -59,7 +59,12 @@ def spat_streams() -> list[tuple[str, dict, set[str]]]:
     every card and variant (campaign runs that differ only in the planner share one)."""
     streams: dict[tuple, tuple[str, dict, set[str]]] = {}
     for card_name, data in shipped_cards().items():
+        sumo = (data.get('scenario') or {}).get('signal', {}).get('source') == 'sumo'
         for variant, overrides in VARIANTS.items():
+            # SUMO's controller is the extension (the card may set none); its stream is
+            # held over an hour at each demand level by spat_sim's test_sumo.py too
+            if sumo and 'scenario.red_extension.seconds' in overrides:
+                continue
             # a variant is an external change: the card is then a resilience run
             doc = apply_overrides(data, {**overrides, 'run.kind': 'resilience'}
                                   if overrides else {})
@@ -108,7 +113,10 @@ def approach(values: dict, t_start: float, rng: random.Random, tally: Counter) -
 @pytest.mark.slow
 @pytest.mark.parametrize('values', [v for _n, v, _c in STREAMS],
                          ids=[n for n, _v, _c in STREAMS])
-def test_an_hour_of_the_stream_is_never_rejected_and_revisions_follow_the_rule(values):
+def test_an_hour_of_the_stream_is_never_rejected_and_revisions_follow_the_rule(values,
+                                                                                request):
+    if values['source'] == 'sumo':
+        request.getfixturevalue('sumo')  # the optional group: required under make test
     rng = random.Random(21)
     tally: Counter = Counter()
     simulated, t_start = 0.0, 1000.0

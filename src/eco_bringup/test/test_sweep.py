@@ -146,15 +146,7 @@ def test_a_row_does_not_depend_on_the_runs_before_it_in_the_process():
 
 
 @pytest.mark.timeout(400)  # Ray's start-up alone took 17 s on the loaded host, and it varies
-def test_ray_backend_gives_the_local_rows(tmp_path, capsys):
-    try:
-        import ray  # noqa: F401
-    except ImportError:
-        # `make test` installs the group and sets ECO_REQUIRE_RAY=1: CI must not skip this
-        if os.environ.get('ECO_REQUIRE_RAY') == '1':
-            pytest.fail('ECO_REQUIRE_RAY=1 but ray is not importable (make setup-ray)',
-                        pytrace=False)
-        pytest.skip('ray is the optional group (make setup-ray)')
+def test_ray_backend_gives_the_local_rows(tmp_path, capsys, ray_group):
     # Two jobs (one per planner, both workers busy) run once per backend: the 8-job grid
     # took 114 s locally plus Ray's 17 s start and its 8 jobs, 298 s in all on the loaded
     # 2-core host, against the suite's 300 s timeout. What this test holds, that Ray's rows

@@ -4,6 +4,8 @@ and is what nodes import."""
 from __future__ import annotations
 
 SPAT = '/spat'
+# the signal as it ran, where the source is actuated (eco_common.signal_truth)
+SPAT_TRUTH = '/spat/truth'
 ODOM = '/vehicle/odom'
 ACCEL = '/vehicle/accel'
 TRAJECTORY = '/planning/trajectory'

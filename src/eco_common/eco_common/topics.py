@@ -3,7 +3,8 @@
 The QoS choice per topic is deliberate:
 - high-rate vehicle feedback is sensor data: best effort, shallow, latest wins;
 - plans and status are reliable, so a cycle is never silently lost to the recorder;
-- SPaT is reliable and transient-local: a late-joining planner gets the current document.
+- SPaT is reliable and transient-local: a late-joining planner gets the current document;
+  so is the signal truth (/spat/truth), for a late-joining judge.
 """
 from __future__ import annotations
 
@@ -28,6 +29,7 @@ from eco_common.topic_names import (  # noqa: F401 - the names are part of this 
     ODOM,
     PLANNING_STATUS,
     SPAT,
+    SPAT_TRUTH,
     TRAJECTORY,
 )
 
@@ -48,6 +50,8 @@ class TopicSpec:
 TOPICS: dict[str, TopicSpec] = {
     spec.name: spec for spec in (
         TopicSpec(SPAT, 'std_msgs/msg/String', LATCHED),
+        # every tick; a late joiner gets the phase in force (the recorder has them all)
+        TopicSpec(SPAT_TRUTH, 'std_msgs/msg/String', LATCHED),
         TopicSpec(ODOM, 'nav_msgs/msg/Odometry', SENSOR),
         TopicSpec(ACCEL, 'geometry_msgs/msg/AccelStamped', SENSOR),
         TopicSpec(TRAJECTORY, 'trajectory_msgs/msg/JointTrajectory', RELIABLE),

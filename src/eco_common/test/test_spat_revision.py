@@ -81,9 +81,34 @@ def test_a_rolling_window_that_dropped_the_past_needs_none():
     assert revision_change(before, doc(ev('green', 984.808, 1039.908), stamp=985.0)) == ''
 
 
+def test_an_actuated_green_past_its_minimum_moves_its_successors_without_a_revision():
+    """SUMO's actuated green, 3 s past its minimum: each tick its earliest end (and so the
+    start of the ego's green after it) moves with the clock; the schedule is only told
+    more precisely, so no revision (one per tick was what the old rule asked)."""
+    def at(now: float) -> SpatDocument:
+        return doc(ev('red', 950.0, now + 3.0, 990.0, likely=975.0),
+                   ev('green', now + 3.0, now + 18.0, 1035.0),
+                   ev('yellow', 1035.0, 1038.0), stamp=now)
+    chain = [at(960.0 + 0.1 * k) for k in range(50)]
+    assert all(revision_change(a, b) == '' for a, b in zip(chain, chain[1:], strict=False))
+    assert revision_change(chain[0], chain[-1]) == ''
+    # the switch itself, at 968.2: the green has begun, its start is now a point in the
+    # old range, its end range narrowed
+    switched = doc(ev('green', 968.2, 983.2, 1035.0), ev('yellow', 1035.0, 1038.0),
+                   stamp=968.3)
+    assert revision_change(chain[-1], switched) == ''
+    # a successor that moves earlier than its predecessor's earliest end, or past its
+    # latest, is a change
+    early = doc(ev('red', 950.0, 963.0, 990.0), ev('green', 962.0, 977.0, 1035.0),
+                stamp=960.0)
+    assert 'green from 963.000' in revision_change(chain[0], early)
+    late = doc(ev('green', 991.0, 1006.0, 1035.0), stamp=991.0)
+    assert revision_change(chain[0], late).startswith('group 1')
+
+
 # A chain of changes that each needed no revision needs none end to end: the trust compares
 # with the last document it accepted, which a lossy channel may leave far behind.
-step = st.sampled_from(['append', 'narrow_low', 'narrow_high', 'roll'])
+step = st.sampled_from(['append', 'narrow_low', 'narrow_high', 'roll', 'creep'])
 
 
 @settings(max_examples=300, deadline=None)
@@ -103,6 +128,18 @@ def test_allowed_changes_compose(steps):
         elif kind == 'narrow_high':
             hi = last.max_end - x * (last.max_end - last.min_end)
             events[-1] = replace(last, max_end=hi, likely_end=last.min_end)
+        elif kind == 'creep':
+            # the first event's earliest end moves forward; each successor that started
+            # at its predecessor's earliest end starts no earlier than the new one
+            first = events[0]
+            lo = first.min_end + x * (first.max_end - first.min_end)
+            events[0] = replace(first, min_end=lo, likely_end=max(first.likely_end, lo))
+            for k in range(1, len(events)):
+                before, ev_k = events[k - 1], events[k]
+                start = max(ev_k.start, before.min_end)
+                low = max(ev_k.min_end, start)
+                events[k] = replace(ev_k, start=start, min_end=low,
+                                    likely_end=max(ev_k.likely_end, low))
         elif len(events) > 1:
             events.pop(0)
         chain.append(doc(*events, stamp=chain[-1].stamp + 0.1))

@@ -75,6 +75,9 @@ class RunReport:
     benchmark_traj: Trajectory | None = None
     plans: list[Trajectory] = field(default_factory=list)
     spat: list = field(default_factory=list)
+    # the signal as it ran (state, start), where the source is actuated (SUMO)
+    signal_truth: list = field(default_factory=list)
+    detector_actuations: list = field(default_factory=list)  # SUMO: the major road's
 
 
 def _card_value(card: dict | None, *path, default=None):
@@ -187,6 +190,11 @@ def regenerate_benchmark(run: RunData, cfg: M.EvalConfig, t0: float, v0: float) 
             kwargs[key] = float(planner_params[key])
     limits = PlannerLimits(**kwargs)
     start = EgoState(s=cfg.s_start, v=max(v0, 0.0), a=0.0, stamp=t0)
+    if run.signal_truth:
+        # an actuated signal: the benchmark driver meets the light as it really ran
+        from eco_common.signal_truth import as_document
+        return simulate_benchmark([(t0, as_document(run.signal_truth, stop_line, t0))],
+                                  start, end_s, limits)
     return simulate_benchmark(run.spat, start, end_s, limits)
 
 
@@ -213,7 +221,9 @@ def evaluate_run(run: RunData, options: EvalOptions | None = None) -> RunReport:
         source = f'baseline run {options.baseline.source}'
     else:
         bench_traj = regenerate_benchmark(run, cfg, t0, v0)
-        source = 'stop_and_go.simulate_benchmark over the recorded SPaT'
+        source = ('stop_and_go.simulate_benchmark over the signal as it ran (the record)'
+                  if run.signal_truth else
+                  'stop_and_go.simulate_benchmark over the recorded SPaT')
     bench_metrics = M.trajectory_metrics(bench_traj, cfg)
     if not bench_metrics.complete:
         notes.append('J^B does not reach the end point')
@@ -245,7 +255,8 @@ def evaluate_run(run: RunData, options: EvalOptions | None = None) -> RunReport:
                      planner_status=summarize_planner_status(run.planning_status),
                      consistency=consistency,
                      executed_traj=executed, benchmark_traj=bench_traj, plans=run.plans,
-                     spat=run.spat)
+                     spat=run.spat, signal_truth=list(run.signal_truth),
+                     detector_actuations=list(run.detector_actuations))
 
 
 

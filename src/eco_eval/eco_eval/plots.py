@@ -2,7 +2,7 @@
 
 - plan_vs_actual.png: s(t) and v(t), executed vs every plan's first-δ segment and J^B;
 - time_space.png: s(t) with the signal phases at the stop line (from the SPaT in force
-  at each time) and the full horizon of each plan made from t0 on (earlier plans were made
+  at each time; with an actuated source, SUMO, the signal as it ran, the forecast above) and the full horizon of each plan made from t0 on (earlier plans were made
   under provisional SPaT and would be read against phases that were not yet in force);
 - tracking_error.png: e_s and e_v against the plan in force.
 Times are relative to t0.
@@ -95,6 +95,17 @@ def _phase_bars(r: RunReport, t_from: float, t_to: float):
     return bars
 
 
+def _truth_bars(r: RunReport, t_from: float, t_to: float):
+    """(start, end, state) of the signal as it ran (an actuated source's record)."""
+    phases = list(r.signal_truth)
+    bars = []
+    for k, (state, start) in enumerate(phases):
+        end = phases[k + 1][1] if k + 1 < len(phases) else t_to
+        if end > t_from and start < t_to:
+            bars.append((max(start, t_from), min(end, t_to), state))
+    return bars
+
+
 def plot_time_space(r: RunReport, path: Path):
     t0 = r.executed.t_start
     ex = r.executed_traj
@@ -104,19 +115,38 @@ def plot_time_space(r: RunReport, path: Path):
             label='plan horizons (plans made from t0 on)')
     ax.plot(ex.t - t0, ex.s, color='tab:blue', lw=1.8, label='executed J')
     stop_line = r.spat[-1][1].stop_line if r.spat else None
+    title = 'time-space diagram (signal at the stop line, from the SPaT in force)'
     if stop_line is not None:
         t_to = max(float(ex.t[-1]), r.executed.t_end) + 5.0
-        for start, end, state in _phase_bars(r, float(ex.t[0]), t_to):
+        # with an actuated source the bar at the line is the signal as it ran, and the
+        # forecast the vehicle had (the SPaT in force) runs thin just above it
+        truth = _truth_bars(r, float(ex.t[0]), t_to)
+        forecast_at = stop_line + 7.0 if truth else stop_line
+        for start, end, state in truth:
             ax.plot([start - t0, end - t0], [stop_line, stop_line],
                     color=PHASE_COLOURS.get(state, 'k'), lw=6, solid_capstyle='butt')
+        for start, end, state in _phase_bars(r, float(ex.t[0]), t_to):
+            ax.plot([start - t0, end - t0], [forecast_at, forecast_at],
+                    color=PHASE_COLOURS.get(state, 'k'), lw=2 if truth else 6,
+                    solid_capstyle='butt')
         ax.text(0.01, stop_line, ' stop line', va='bottom', fontsize=8,
                 transform=ax.get_yaxis_transform())
+        if truth:
+            ax.text(0.01, forecast_at, ' SPaT in force (forecast)', va='bottom', fontsize=7,
+                    transform=ax.get_yaxis_transform())
+            hits = [t - t0 for t in r.detector_actuations
+                    if float(ex.t[0]) <= t <= t_to]
+            if hits:  # what extended the ego's red: cross traffic at the major detectors
+                ax.plot(hits, [stop_line + 14.0] * len(hits), '|', color='0.3', ms=7,
+                        label=f'cross traffic at the major road\'s detectors ({len(hits)})')
+            title = ('time-space diagram (at the line: the signal as SUMO showed it; above: '
+                     'the SPaT in force)')
     ax.set_ylim(min(float(ex.s.min()), r.config.s_start) - 5, r.config.s_end + 15)
     ax.set_xlabel('t − t0 (s)')
     ax.set_ylabel('s (m)')
     ax.grid(alpha=0.3)
     ax.legend(loc='upper left', fontsize=8)
-    ax.set_title('time-space diagram (signal at the stop line, from the SPaT in force)')
+    ax.set_title(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)

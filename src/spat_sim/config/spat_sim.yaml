@@ -9,6 +9,9 @@
 # line; the resilience campaign sets red_extension_s to 0, 2, 4 and 6.
 spat_sim_node:
   ros__parameters:
+    # plan: the fixed-time plan and red extension below; sumo: SUMO's actuated intersection with
+    #   traffic (the sumo_* parameters); one of: plan, sumo; read-only
+    source: plan
     # red duration (s); [0.1, 3600.0]; read-only
     red_s: 34.8
     # yellow duration (s); [0.1, 3600.0]; read-only
@@ -67,5 +70,39 @@ spat_sim_node:
     stale_after_s: 0.0
     # runtime switch: true stops publishing (stale SPaT)
     stale: false
-    # seed of the degradation random streams; [0, 2147483647]; read-only
+    # seed of the degradation random streams and of SUMO's traffic; [0, 2147483647]; read-only
     seed: 0
+    # veh/h per movement, MOVEMENT=veh/h (FROM-TO of the arms N/E/S/W); read-only
+    sumo_demand: [E-W=60, N-S=450, S-N=450]
+    # lanes of the major road each way; [1, 4]; read-only
+    sumo_major_lanes: 2
+    # major road speed limit (m/s); [1.0, 40.0]; read-only
+    sumo_major_speed: 13.89
+    # the ego road's speed limit (m/s); [1.0, 40.0]; read-only
+    sumo_minor_speed: 13.89
+    # minDur of the major green (s); [0.1, 600.0]; read-only
+    sumo_major_green_min_s: 27.6
+    # maxDur of the major green (s); [0.1, 600.0]; read-only
+    sumo_major_green_max_s: 33.6
+    # minDur of the ego's green (s); [0.1, 600.0]; read-only
+    sumo_minor_green_min_s: 15.0
+    # maxDur of the ego's green (s); [0.1, 600.0]; read-only
+    sumo_minor_green_max_s: 55.1
+    # all-red after each yellow (s); [0.0, 10.0]; read-only
+    sumo_all_red_s: 2.0
+    # passing time that extends a green (s); [0.1, 30.0]; read-only
+    sumo_max_gap_s: 3.0
+    # detector distance ahead of the stop line, in s of travel; [0.1, 30.0]; read-only
+    sumo_detector_gap_s: 2.0
+    # SUMO's step (s); [0.01, 1.0]; read-only
+    sumo_step_s: 0.1
+    # where the ego enters (bench s, m); [-1000.0, 1000.0]; read-only
+    sumo_start_s: -10.0
+    # SUMO runs alone this long first (s); [0.0, 3600.0]; read-only
+    sumo_warmup_s: 300.0
+    # where the SUMO network is written (the run directory); empty: a temporary directory;
+    #   read-only
+    sumo_dir: ''
+    # fault injection (tests): SUMO stops this long after the start (s); 0 = never; [0.0,
+    #   1000000.0]; read-only
+    sumo_fault_after_s: 0.0

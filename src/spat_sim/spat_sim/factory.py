@@ -15,9 +15,18 @@ from spat_sim.degradation import ChannelConfig, ChannelError, V2xChannel
 from spat_sim.generator import GeneratorConfig, SpatGenerator
 from spat_sim.plan_file import PlanFileError, load_plan
 from spat_sim.signal_plan import PlanError, SignalPlan
+from spat_sim.sumo.scenario import GreenBounds, ScenarioError, SumoScenario
 
 # What a bad parameter set raises; the node turns it into a ParameterError.
-CONFIG_ERRORS = (PlanError, PlanFileError, ActuationError, ChannelError, ValueError)
+CONFIG_ERRORS = (PlanError, PlanFileError, ActuationError, ChannelError, ScenarioError,
+                 ValueError)
+SIGNAL_SOURCES = ('plan', 'sumo')
+_SUMO_DEFAULT = SumoScenario()
+# spat_sim_node's flat sumo_* parameters <-> SumoScenario fields (the one mapping, both ways)
+SUMO_FIELDS = {'sumo_major_lanes': 'major_lanes', 'sumo_major_speed': 'major_speed',
+               'sumo_minor_speed': 'minor_speed', 'sumo_all_red_s': 'all_red_s',
+               'sumo_max_gap_s': 'max_gap_s', 'sumo_detector_gap_s': 'detector_gap_s',
+               'sumo_step_s': 'step_s', 'sumo_start_s': 'start_s'}
 
 
 def signal_plan(values: Mapping[str, Any]) -> SignalPlan:
@@ -58,15 +67,29 @@ def channel_config(values: Mapping[str, Any]) -> ChannelConfig:
 
 
 def make_generator(values: Mapping[str, Any], start_time: float) -> SpatGenerator:
-    """The signal as it runs (no V2X degradation): the node's generator, the ground truth."""
+    """The signal as it runs (no V2X degradation): the node's generator, the ground truth.
+    With `source: sumo` the source is SUMO's (`make_spat_core`), which only one party may
+    run: the ground truth is then its record, not a second generator."""
+    if values.get('source', 'plan') == 'sumo':
+        raise ValueError('source: sumo has one signal, spat_sim\'s own SUMO: judge by its '
+                         'record (SumoSpatSource.record), not by a second generator')
     return SpatGenerator(signal_plan(values), extension_config(values),
                          generator_config(values), start_time)
 
 
+def make_sumo_source(values: Mapping[str, Any], start_time: float):
+    """SUMO's actuated intersection as the signal source (spat_sim.sumo.source)."""
+    from spat_sim.sumo.source import SumoSpatSource
+    return SumoSpatSource(sumo_scenario(values), start_time, float(values['sumo_warmup_s']),
+                          str(values.get('sumo_dir', '') or ''),
+                          int(values['intersection_id']), int(values['group_id']),
+                          float(values.get('sumo_fault_after_s', 0.0)))
+
+
 @dataclass
 class SpatCore:
-    """What spat_sim_node runs: the generator and the degraded channel behind it."""
-    generator: SpatGenerator
+    """What spat_sim_node runs: the generator (or SUMO's source) and the degraded channel."""
+    generator: Any  # SpatGenerator, or spat_sim.sumo.source.SumoSpatSource
     channel: V2xChannel
     publish_period_s: float
 
@@ -74,5 +97,42 @@ class SpatCore:
 def make_spat_core(values: Mapping[str, Any], start_time: float) -> SpatCore:
     channel = V2xChannel(channel_config(values), start_time)
     channel.stale = bool(values['stale'])
-    return SpatCore(make_generator(values, start_time), channel,
-                    float(values['publish_period_s']))
+    source = make_sumo_source(values, start_time) if values.get('source') == 'sumo' \
+        else make_generator(values, start_time)
+    return SpatCore(source, channel, float(values['publish_period_s']))
+
+
+def sumo_flat(scenario: SumoScenario, warmup_s: float) -> dict[str, Any]:
+    """A SumoScenario as spat_sim_node's sumo_* parameters (the stop line, yellow and seed
+    are the node's own `stop_line`, `yellow_s` and `seed`)."""
+    flat: dict[str, Any] = {key: getattr(scenario, name) for key, name in SUMO_FIELDS.items()}
+    flat.update({
+        'sumo_demand': [f'{movement}={float(vph):g}'
+                        for movement, vph in sorted(scenario.demand.items())],
+        'sumo_major_green_min_s': scenario.major_green.min_s,
+        'sumo_major_green_max_s': scenario.major_green.max_s,
+        'sumo_minor_green_min_s': scenario.minor_green.min_s,
+        'sumo_minor_green_max_s': scenario.minor_green.max_s,
+        'sumo_warmup_s': float(warmup_s)})
+    return flat
+
+
+def sumo_scenario(values: Mapping[str, Any]) -> SumoScenario:
+    """spat_sim_node's parameters as the SUMO scenario (the inverse of `sumo_flat`)."""
+    demand = {}
+    for item in values['sumo_demand']:
+        movement, sep, vph = str(item).partition('=')
+        try:
+            demand[movement.strip()] = float(vph) if sep else None
+        except ValueError:
+            demand[movement.strip()] = None
+        if demand[movement.strip()] is None:
+            raise ScenarioError('sumo_demand', f'{item!r} is not MOVEMENT=veh/h')
+    return SumoScenario(
+        stop_line=float(values['stop_line']), yellow_s=float(values['yellow_s']),
+        seed=int(values['seed']), demand=demand,
+        major_green=GreenBounds(float(values['sumo_major_green_min_s']),
+                                float(values['sumo_major_green_max_s'])),
+        minor_green=GreenBounds(float(values['sumo_minor_green_min_s']),
+                                float(values['sumo_minor_green_max_s'])),
+        **{name: values[key] for key, name in SUMO_FIELDS.items()})

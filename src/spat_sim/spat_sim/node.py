@@ -6,10 +6,11 @@ published. All times are ROS time (use_sim_time works).
 """
 from __future__ import annotations
 
+import rclpy
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, ParamSpec, declare_all
 from eco_common.time_util import to_sec
-from eco_common.topics import ODOM, SPAT, qos_for
+from eco_common.topics import ODOM, SPAT, SPAT_TRUTH, qos_for
 from eco_common.trajectory import OdomSample
 from nav_msgs.msg import Odometry
 from rclpy.exceptions import (
@@ -20,13 +21,20 @@ from rclpy.exceptions import (
 from rclpy.node import Node
 from std_msgs.msg import String
 
+from eco_common import signal_truth
 from eco_common import spat_codec as codec
 from spat_sim.actuation import (
     DEFAULT_TRIGGER_DISTANCE_M,
     DEFAULT_TRIGGER_TIME_S,
     TRIGGER_MODES,
 )
-from spat_sim.factory import CONFIG_ERRORS, channel_config, make_spat_core
+from spat_sim.factory import (
+    CONFIG_ERRORS,
+    SIGNAL_SOURCES,
+    channel_config,
+    make_spat_core,
+    sumo_flat,
+)
 from spat_sim.generator import ANCHOR_MODES
 from spat_sim.signal_plan import (
     REFERENCE_GREEN_S,
@@ -34,12 +42,19 @@ from spat_sim.signal_plan import (
     REFERENCE_STOP_LINE,
     REFERENCE_YELLOW_S,
 )
+from spat_sim.sumo.intersection import DEFAULT_WARMUP_S, SumoFault
+from spat_sim.sumo.scenario import SumoScenario
 
 NODE_NAME = 'spat_sim_node'
+SUMO_FAULT_EXIT = 4  # SUMO stopped or stalled mid-run
 RUNTIME = ('stale', 'loss_probability', 'latency_s', 'latency_jitter_s', 'likely_end_noise_s')
 BIG_TIME = 1e12  # ROS seconds; far beyond any wall-clock epoch this bench will see
+_SUMO_FLAT = sumo_flat(SumoScenario(), DEFAULT_WARMUP_S)
 
 PARAMS = (
+    ParamSpec('source', 'plan', 'plan: the fixed-time plan and red extension below; sumo: '
+              "SUMO's actuated intersection with traffic (the sumo_* parameters)",
+              read_only=True, choices=SIGNAL_SOURCES),
     # The plan (replaced by plan_file when that is set).
     ParamSpec('red_s', REFERENCE_RED_S, 'red duration (s)', 0.1, 3600.0, read_only=True),
     ParamSpec('yellow_s', REFERENCE_YELLOW_S, 'yellow duration (s)', 0.1, 3600.0,
@@ -94,8 +109,41 @@ PARAMS = (
     ParamSpec('stale_after_s', 0.0, 'stop publishing this long after start (s); 0 = never',
               0.0, 1e6, read_only=True),
     ParamSpec('stale', False, 'runtime switch: true stops publishing (stale SPaT)'),
-    ParamSpec('seed', 0, 'seed of the degradation random streams', 0, 2 ** 31 - 1,
+    ParamSpec('seed', 0, "seed of the degradation random streams and of SUMO's traffic",
+              0, 2 ** 31 - 1, read_only=True),
+    # source: sumo (spat_sim.sumo.scenario has the meaning of each)
+    ParamSpec('sumo_demand', _SUMO_FLAT['sumo_demand'], 'veh/h per movement, MOVEMENT=veh/h '
+              '(FROM-TO of the arms N/E/S/W)', read_only=True),
+    ParamSpec('sumo_major_lanes', _SUMO_FLAT['sumo_major_lanes'], 'lanes of the major road '
+              'each way', 1, 4, read_only=True),
+    ParamSpec('sumo_major_speed', _SUMO_FLAT['sumo_major_speed'], 'major road speed limit '
+              '(m/s)', 1.0, 40.0, read_only=True),
+    ParamSpec('sumo_minor_speed', _SUMO_FLAT['sumo_minor_speed'], "the ego road's speed "
+              'limit (m/s)', 1.0, 40.0, read_only=True),
+    ParamSpec('sumo_major_green_min_s', _SUMO_FLAT['sumo_major_green_min_s'],
+              'minDur of the major green (s)', 0.1, 600.0, read_only=True),
+    ParamSpec('sumo_major_green_max_s', _SUMO_FLAT['sumo_major_green_max_s'],
+              'maxDur of the major green (s)', 0.1, 600.0, read_only=True),
+    ParamSpec('sumo_minor_green_min_s', _SUMO_FLAT['sumo_minor_green_min_s'],
+              "minDur of the ego's green (s)", 0.1, 600.0, read_only=True),
+    ParamSpec('sumo_minor_green_max_s', _SUMO_FLAT['sumo_minor_green_max_s'],
+              "maxDur of the ego's green (s)", 0.1, 600.0, read_only=True),
+    ParamSpec('sumo_all_red_s', _SUMO_FLAT['sumo_all_red_s'], 'all-red after each yellow (s)',
+              0.0, 10.0, read_only=True),
+    ParamSpec('sumo_max_gap_s', _SUMO_FLAT['sumo_max_gap_s'], 'passing time that extends a '
+              'green (s)', 0.1, 30.0, read_only=True),
+    ParamSpec('sumo_detector_gap_s', _SUMO_FLAT['sumo_detector_gap_s'], 'detector distance '
+              'ahead of the stop line, in s of travel', 0.1, 30.0, read_only=True),
+    ParamSpec('sumo_step_s', _SUMO_FLAT['sumo_step_s'], "SUMO's step (s)", 0.01, 1.0,
               read_only=True),
+    ParamSpec('sumo_start_s', _SUMO_FLAT['sumo_start_s'], "where the ego enters (bench s, m)",
+              -1000.0, 1000.0, read_only=True),
+    ParamSpec('sumo_warmup_s', _SUMO_FLAT['sumo_warmup_s'], 'SUMO runs alone this long first '
+              '(s)', 0.0, 3600.0, read_only=True),
+    ParamSpec('sumo_dir', '', 'where the SUMO network is written (the run directory); empty: '
+              'a temporary directory', read_only=True),
+    ParamSpec('sumo_fault_after_s', 0.0, 'fault injection (tests): SUMO stops this long after '
+              'the start (s); 0 = never', 0.0, 1e6, read_only=True),
 )
 
 
@@ -116,21 +164,31 @@ class SpatSimNode(Node):
         except CONFIG_ERRORS as err:
             raise ParameterError(f'invalid parameters: {err}') from None
         self.generator, self.channel = core.generator, core.channel
-        plan = self.generator.plan
+        self.record = getattr(self.generator, 'record', None)   # source sumo: the truth
+        self.exit_code = 0
+        self._actuations_sent = 0
         self.published = 0
         self._reported_changes = 0
         self._delivery_timer = None
         self._delivery_at = 0.0
 
         self.publisher = self.create_publisher(String, SPAT, qos_for(SPAT))
+        self.truth_publisher = None if self.record is None else \
+            self.create_publisher(String, SPAT_TRUTH, qos_for(SPAT_TRUTH))
         self.create_subscription(Odometry, ODOM, self._on_odom, qos_for(ODOM))
         self.add_post_set_parameters_callback(self._on_params_set)
         self.timer = self.create_timer(v['publish_period_s'], self._tick)
-        self.get_logger().info(
-            f'plan red {plan.red_s} / green {plan.green_s} / yellow {plan.yellow_s} s '
-            f'(cycle {plan.cycle_s:.3f} s), stop line {plan.stop_line} m, anchor '
-            f'{v["anchor"]}, trigger {v["trigger_mode"]}, extension {v["red_extension_s"]} s '
-            f'(bound {v["max_extension_s"]} s), period {v["publish_period_s"]} s')
+        if self.record is not None:
+            self.get_logger().info(f'{self.generator.describe()}, period '
+                                   f'{v["publish_period_s"]} s')
+        else:
+            plan = self.generator.plan
+            self.get_logger().info(
+                f'plan red {plan.red_s} / green {plan.green_s} / yellow {plan.yellow_s} s '
+                f'(cycle {plan.cycle_s:.3f} s), stop line {plan.stop_line} m, anchor '
+                f'{v["anchor"]}, trigger {v["trigger_mode"]}, extension '
+                f'{v["red_extension_s"]} s (bound {v["max_extension_s"]} s), period '
+                f'{v["publish_period_s"]} s')
         self._tick()  # the latched document is there from the first moment
 
     def _now(self) -> float:
@@ -148,11 +206,34 @@ class SpatSimNode(Node):
         self._log_changes()
 
     def _tick(self) -> None:
+        if self.exit_code:
+            return
         now = self._now()
-        doc = self.generator.document(now)
+        try:
+            doc = self.generator.document(now)
+        except SumoFault as err:
+            # no SPaT from now on: the planner and tracker see it go stale and stop at the
+            # line; this node ends with its own code, which the supervisor reports
+            self.exit_code = SUMO_FAULT_EXIT
+            self.get_logger().error(f'{err}; SPaT stops (exit {SUMO_FAULT_EXIT})')
+            self.timer.cancel()
+            rclpy.shutdown(context=self.context)
+            return
         self._log_changes()
+        if self.truth_publisher is not None:
+            actuations = self.record.actuations[self._actuations_sent:]
+            self._actuations_sent = len(self.record.actuations)
+            self.truth_publisher.publish(String(data=signal_truth.encode(
+                self.record.states[-1], self.record.starts[-1], self.record.final_until,
+                actuations, doc.intersection_id, doc.groups[0].id)))
         self.channel.send(doc, now)
         self._deliver(now)
+
+    def close(self) -> None:
+        """Stop SUMO with the node (run_node calls this at shutdown)."""
+        close = getattr(self.generator, 'close', None)
+        if callable(close):
+            close()
 
     def _deliver(self, now: float) -> None:
         for doc in self.channel.due(now):

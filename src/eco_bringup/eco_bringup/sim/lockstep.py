@@ -49,7 +49,7 @@ from eco_planner_pkg.status import report_values
 from spat_sim.factory import make_spat_core
 
 from eco_bringup.card import EXTERNAL_PLANNER, Card, apply_overrides, parse_card
-from eco_bringup.lifecycle import Lifecycle
+from eco_bringup.lifecycle import Lifecycle, RecordedTruth
 from eco_bringup.node_params import (
     BRIDGE,
     ECU,
@@ -203,6 +203,20 @@ class LockstepResult:
     report: RunReport | None = None
     evaluation_error: str = ''
     latency_model: str = NO_LATENCY        # run.planning_latency as applied (sim/latency.py)
+    # SUMO's signal as it ran, (state, start): the judge's and J^B's (signal_truth.py)
+    signal_truth: list[tuple[str, float]] = field(default_factory=list)
+    red_min_s: float = math.nan          # SUMO: the shortest red its program allows
+    detector_actuations: list[float] = field(default_factory=list)  # SUMO: the major road's
+
+    @property
+    def realised_extension_s(self) -> float:
+        """SUMO: how much longer than its shortest the red the ego met lasted (the
+        disturbance its actuated controller dealt); nan for a plan source."""
+        truth = self.signal_truth
+        for (state, start), (_next, end) in zip(truth, truth[1:], strict=False):
+            if state == 'red':
+                return round(end - start - self.red_min_s, 6) + 0.0  # no -0.0
+        return math.nan
 
     @property
     def v_peak(self) -> float:
@@ -243,6 +257,21 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
         bridge = make_bridge_core(cores.params[BRIDGE])  # as dbw_bridge_node builds it
         tv = tracker_values(cores)
         tracker = make_tracker_core(tv)                  # as eco_tracker_node builds it
+    cycle = make_planner_cycle(config.params[PLANNER])  # as eco_planner_node builds it
+    latency = PlanningLatency(cycle, card.run.planning_latency, card.run.planning_latency_ms)
+    spat = make_spat_core(config.params[SPAT], t_start)  # as spat_sim_node builds it
+    generator = spat.generator
+    try:
+        return _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
+                    latency, spat)
+    finally:
+        if hasattr(generator, 'close'):  # SUMO's source: one simulation per process
+            generator.close()
+
+
+def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle, latency,
+         spat) -> LockstepResult:
+    card = config.card
     schedule = CommandSchedule(ScheduleConfig.from_values(profile_values(tv)))
     tracker_codec = tracker.frames.codec
     tracker_check = CounterCheck(resync_after_s=0.5)
@@ -251,16 +280,14 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
     motion = set(profile.interpreter().motion_frames)
     tracker_ids = frozenset(tracker_codec.frame_id(name) for name in profile.report_frames
                             if name not in motion)
-
-    cycle = make_planner_cycle(config.params[PLANNER])  # as eco_planner_node builds it
-    latency = PlanningLatency(cycle, card.run.planning_latency, card.run.planning_latency_ms)
     published: list[tuple[float, CycleResult]] = []     # results not yet published
     replan_period = cycle.settings.replan_period
     planner_spat_limit = cycle.settings.spat_max_bytes
     tracker_spat_limit = int(tv['spat_max_bytes'])
-    spat = make_spat_core(config.params[SPAT], t_start)  # as spat_sim_node builds it
     generator, channel = spat.generator, spat.channel
-    lifecycle = Lifecycle.from_card(card, t_start)      # the supervisor's judge
+    record = getattr(generator, 'record', None)         # SUMO: the signal as it ran
+    truth = None if record is None else RecordedTruth(record, generator.advance)
+    lifecycle = Lifecycle.from_card(card, t_start, truth)  # the supervisor's judge
 
     executed: list[tuple[float, float, float, float]] = []
     truth: list[tuple[float, float, float, float]] = []
@@ -367,7 +394,11 @@ def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResul
         wall_time_s=0.0, crossing=_stop_line_crossing(lifecycle),
         revisions=sorted({doc.revision for _t, doc in received_spat}), tracker_modes=modes,
         tracker_errors=errors, envelope=tracker.controller.envelope_counts,
-        v_max=float(tv['v_max']), speed_margin=float(tv['speed_margin']))
+        v_max=float(tv['v_max']), speed_margin=float(tv['speed_margin']),
+        signal_truth=[] if record is None else list(zip(record.states, record.starts,
+                                                        strict=True)),
+        red_min_s=generator.scenario.ego_red_min_s if record is not None else math.nan,
+        detector_actuations=[] if record is None else list(record.actuations))
     if evaluate:
         try:
             result.report = evaluate_run(to_run_data(result), EvalOptions())
@@ -395,7 +426,9 @@ def to_run_data(result: LockstepResult) -> RunData:
                    plans=sorted(result.plans, key=lambda p: p.stamp), spat=list(result.spat),
                    spat_rejected=0, plans_rejected=0, card=result.config.evaluation_card(),
                    metadata={}, topic_counts=counts, planning_status=result.planner_status,
-                   notes=['lockstep simulation (simulated time, no ROS graph)'])
+                   notes=['lockstep simulation (simulated time, no ROS graph)'],
+                   signal_truth=list(result.signal_truth),
+                   detector_actuations=list(result.detector_actuations))
 
 
 def tracking_bound_m(config: LockstepConfig) -> float:

@@ -36,15 +36,22 @@ from eco_common.bench_figures import Headline, Stat
 from eco_bringup.sim.lockstep import PHYSICS_DT_S
 
 
-def measured_run(planner: str, red_extension: float) -> dict:
-    """One timed lockstep run of the default card and its evaluation. Its source also runs
-    as is in a fresh interpreter on a baseline tree (`--baseline-tree`), so it imports and
-    calls only what both trees have."""
+def measured_run(planner: str, red_extension: float, card_path: str = '') -> dict:
+    """One timed lockstep run of the default card (or the card at `card_path`) and its
+    evaluation. Its source also runs as is in a fresh interpreter on a baseline tree
+    (`--baseline-tree`, default card only), so it imports and calls only what both trees
+    have."""
     from eco_eval.evaluate import EvalOptions, evaluate_run
 
     from eco_bringup.sim.lockstep import LockstepConfig, run_lockstep, to_run_data
-    card = {'planner': {'plugin': planner},
-            'scenario': {'red_extension': {'seconds': red_extension}}}
+    if card_path:
+        import yaml
+        with open(card_path) as fh:
+            card = yaml.safe_load(fh)
+        card['planner'] = {**(card.get('planner') or {}), 'plugin': planner}
+    else:
+        card = {'planner': {'plugin': planner},
+                'scenario': {'red_extension': {'seconds': red_extension}}}
     r = run_lockstep(LockstepConfig.from_card(card), evaluate=False)
     started = time.perf_counter()
     report = evaluate_run(to_run_data(r), EvalOptions())
@@ -57,8 +64,8 @@ def measured_run(planner: str, red_extension: float) -> dict:
                        report.tracking.rmse_s]}
 
 
-def measure(planner: str, red_extension: float, repeats: int) -> dict:
-    runs = [measured_run(planner, red_extension) for _ in range(repeats)]
+def measure(planner: str, red_extension: float, repeats: int, card_path: str = '') -> dict:
+    runs = [measured_run(planner, red_extension, card_path) for _ in range(repeats)]
     walls = [r['wall'] for r in runs]
     wall, sim = statistics.median(walls), statistics.median(r['sim'] for r in runs)
     solve = statistics.median(r['solve'] for r in runs)
@@ -152,6 +159,9 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument('--cores', type=int, default=64)
     p.add_argument('--baseline-tree', type=_checkout, default=None,
                    help='another checkout to measure beside this one, alternating')
+    p.add_argument('--scenarios', nargs='+', default=['default'], metavar='CARD',
+                   help="shipped cards to measure, each beside the others in the same run "
+                        "(e.g. default sumo-actuated); default: the default card")
     return p
 
 
@@ -187,19 +197,25 @@ def run_bench(opts) -> list[Headline]:
         print(f'load average {os.getloadavg()[0]:.2f} at the end')
         return out
     print(f'host: {os.cpu_count()} CPUs, load average {load:.2f} at start; '
-          f'{opts.repeats} runs per planner (median, min-max)')
-    print('| planner | test time (s) | wall time (s) | speed-up vs real time | planner calls (s) '
-          '| rest of the loop per 10 ms tick (ms) | evaluation (s) | plans | runs per '
-          f'core-second | {opts.campaign_runs} runs on {opts.cores} cores |')
-    print('|---|---|---|---|---|---|---|---|---|---|')
-    for planner in opts.planners:
-        m = measure(planner, opts.red_extension, opts.repeats)
-        rate = 1.0 / m['wall']
-        hours = opts.campaign_runs / (opts.cores * rate) / 3600
-        print(f"| {planner} | {m['sim']:.2f} | {m['wall']:.2f} ({m['min']:.2f}-{m['max']:.2f}) "
-              f"| {m['sim'] / m['wall']:.1f}× | {m['solve']:.2f} | {m['tick_ms']:.3f} "
-              f"| {m['eval']:.2f} | {m['plans']} | {rate:.3f} | {hours * 60:.1f} min |")
-        out.append(_headline(planner, m['walls'], m['sim'], 'runs (the first one cold)'))
+          f'{opts.repeats} runs per planner and scenario (median, min-max)')
+    print('| scenario | planner | test time (s) | wall time (s) | speed-up vs real time | '
+          'planner calls (s) | rest of the loop per 10 ms tick (ms) | evaluation (s) | plans '
+          f'| runs per core-second | {opts.campaign_runs} runs on {opts.cores} cores |')
+    print('|---|---|---|---|---|---|---|---|---|---|---|')
+    from eco_bringup.sim.sweep_cli import shipped_card
+    for scenario in opts.scenarios:
+        path = '' if scenario == 'default' else shipped_card(scenario)
+        for planner in opts.planners:
+            m = measure(planner, opts.red_extension, opts.repeats, path)
+            rate = 1.0 / m['wall']
+            hours = opts.campaign_runs / (opts.cores * rate) / 3600
+            print(f"| {scenario} | {planner} | {m['sim']:.2f} | {m['wall']:.2f} "
+                  f"({m['min']:.2f}-{m['max']:.2f}) | {m['sim'] / m['wall']:.1f}× "
+                  f"| {m['solve']:.2f} | {m['tick_ms']:.3f} | {m['eval']:.2f} | {m['plans']} "
+                  f"| {rate:.3f} | {hours * 60:.1f} min |", flush=True)
+            out.append(_headline(planner if scenario == 'default' else
+                                 f'{planner} ({scenario})', m['walls'], m['sim'],
+                                 'runs (the first one cold)'))
     print(f'load average {os.getloadavg()[0]:.2f} at the end')
     return out
 

@@ -34,7 +34,7 @@ ROW_COLUMNS = ('job', 'test', 'planner', 'parameter', 'value', 'seed', 'kind', '
                'ill_conditioned', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'RMSE_v', 'E',
                'T_pass', 'stops', 'plan_p95_5s_m', 'crossing_state', 'crossing_margin_s',
                'end_reason', 'fallbacks', 'deadline_fallbacks', 'latency_model', 'v_peak',
-               'v_over', *COUNT_KEYS, 'sim_time_s', 'error')
+               'v_over', *COUNT_KEYS, 'realised_extension_s', 'sim_time_s', 'error')
 # the columns summarised with mean, std and CI in every cell
 SUMMARISED = ('U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s')
 
@@ -105,6 +105,7 @@ def run_job(job: SweepJob) -> tuple[int, dict]:
                deadline_fallbacks=sum(1 for _t, st in result.planner_status
                                       if fallback_cause(st['status']) == 'deadline'),
                latency_model=result.latency_model,
+               realised_extension_s=_finite(result.realised_extension_s),
                v_peak=round(result.v_peak, 3), v_over=round(result.v_over, 3),
                **result.envelope, error=result.evaluation_error)
     rep = result.report
@@ -208,16 +209,26 @@ def aggregate(rows: list[dict], parameter: str) -> list[dict]:
 
 def cell_conditioning(group: list[dict]) -> str:
     """METHOD.md "Conditioning": with repeats, the mean denominator against
-    CONDITION_STD_FACTOR × the repeat std of U(J); one run: the single-run rule."""
+    CONDITION_STD_FACTOR × the repeat std of U(J); one run: the single-run rule. Where each
+    run drew its own disturbance (SUMO: the rows carry `realised_extension_s`), U(J) moves
+    with the draw and U(J*) with it, so the noise of the numerator is the spread of the
+    execution loss U(J) − U(J*) instead."""
     den = [r['U(J*)'] - r['U(J^B)'] for r in group
            if r['U(J*)'] is not None and r['U(J^B)'] is not None]
-    uj = [r['U(J)'] for r in group if r['U(J)'] is not None]
-    if len(den) >= 2 and len(uj) >= 2:
+    drawn = any(r.get('realised_extension_s') is not None for r in group)
+    if drawn:
+        noise = [r['U(J)'] - r['U(J*)'] for r in group
+                 if r['U(J)'] is not None and r['U(J*)'] is not None]
+        what = 'the repeat std of U(J) − U(J*) (a drawn disturbance)'
+    else:
+        noise = [r['U(J)'] for r in group if r['U(J)'] is not None]
+        what = 'the repeat std of U(J)'
+    if len(den) >= 2 and len(noise) >= 2:
         mean_den = abs(float(np.mean(den)))
-        spread = float(np.std(uj, ddof=1))
+        spread = float(np.std(noise, ddof=1))
         if mean_den < CONDITION_STD_FACTOR * spread:
             return (f'mean denominator |Σ U(J*) − U(J^B)| = {mean_den:.3g} is below '
-                    f'{CONDITION_STD_FACTOR:g} × the repeat std of U(J) ({spread:.3g})')
+                    f'{CONDITION_STD_FACTOR:g} × {what} ({spread:.3g})')
         return ''
     return next((r['ill_conditioned'] for r in group if r.get('ill_conditioned')), '')
 
@@ -391,9 +402,40 @@ def markdown(meta: dict, cells: list[dict], rows: list[dict], diffs: list[dict],
              f"{meta['wall_time_s']:.1f} s.", '', method_text(), '', cell_table(cells)]
     if diffs:
         lines += ['## Planner differences', '', difference_table(diffs, meta['parameter'])]
-    lines += [resolution_text(cells, diffs, meta['parameter']), '## Runs', '',
-              row_table(rows)]
+    lines += [resolution_text(cells, diffs, meta['parameter'])]
+    extensions = extension_table(rows, meta['parameter'])
+    if extensions:
+        lines += ['## Realised red extensions (SUMO)', '', extensions]
+    lines += ['## Runs', '', row_table(rows)]
     return '\n'.join(lines)
+
+
+EXTENSION_BINS = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0)
+
+
+def extension_table(rows: list[dict], parameter: str) -> str:
+    """Per cell, the distribution of the red extensions SUMO's controller dealt the ego
+    (its red above the shortest one): quantiles and counts per second. '' without any."""
+    cells: dict[tuple, list[float]] = {}
+    for r in rows:
+        x = r.get('realised_extension_s')
+        if x is not None and math.isfinite(x):
+            cells.setdefault((r['test'], r['planner'], _key(r['value'])), []).append(float(x))
+    if not cells:
+        return ''
+    bins = [f'[{a:g}, {b:g})' for a, b in zip(EXTENSION_BINS, EXTENSION_BINS[1:], strict=False)] + ['6 s']
+    head = ['test', 'planner', parameter, 'n', 'min', 'p50', 'p95', 'max', *bins]
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    for (test, planner, value), xs in cells.items():
+        arr = np.asarray(xs)
+        counts = [int(np.sum((arr >= a - 1e-9) & (arr < b - 1e-9)))
+                  for a, b in zip(EXTENSION_BINS, EXTENSION_BINS[1:], strict=False)]
+        counts.append(int(np.sum(arr >= EXTENSION_BINS[-1] - 1e-9)))
+        q = np.percentile(arr, [0, 50, 95, 100])
+        lines.append('| ' + ' | '.join([test or '–', planner, json.loads(value).__str__(),
+                                        str(len(xs)), *(f'{v:.2f}' for v in q),
+                                        *map(str, counts)]) + ' |')
+    return '\n'.join(lines) + '\n'
 
 
 def csv_text(records: list[dict], columns: list[str] | tuple[str, ...]) -> str:

@@ -3,6 +3,7 @@
     eco-sweep --planners optimization analytical --red-extension 0 2 4 6 --seeds 20
     eco-sweep --delay 0 0.1 0.2 0.3 --seeds 10 --out runs/sweep-delay
     eco-sweep --red-extension 0 4 --seeds 5 --backend ray [--address ray://head:10001]
+    eco-sweep --scenario sumo-actuated --demand 300 900 1500 --seeds 100
 
 Writes rows.parquet (one row per run), summary.md/.csv/.parquet (per cell: mean, std and
 95 % CI), differences.csv (planner differences), sweep.json and sweep_indicators.png to
@@ -34,6 +35,8 @@ NAMED_GRIDS = {
     'v2x_latency': ('scenario.v2x.latency_s', 'V2X latency (s)'),
     'v2x_loss': ('scenario.v2x.loss', 'V2X loss'),
     'speed_noise': ('vehicle.disturbance.speed_noise', 'speed noise (m/s)'),
+    # scenario.signal.source sumo: the major road's through flow (N-S + S-N)
+    'demand': ('scenario.signal.sumo.major_vph', 'major road demand (veh/h)'),
 }
 
 
@@ -47,6 +50,8 @@ def _override(text: str) -> tuple[str, object]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog='eco-sweep', description=__doc__.split('\n')[0])
     p.add_argument('--card', help='base test card (eco_bringup YAML); default: the default card')
+    p.add_argument('--scenario', metavar='NAME', help="a shipped card by name instead of "
+                   "--card (eco_bringup's config/cards/NAME.yaml, e.g. sumo-actuated)")
     p.add_argument('--set', dest='overrides', type=_override, action='append', default=[],
                    metavar='KEY=VALUE', help='card override, e.g. scenario.v2x.loss=0.1')
     p.add_argument('--planners', nargs='+', default=['optimization', 'analytical'],
@@ -57,6 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--v2x-latency', nargs='+', type=float, metavar='S')
     p.add_argument('--v2x-loss', nargs='+', type=float, metavar='P')
     p.add_argument('--speed-noise', nargs='+', type=float, metavar='STD')
+    p.add_argument('--demand', nargs='+', type=float, metavar='VPH',
+                   help='SUMO scenarios: veh/h through the major road, both directions '
+                        '(scenario.signal.sumo.major_vph), e.g. 300 900 1500')
     p.add_argument('--grid', nargs='+', metavar=('PATH', 'VALUE'),
                    help='any card path and its values, e.g. --grid scenario.v2x.noise_s 0 0.5 1')
     p.add_argument('--seeds', type=int, default=10, help='runs per cell (default 10)')
@@ -99,13 +107,29 @@ def _axis(args) -> S.SweepAxis | None:
 
 
 def base_card(args) -> dict:
-    card = read_yaml(args.card) if args.card else {}
+    if args.scenario and args.card:
+        raise ValueError('--scenario names a shipped card: give it or --card, not both')
+    path = shipped_card(args.scenario) if args.scenario else args.card
+    card = read_yaml(path) if path else {}
     for key, value in ladders.step(args.disturbance).items():
         set_path(card, key, value, Card)
     for key, value in args.overrides:
         set_path(card, key, value, Card)
     LockstepConfig.from_card(card)  # fail now, on the options, not in every worker
     return card
+
+
+def shipped_card(name: str) -> str:
+    """The path of eco_bringup's shipped card NAME; ValueError listing them otherwise."""
+    from eco_common.formatting import did_you_mean
+
+    from eco_bringup.launch_support import default_card
+    cards = Path(default_card()).parent
+    known = sorted(p.stem for p in cards.glob('*.yaml'))
+    if name not in known:
+        raise ValueError(f'--scenario: no shipped card {name!r}{did_you_mean(name, known)}; '
+                         f'shipped: {", ".join(known)}')
+    return str(cards / f'{name}.yaml')
 
 
 def run_sweep(jobs: list[S.SweepJob], out: Path, opts) -> tuple[list[dict], int, float]:
@@ -149,7 +173,7 @@ def main(args=None) -> int:
             'card_path': axis.path if axis is not None else None,
             'values': list(axis.values) if axis is not None else [None], 'seeds': seeds,
             'disturbance': opts.disturbance, 'overrides': dict(opts.overrides),
-            'card': opts.card, 'workers': opts.workers, 'backend': opts.backend,
+            'card': opts.card or opts.scenario, 'workers': opts.workers, 'backend': opts.backend,
             'address': opts.address, 'skipped': skipped, 'wall_time_s': wall}
     return 1 if S.finish(out, meta, rows, 'eco-sweep') else 0
 

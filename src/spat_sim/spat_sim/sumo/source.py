@@ -1,0 +1,78 @@
+"""SUMO as spat_sim's signal source: what SpatGenerator is for the fixed-time plan.
+
+The node, the lockstep and the honesty measurement build it from spat_sim_node's flat
+parameters (factory.make_spat_core with `source: sumo`); it answers the generator's calls
+(`on_odom`, `advance`, `document`, `changes`, `entry`) so the V2X channel, the node's
+timer and the lockstep loop run unchanged. The signal is SUMO's, not anchored to the
+ego: t0 (the ego's crossing of s = 0) is still measured, for the evaluation window only.
+"""
+from __future__ import annotations
+
+import shutil
+import tempfile
+from dataclasses import dataclass
+
+from eco_common.spat_codec import SpatDocument
+from eco_common.trajectory import OdomSample
+
+from spat_sim.anchor import EntryAnchor
+from spat_sim.sumo.intersection import SignalRecord, SumoIntersection
+from spat_sim.sumo.scenario import SumoScenario, build
+
+
+@dataclass(frozen=True)
+class SourceChange:
+    """A new revision and why (the node logs it), as generator.Change."""
+    reason: str
+    revision: int
+    extension: None = None
+
+
+class SumoSpatSource:
+    def __init__(self, scenario: SumoScenario, start_time: float, warmup_s: float,
+                 directory: str = '', intersection_id: int = 1, group_id: int = 1,
+                 fault_after_s: float = 0.0):
+        self.scenario = scenario
+        self._tmp = None
+        if not directory:
+            self._tmp = tempfile.mkdtemp(prefix='eco-sumo-')
+            directory = self._tmp
+        self.built = build(scenario, directory)
+        self.entry = EntryAnchor()
+        self.entry.start(start_time)
+        self.sumo = SumoIntersection(scenario, self.built, start_time, warmup_s,
+                                     intersection_id=intersection_id, group_id=group_id,
+                                     fault_after_s=fault_after_s)
+        self.changes: list[SourceChange] = []
+
+    @property
+    def record(self) -> SignalRecord:
+        return self.sumo.record
+
+    def on_odom(self, sample: OdomSample) -> None:
+        self.entry.on_odom(sample)
+        self.sumo.on_odom(sample.s, sample.v)
+
+    def advance(self, now: float) -> None:
+        self.sumo.advance(now)
+
+    def document(self, now: float) -> SpatDocument:
+        known = len(self.sumo.revisions_needed)
+        doc = self.sumo.document(now)
+        for _when, why in self.sumo.revisions_needed[known:]:
+            self.changes.append(SourceChange(f'SUMO schedule changed ({why})', doc.revision))
+        return doc
+
+    def describe(self) -> str:
+        sc = self.scenario
+        demand = ', '.join(f'{m} {v:g}' for m, v in sorted(sc.demand.items()) if v)
+        return (f'SUMO actuated intersection: major green [{sc.major_green.min_s:g}, '
+                f'{sc.major_green.max_s:g}] s, ego green [{sc.minor_green.min_s:g}, '
+                f'{sc.minor_green.max_s:g}] s, demand veh/h {demand}, seed {sc.seed}, '
+                f'network in {self.built.directory}')
+
+    def close(self) -> None:
+        self.sumo.close()
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
