@@ -42,20 +42,29 @@ def test_the_sumo_card_passes_the_full_graph_judged_by_sumos_signal(isolated_net
     assert 'the signal as it ran' in json.dumps(report)
 
 
+# stop: the simulation is gone (any libsumo error); stall: its step never returns, which
+# faulthandler's watchdog ends after sumo_stall_s (libsumo holds the GIL: no Python thread
+# could), naming where it hung
+FAULTS = {'stop': ('code 4', ('SUMO stopped 15.', 's after the start')),
+          'stall': ('code 1', ('Timeout (0:00:02)!', 'in _step'))}
+
+
 @pytest.mark.timeout(400)
-def test_sumo_dying_mid_run_is_an_orderly_fault_with_a_readable_bag(isolated_net, tmp_path,
-                                                                   sumo):
+@pytest.mark.parametrize('fault', sorted(FAULTS))
+def test_sumo_failing_mid_run_is_an_orderly_fault_with_a_readable_bag(isolated_net, tmp_path,
+                                                                     sumo, fault):
     run_dir = tmp_path / 'run'
     result = isolated_net.run([*ECO_RUN, shipped_card('sumo-actuated'), '--run-dir',
-                               str(run_dir), '--set', 'scenario.spat_params.sumo_fault_after_s=15'],
+                               str(run_dir), '--set', 'scenario.spat_params.sumo_fault_after_s=15',
+                               '--set', f'scenario.spat_params.sumo_fault={fault}'],
                               timeout=380)
     assert result.returncode == Exit.NODE_CRASH, run_tail(run_dir, result.stdout + result.stderr)
     text = result.stdout + result.stderr
-    assert 'spat' in text and 'Traceback' not in text, text[-3000:]
+    code, lines = FAULTS[fault]
     spat_log = (run_dir / 'logs' / 'spat.log').read_text(errors='replace') \
         if (run_dir / 'logs' / 'spat.log').exists() else ''
-    assert 'SUMO stopped 15.' in spat_log and 's after the start' in spat_log, spat_log
-    assert 'node crash: spat exited with code 4' in text
+    assert all(line in spat_log for line in lines), spat_log[-3000:]
+    assert f'node crash: spat exited with {code}' in text, text[-3000:]
     bag = check_mcap(run_dir / 'run.mcap', REQUIRED_TOPICS)
     assert bag.ok, bag.problems
     run = load_run(run_dir)

@@ -103,6 +103,13 @@ spat_sim_node:
     # where the SUMO network is written (the run directory); empty: a temporary directory;
     #   read-only
     sumo_dir: ''
-    # fault injection (tests): SUMO stops this long after the start (s); 0 = never; [0.0,
+    # a SPaT tick (SUMO step and document) still running after this long ends the node
+    #   (faulthandler: "Timeout", where it hung, exit 1): a hung SUMO must not freeze the SPaT
+    #   silently (s); [0.1, 60.0]; read-only
+    sumo_stall_s: 2.0
+    # fault injection (tests): SUMO fails this long after the start (s); 0 = never; [0.0,
     #   1000000.0]; read-only
     sumo_fault_after_s: 0.0
+    # fault injection (tests): stop (the simulation is gone) or stall (its step never returns); one
+    #   of: stop, stall; read-only
+    sumo_fault: stop

@@ -83,7 +83,8 @@ def make_sumo_source(values: Mapping[str, Any], start_time: float):
     return SumoSpatSource(sumo_scenario(values), start_time, float(values['sumo_warmup_s']),
                           str(values.get('sumo_dir', '') or ''),
                           int(values['intersection_id']), int(values['group_id']),
-                          float(values.get('sumo_fault_after_s', 0.0)))
+                          float(values.get('sumo_fault_after_s', 0.0)),
+                          str(values.get('sumo_fault', 'stop')))
 
 
 @dataclass

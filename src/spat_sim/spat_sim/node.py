@@ -6,6 +6,9 @@ published. All times are ROS time (use_sim_time works).
 """
 from __future__ import annotations
 
+import faulthandler
+import sys
+
 import rclpy
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, ParamSpec, declare_all
@@ -43,10 +46,11 @@ from spat_sim.signal_plan import (
     REFERENCE_YELLOW_S,
 )
 from spat_sim.sumo.intersection import DEFAULT_WARMUP_S, SumoFault
+from spat_sim.sumo.intersection import FAULTS as SUMO_FAULTS
 from spat_sim.sumo.scenario import SumoScenario
 
 NODE_NAME = 'spat_sim_node'
-SUMO_FAULT_EXIT = 4  # SUMO stopped or stalled mid-run
+SUMO_FAULT_EXIT = 4  # SUMO stopped mid-run (a hung one: faulthandler's exit code, 1)
 RUNTIME = ('stale', 'loss_probability', 'latency_s', 'latency_jitter_s', 'likely_end_noise_s')
 BIG_TIME = 1e12  # ROS seconds; far beyond any wall-clock epoch this bench will see
 _SUMO_FLAT = sumo_flat(SumoScenario(), DEFAULT_WARMUP_S)
@@ -142,8 +146,13 @@ PARAMS = (
               '(s)', 0.0, 3600.0, read_only=True),
     ParamSpec('sumo_dir', '', 'where the SUMO network is written (the run directory); empty: '
               'a temporary directory', read_only=True),
-    ParamSpec('sumo_fault_after_s', 0.0, 'fault injection (tests): SUMO stops this long after '
+    ParamSpec('sumo_stall_s', 2.0, 'a SPaT tick (SUMO step and document) still running after '
+              'this long ends the node (faulthandler: "Timeout", where it hung, exit 1): a '
+              'hung SUMO must not freeze the SPaT silently (s)', 0.1, 60.0, read_only=True),
+    ParamSpec('sumo_fault_after_s', 0.0, 'fault injection (tests): SUMO fails this long after '
               'the start (s); 0 = never', 0.0, 1e6, read_only=True),
+    ParamSpec('sumo_fault', 'stop', 'fault injection (tests): stop (the simulation is gone) '
+              'or stall (its step never returns)', read_only=True, choices=SUMO_FAULTS),
 )
 
 
@@ -178,6 +187,9 @@ class SpatSimNode(Node):
         self.create_subscription(Odometry, ODOM, self._on_odom, qos_for(ODOM))
         self.add_post_set_parameters_callback(self._on_params_set)
         self.timer = self.create_timer(v['publish_period_s'], self._tick)
+        # the watchdog of a hung SUMO: faulthandler's, a C thread that needs no GIL
+        # (libsumo holds the GIL while it computes, so no Python thread could see the hang)
+        self._stall_s = float(v['sumo_stall_s']) if self.record is not None else 0.0
         if self.record is not None:
             self.get_logger().info(f'{self.generator.describe()}, period '
                                    f'{v["publish_period_s"]} s')
@@ -209,6 +221,8 @@ class SpatSimNode(Node):
         if self.exit_code:
             return
         now = self._now()
+        if self._stall_s:
+            faulthandler.dump_traceback_later(self._stall_s, exit=True, file=sys.stderr)
         try:
             doc = self.generator.document(now)
         except SumoFault as err:
@@ -219,6 +233,9 @@ class SpatSimNode(Node):
             self.timer.cancel()
             rclpy.shutdown(context=self.context)
             return
+        finally:
+            if self._stall_s:
+                faulthandler.cancel_dump_traceback_later()
         self._log_changes()
         if self.truth_publisher is not None:
             actuations = self.record.actuations[self._actuations_sent:]

@@ -21,6 +21,7 @@ What it gives back:
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, replace
 
 from eco_common.signal_truth import SignalRecord
@@ -37,7 +38,9 @@ SUMO_STATES = {'G': GREEN, 'g': GREEN, 'y': YELLOW, 'Y': YELLOW, 'r': RED, 'u': 
 HORIZON_CYCLES = 2   # a document describes the phase in force and at least two cycles more
 DEFAULT_WARMUP_S = 300.0
 MAJOR_APPROACHES = tuple(f'{arm}2C' for arm in MAJOR_ARMS)
-EXIT_MARGIN_M = 5.0   # the ego leaves SUMO this far before the end of its exit lane
+EXIT_MARGIN_M = 5.0
+FAULTS = ('stop', 'stall')   # the injectable faults (tests)
+STALL_FOREVER_S = 3600.0   # the ego leaves SUMO this far before the end of its exit lane
 
 
 class SumoFault(RuntimeError):
@@ -105,7 +108,8 @@ class SumoIntersection:
 
     def __init__(self, scenario: SumoScenario, built: BuiltScenario, start_time: float,
                  warmup_s: float = DEFAULT_WARMUP_S, ego: bool = True,
-                 intersection_id: int = 1, group_id: int = 1, fault_after_s: float = 0.0):
+                 intersection_id: int = 1, group_id: int = 1, fault_after_s: float = 0.0,
+                 fault: str = 'stop'):
         try:
             import libsumo  # the optional dependency group
         except ImportError:
@@ -125,9 +129,13 @@ class SumoIntersection:
         self._ego_in = False
         self._ego_done = False
         self.steps = 0
-        # fault injection (tests): SUMO is shut down this long after the start, as if its
-        # simulation died; the next step then fails as any SUMO failure does
+        # fault injection (tests): this long after the start SUMO is shut down, as if its
+        # simulation died (the next step then fails as any SUMO failure does), or its step
+        # never returns (`fault: stall`), as a hung simulation
+        if fault not in FAULTS:
+            raise SumoFault(f'sumo_fault: {fault!r} is not one of {", ".join(FAULTS)}')
         self._fault_at = start_time + fault_after_s if fault_after_s > 0 else math.inf
+        self._fault = fault
         try:
             libsumo.start(['sumo', '-c', str(built.config_file), '--no-step-log', 'true',
                            '--no-warnings', 'true', '--seed', str(int(scenario.seed)),
@@ -184,6 +192,8 @@ class SumoIntersection:
 
     def _step(self) -> None:
         if self._recording and self.now() >= self._fault_at and self._open:
+            if self._fault == 'stall':
+                time.sleep(STALL_FOREVER_S)  # the injected fault: a step that never returns
             self._sumo.close()  # the injected fault: the simulation is gone
         try:
             self._sumo.simulationStep()

@@ -31,7 +31,7 @@ class SourceChange:
 class SumoSpatSource:
     def __init__(self, scenario: SumoScenario, start_time: float, warmup_s: float,
                  directory: str = '', intersection_id: int = 1, group_id: int = 1,
-                 fault_after_s: float = 0.0):
+                 fault_after_s: float = 0.0, fault: str = 'stop'):
         self.scenario = scenario
         self._tmp = None
         if not directory:
@@ -42,7 +42,7 @@ class SumoSpatSource:
         self.entry.start(start_time)
         self.sumo = SumoIntersection(scenario, self.built, start_time, warmup_s,
                                      intersection_id=intersection_id, group_id=group_id,
-                                     fault_after_s=fault_after_s)
+                                     fault_after_s=fault_after_s, fault=fault)
         self.changes: list[SourceChange] = []
 
     @property
