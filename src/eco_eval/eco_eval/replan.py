@@ -1,8 +1,9 @@
 """Open-loop re-planning of a recorded drive: parameters for the new planner, and the
 per-cycle comparison of its plans with the recorded ones (pure; eco-replan runs it).
 
-Each new plan is matched to the recorded plan whose stamp is nearest, within half a
-planning period (the two timers have their own phases). Compared per cycle:
+Each new plan is matched to the recorded plan of its cycle: the one nearest to its stamp
+less the timers' phase offset (`phase_offset`: the two timers keep their own phases),
+within half a planning period of it. Compared per cycle:
 - arrival: when the plan reaches the stop line (linear interpolation of its samples) and
   the speed there; none for a plan that starts at or past the line, or never reaches it;
 - planned U: U over the evaluation window (METHOD.md weights, fuel model, window from the
@@ -402,6 +403,28 @@ def solve_times(status: list[tuple[float, dict[str, str]]]) -> dict[float, float
     return out
 
 
+def phase_offset(new_stamps: list[float], rec_stamps: np.ndarray, period: float) -> float:
+    """How far the new planner's timer runs behind the recorded one: the median gap from
+    each new plan to the recorded plan before it, folded into one period. The two timers
+    keep their phases, so this is one number per replay; near half a period, matching each
+    plan to its nearest recorded one would flip between neighbours with the timers' jitter
+    (a replay at rate 4 matched 165 of 194 cycles with an offset of 0.048 s)."""
+    gaps = []
+    for t in new_stamps:
+        i = int(np.searchsorted(rec_stamps, t, side='right')) - 1
+        if i >= 0 and t - rec_stamps[i] < 2 * period:
+            gaps.append((t - rec_stamps[i]) % period)
+    if not gaps:
+        return 0.0
+    # a circular median: the gaps wrap at the period, so rotate them so the largest empty
+    # stretch of the circle is where they are cut
+    gaps = np.sort(np.asarray(gaps))
+    spans = np.diff(np.concatenate([gaps, [gaps[0] + period]]))
+    cut = gaps[(int(np.argmax(spans)) + 1) % len(gaps)]
+    offset = float(np.median((gaps - cut) % period) + cut) % period
+    return offset - period if offset > 0.5 * period else offset
+
+
 def _nearest(stamps: np.ndarray, t: float) -> int | None:
     if len(stamps) == 0:
         return None
@@ -429,13 +452,14 @@ def compare(new_plans: list[Trajectory], new_status: list, recorded_plans: list[
     rec_stamps = np.array([p.stamp for p in recorded_plans])
     rec_facts: dict[int, PlanFacts] = {}
     rows = []
+    offset = phase_offset([p.stamp for p in new_plans], rec_stamps, period)
     for plan in sorted(new_plans, key=lambda p: p.stamp):
         key = round(plan.stamp, 3)
         facts = plan_facts(plan, stop_line, cfg, spat, new_solve.get(key), group_id,
                            key in new_fell_back)
-        j = _nearest(rec_stamps, plan.stamp)
+        j = _nearest(rec_stamps, plan.stamp - offset)
         matched = None
-        if j is not None and abs(rec_stamps[j] - plan.stamp) <= 0.5 * period + 1e-6:
+        if j is not None and abs(rec_stamps[j] + offset - plan.stamp) <= 0.5 * period + 1e-6:
             if j not in rec_facts:
                 rec_key = round(recorded_plans[j].stamp, 3)
                 rec_facts[j] = plan_facts(recorded_plans[j], stop_line, cfg, spat,

@@ -122,6 +122,21 @@ def test_plans_made_before_t0_under_provisional_spat_are_not_counted_on_red():
         'new_plans_on_red'] == 2
 
 
+def test_timers_half_a_period_apart_still_match_every_cycle():
+    """The replayed planner's timer 0.048 s behind the recorded one, both jittering by a
+    few ms (wall time at rate 4): matching each plan to its nearest recorded one flipped
+    between neighbours and left 29 of 194 cycles unmatched (the whole suite, 2026-12-24)."""
+    rng = np.random.default_rng(3)
+    rec_t = np.cumsum(0.1 + rng.normal(0.0, 0.006, 200))
+    recorded = [plan(float(t), 8.0) for t in rec_t]
+    new = [plan(float(t) + 0.048 + float(rng.normal(0.0, 0.008)), 8.0) for t in rec_t[:-1]]
+    assert abs(R.phase_offset([p.stamp for p in new], rec_t, 0.1) - 0.048) < 0.005
+    cmp = R.compare(new, [], recorded, [], [], STOP, CFG, 0.1, 0.0)
+    assert len(cmp.matched) == len(new)
+    # each to its own cycle: the k-th new plan to the k-th recorded one
+    assert all(r.recorded.stamp == pytest.approx(rec_t[k]) for k, r in enumerate(cmp.rows))
+
+
 def test_unmatched_cycles_and_no_recorded_plans():
     cmp = R.compare([plan(0.0, 8.0), plan(5.0, 8.0)], [], [plan(0.02, 8.0)], [], [], STOP,
                     CFG, 0.1, 0.0)
