@@ -55,8 +55,8 @@ class ProgramPhase:
 
 
 def _schedule(phases: list[ProgramPhase], index: int, began: float, since: float,
-              now: float, next_switch: float, predicted: list[float],
-              horizon: int) -> list[SignalEvent]:  # next_switch: the likely end in force
+              now: float, likely_end_now: float, predicted: list[float],
+              horizon: int) -> list[SignalEvent]:
     """The ego's events from the program as it runs (`index` in force since `began`, the
     ego's state since `since`: earlier phases may have shown it the same).
 
@@ -66,7 +66,7 @@ def _schedule(phases: list[ProgramPhase], index: int, began: float, since: float
     one event, written with its earliest start (eco_common.spat_revision: an event that
     starts inside its predecessor's end range starts when the predecessor ends).
     likely_end is the predictor (`predicted_end`, `predicted_durations`): the phase in
-    force ends at `next_switch`, a later one after `predicted[k]`; each clamped to its
+    force ends at `likely_end_now`, a later one after `predicted[k]`; each clamped to its
     range.
     """
     n = len(phases)
@@ -83,7 +83,7 @@ def _schedule(phases: list[ProgramPhase], index: int, began: float, since: float
         if k == index and not spans:
             lo = max(began + ph.min_s, now)
             hi = max(began + ph.max_s, lo)
-            likely = min(max(next_switch, lo), hi)
+            likely = min(max(likely_end_now, lo), hi)
         else:
             lo, hi = lo + ph.min_s, hi + ph.max_s
             likely = min(max(likely + predicted[k], lo), hi)
