@@ -11,6 +11,7 @@
   <exec_depend>eco_common</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- optional, imported where a SUMO simulation starts (make setup-sumo; pinned in

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from eco_common.lead import LeadError, LeadPrediction, msg_to_lead
 from eco_common.signal_truth import SignalRecord, TruthError
 from eco_common.signal_truth import decode as truth_decode
 from eco_common.spat_codec import SpatDocument, SpatError
@@ -96,6 +97,9 @@ class RunData:
     signal_truth: list[tuple[str, float]] = field(default_factory=list)
     # and when cross traffic reached the major road's detectors (SUMO)
     detector_actuations: list[float] = field(default_factory=list)
+    # the vehicle ahead: every /perception/lead report at receive time (None: free road)
+    lead: list[tuple[float, LeadPrediction | None]] = field(default_factory=list)
+    lead_rejected: int = 0
 
     @property
     def run_kind_from_card(self) -> str:
@@ -398,6 +402,8 @@ def build_run(source: str, files: list[str], raw: list[RawMessage],
     status: list[tuple[float, dict[str, str]]] = []
     notes: list[str] = []
     truth = SignalRecord()            # /spat/truth: the signal as it ran (SUMO)
+    lead: list[tuple[float, LeadPrediction | None]] = []
+    lead_rejected = 0
     truth_rejected = 0
     for m in raw:
         counts[m.topic] = counts.get(m.topic, 0) + 1
@@ -429,6 +435,13 @@ def build_run(source: str, files: list[str], raw: list[RawMessage],
                     truth_rejected += 1
             except TruthError:
                 truth_rejected += 1
+        elif m.topic == T.LEAD:
+            try:
+                lead.append((m.log_time_ns * 1e-9, msg_to_lead(decode(m))))
+            except (LeadError, ValueError, IndexError) as err:
+                lead_rejected += 1
+                if lead_rejected == 1:
+                    notes.append(f'lead report rejected: {err}')
         elif m.topic == T.PLANNING_STATUS:
             arr = decode(m)
             for st in arr.status:
@@ -448,7 +461,7 @@ def build_run(source: str, files: list[str], raw: list[RawMessage],
                      'following the record)')
     return RunData(source, files, executed, plans, spat, spat_rejected, plans_rejected, card,
                    metadata, counts, status, truncated, notes, truth.phases(),
-                   list(truth.actuations))
+                   list(truth.actuations), lead, lead_rejected)
 
 
 def _executed_series(t, s, v, at, aa, notes) -> Series | None:

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
-from spat_sim.factory import SIGNAL_SOURCES
+from spat_sim.factory import LEAD_SOURCES, SIGNAL_SOURCES
+from spat_sim.lead_script import PLACEMENTS, LeadScriptConfig
 from spat_sim.sumo.intersection import DEFAULT_WARMUP_S
 from spat_sim.sumo.scenario import SumoScenario
 
@@ -54,7 +55,10 @@ class SumoSignal:
     demand: dict[str, object] = spec(
         default_factory=lambda: dict(_SUMO.demand),
         doc='vehicles per hour per movement FROM-TO of the arms N/E/S/W (the ego drives '
-            'W-E alone); the sweeps\' demand level is N-S + S-N')
+            'W-E); the sweeps\' demand level is N-S + S-N')
+    queue_vph: float = spec(0.0, doc="vehicles per hour on the ego's own movement (W-E): "
+                            "the queue it meets; > 0 replaces demand's W-E entry (eco-sweep "
+                            '--queue sets it)', unit='veh/h', min=0.0, max=3600.0)
     major_vph: float = spec(0.0, doc='the demand level: veh/h through the major road, both '
                             'directions; > 0 replaces the N-S and S-N entries of demand with '
                             'half each (eco-sweep --demand sets it)', unit='veh/h', min=0.0,
@@ -123,6 +127,55 @@ class V2XDegradation:
                                 'start (stale SPaT); 0 = never', unit='s', min=0.0, max=1e6)
 
 
+_LEAD = LeadScriptConfig()  # the script's defaults are spat_sim's, not repeated here
+
+
+@dataclass(frozen=True)
+class LeadScript:
+    """scenario.lead.script: a scripted vehicle ahead (spat_sim.lead_script)."""
+    appear_s: float = spec(_LEAD.appear_s, doc='the lead appears this long after t0 (the ego at s = 0)',
+                           unit='s', min=0.0, max=3600.0)
+    placement: str = spec(_LEAD.placement, doc='gap: gap_m ahead of the ego when it appears '
+                          '(a cut-in); position: its rear at position_m (standing in a queue)',
+                          choices=PLACEMENTS)
+    gap_m: float = spec(_LEAD.gap_m, doc="its rear this far ahead of the ego's front "
+                        '(placement gap)', unit='m', min=0.0, max=1000.0)
+    gap_time_s: float = spec(_LEAD.gap_time_s, doc="plus this times the ego's speed "
+                             '(placement gap: a cut-in at a time gap)', unit='s', min=0.0,
+                             max=10.0)
+    position_m: float = spec(_LEAD.position_m, doc='its rear here (placement position)',
+                             unit='m', min=-1000.0, max=20000.0)
+    speed: float = spec(_LEAD.speed, doc='its speed when it appears', unit='m/s', min=0.0,
+                        max=70.0)
+    speed_share: float = spec(_LEAD.speed_share, doc="plus this times the ego's speed then",
+                              min=0.0, max=2.0)
+    change1_s: float = spec(_LEAD.change1_s, doc='first speed change this long after t0 '
+                            '(-1: none)', unit='s', min=-1.0, max=3600.0)
+    change1_speed: float = spec(_LEAD.change1_speed, doc='... to this speed', unit='m/s',
+                                min=0.0, max=70.0)
+    change1_rate: float = spec(_LEAD.change1_rate, doc='... at this rate (4: hard braking)',
+                               unit='m/s²', min=0.1, max=12.0)
+    change2_s: float = spec(_LEAD.change2_s, doc='second speed change (-1: none)', unit='s',
+                            min=-1.0, max=3600.0)
+    change2_speed: float = spec(_LEAD.change2_speed, doc='... to this speed', unit='m/s',
+                                min=0.0, max=70.0)
+    change2_rate: float = spec(_LEAD.change2_rate, doc='... at this rate', unit='m/s²',
+                               min=0.1, max=12.0)
+    length: float = spec(_LEAD.length, doc="the lead's length", unit='m', min=0.5, max=30.0)
+
+
+@dataclass(frozen=True)
+class Lead:
+    """scenario.lead: the vehicle ahead, published on /perception/lead (eco_common.lead)."""
+    source: str = spec('none', doc='none: a free road; script: scenario.lead.script; sumo: '
+                       'the nearest SUMO vehicle ahead (needs signal.source sumo and a '
+                       'queue: signal.sumo.queue_vph)', choices=LEAD_SOURCES)
+    period_s: float = spec(0.1, doc='publication period of /perception/lead', unit='s',
+                           min=0.01, max=1.0)
+    script: LeadScript = spec(default_factory=LeadScript, doc='the scripted lead '
+                              '(source: script)')
+
+
 @dataclass(frozen=True)
 class Scenario:
     stop_line: float = spec(160.0, doc='stop-line position along the approach', unit='m',
@@ -132,6 +185,7 @@ class Scenario:
     signal: SignalPlan = spec(default_factory=SignalPlan, doc='signal plan')
     red_extension: RedExtension = spec(default_factory=RedExtension, doc='red extension')
     v2x: V2XDegradation = spec(default_factory=V2XDegradation, doc='V2X degradation')
+    lead: Lead = spec(default_factory=Lead, doc='the vehicle ahead')
     spat_params: dict[str, object] = spec(default_factory=dict,
                                           doc='extra spat_sim_node parameters (name: value)')
 
@@ -347,6 +401,7 @@ def _semantic_problems(card: Card) -> list[str]:
         problems.append('scenario.signal.cycle_start: anchor absolute needs the ROS time at '
                         'which the red begins (> 0)')
     problems.extend(_sumo_problems(card))
+    problems.extend(_lead_problems(card))
     if card.can.channel and not card.can.interface:
         problems.append('can.channel: a channel needs can.interface as well')
     problems.extend(_profile_problems(card.vehicle, authenticated(card)))
@@ -381,6 +436,18 @@ def _sumo_problems(card: Card) -> list[str]:
     return problems
 
 
+def _lead_problems(card: Card) -> list[str]:
+    sc = card.scenario
+    if sc.lead.source == 'sumo' and sc.signal.source != 'sumo':
+        return ['scenario.lead.source: sumo is a SUMO vehicle ahead; it needs '
+                'scenario.signal.source: sumo']
+    if sc.lead.source == 'sumo' and sc.signal.sumo.queue_vph <= 0 and \
+            float(sc.signal.sumo.demand.get('W-E', 0) or 0) <= 0:
+        return ["scenario.lead.source: sumo needs traffic on the ego's movement to follow "
+                '(scenario.signal.sumo.queue_vph > 0)']
+    return []
+
+
 def sumo_scenario_of(card: Card):
     """The card's SUMO intersection (scenario.signal.sumo with the stop line, the yellow,
     the ego's entry and the run's seed); raises spat_sim's ScenarioError naming the key."""
@@ -394,7 +461,8 @@ def sumo_scenario_of(card: Card):
         minor_green=GreenBounds(sumo.minor_green.min_s, sumo.minor_green.max_s),
         all_red_s=sumo.all_red_s, max_gap_s=sumo.max_gap_s,
         detector_gap_s=sumo.detector_gap_s, step_s=sumo.step_s)
-    return scenario.with_demand(sumo.major_vph) if sumo.major_vph > 0 else scenario
+    scenario = scenario.with_demand(sumo.major_vph) if sumo.major_vph > 0 else scenario
+    return scenario.with_queue(sumo.queue_vph) if sumo.queue_vph > 0 else scenario
 
 
 EXTERNAL_PLANNER = 'external'  # the plugin that takes its plans from another process

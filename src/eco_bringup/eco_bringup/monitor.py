@@ -22,10 +22,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray
+from eco_common.gap_judge import GapJudge, GapVerdict
+from eco_common.lead import LeadError, msg_to_lead
 from eco_common.time_util import to_sec
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
 
 from eco_bringup.lifecycle import Lifecycle, RecordedTruth
 from eco_bringup.outcome import Exit, Outcome, dbw_reason, ecu_timeouts, judge_checks, tracker_note
@@ -60,6 +63,8 @@ class Observed:
     s: float | None = None
     v: float = 0.0
     v_peak: float = 0.0           # the highest measured speed of the run
+    gaps: GapVerdict = field(default_factory=GapVerdict)   # the vehicle ahead (gap_judge)
+    lead_errors: int = 0          # /perception/lead messages not in the format
 
     @property
     def dbw_state(self) -> str:
@@ -83,6 +88,10 @@ class RunMonitor(Node):
                                  topics.qos_for(topics.CONTROL_STATUS))
         self.create_subscription(DiagnosticArray, topics.DBW_STATUS, self._on_dbw,
                                  topics.qos_for(topics.DBW_STATUS))
+        # the collision and gap judge, beside the red-light judge, at the odometry's rate
+        self.gap_judge = GapJudge(verdict=self.seen.gaps)
+        self.create_subscription(JointTrajectory, topics.LEAD, self._on_lead,
+                                 topics.qos_for(topics.LEAD))
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -109,6 +118,15 @@ class RunMonitor(Node):
         # Every sample, from the first: the vehicle may cross s = 0 before the test starts.
         stamp = to_sec(msg.header.stamp)
         self.lifecycle.on_state(stamp if stamp > 0 else self.now_s(), s, v)
+        self.gap_judge.on_state(stamp if stamp > 0 else self.now_s(), s, v)
+
+    def _on_lead(self, msg: JointTrajectory) -> None:
+        try:
+            lead = msg_to_lead(msg)
+        except LeadError:
+            self.seen.lead_errors += 1
+            return
+        self.gap_judge.on_lead(lead, self.now_s(), self.seen.s, self.seen.v)
 
     def _on_spat(self, msg: String) -> None:
         from eco_common.spat_codec import SpatError, decode
@@ -359,7 +377,7 @@ class Judge:
         return None
 
     def _settle(self, now, found):
-        if found.code in (Exit.PASS, Exit.RED_LIGHT, Exit.TIMEOUT):
+        if found.code in (Exit.PASS, Exit.RED_LIGHT, Exit.COLLISION, Exit.TIMEOUT):
             self.outcome = found  # facts of the odometry or the clock: no race to settle
             return
         if self.pending is None:
@@ -396,7 +414,9 @@ class Judge:
                 'stop_line_crossing_state': lc.crossing_state,
                 'stop_line_crossing_after_green_onset_s': lc.crossing_margin_s,
                 'timings_s': self.timings, 'dbw_status_at_end': dict(self.monitor.seen.dbw),
-                'final_speed': self.monitor.seen.v, 'envelope': self.envelope()}
+                'final_speed': self.monitor.seen.v, 'envelope': self.envelope(),
+                'lead': self.monitor.gap_judge.finish(self.monitor.now_s()).as_dict()
+                if self.monitor.seen.gaps.lead_reports else None}
 
     def envelope(self) -> dict:
         """The speed limit and the tracker's envelope as the run kept them: the peak of the

@@ -155,11 +155,23 @@ def _sumo(card: Card, run_dir: Path | None) -> dict:
             'sumo_dir': str(run_dir / 'sumo') if run_dir is not None else ''}
 
 
+def _lead(card: Card) -> dict:
+    """scenario.lead as spat_sim_node's lead_* parameters (spat_sim.factory's mapping)."""
+    from spat_sim.factory import LEAD_SCRIPT_FIELDS
+    lead = card.scenario.lead
+    flat = {'lead_source': lead.source, 'lead_period_s': lead.period_s}
+    if lead.source == 'script':
+        flat.update({key: getattr(lead.script, name)
+                     for key, name in LEAD_SCRIPT_FIELDS.items()})
+    return flat
+
+
 def _spat(card: Card, run_dir: Path | None = None) -> dict:
     sc = card.scenario
     sig, ext, v2x = sc.signal, sc.red_extension, sc.v2x
     return {
         **_sumo(card, run_dir),
+        **_lead(card),
         'stop_line': sc.stop_line,
         'red_s': sig.red_s,
         'green_s': sig.green_s,

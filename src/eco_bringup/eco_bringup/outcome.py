@@ -23,6 +23,7 @@ class Exit(IntEnum):
     TRACKER_EMERGENCY = 9  # the tracker braked to a stop: stale plan/state, tracking error
     DISK_FULL = 10         # ENOSPC: too little free space before the start, or the disk
                            # filled up during the run (the recorder's file failed)
+    COLLISION = 11         # the vehicle reached the rear of the vehicle ahead
     INTERRUPTED = 130      # Ctrl-C / SIGTERM; processes stopped in order, bag finalised
 
 
@@ -88,6 +89,11 @@ def judge_checks(card, lifecycle, seen, baseline_timeouts: dict, elapsed: float
     """
     if lifecycle.violation is not None:
         return Outcome(Exit.RED_LIGHT, lifecycle.violation.describe(lifecycle.t0))
+    gaps = getattr(seen, 'gaps', None)
+    if gaps is not None and gaps.collided:
+        return Outcome(Exit.COLLISION, f'collision with the vehicle ahead at t0 + '
+                       f'{gaps.first_collision_t - (lifecycle.t0 or 0.0):.2f} s (gap '
+                       f'{gaps.min_gap_m:.2f} m)')
     if seen.dbw_state == 'FAULT':
         return Outcome(Exit.ECU_FAULT, 'ECU FAULT: ' + dbw_reason(seen.dbw))
     if seen.control.get('mode') in TRACKER_STOP_MODES:

@@ -15,6 +15,9 @@ EXTERNAL_TRAJECTORY = '/planning/external/trajectory'
 PLANNING_STATUS = '/planning/status'
 CONTROL_STATUS = '/control/status'
 DBW_STATUS = '/dbw/status'
+# the vehicle ahead on the ego's lane (eco_common.lead): a lead source in the bench, a
+# perception or V2X stack in the car
+LEAD = '/perception/lead'
 CLOCK = '/clock'
 DBW_ENABLE_SERVICE = '/dbw/enable'
 

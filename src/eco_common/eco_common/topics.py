@@ -26,6 +26,7 @@ from eco_common.topic_names import (  # noqa: F401 - the names are part of this 
     DBW_ENABLE_SERVICE,
     DBW_STATUS,
     EXTERNAL_TRAJECTORY,
+    LEAD,
     ODOM,
     PLANNING_STATUS,
     SPAT,
@@ -54,6 +55,8 @@ TOPICS: dict[str, TopicSpec] = {
         TopicSpec(SPAT_TRUTH, 'std_msgs/msg/String', LATCHED),
         TopicSpec(ODOM, 'nav_msgs/msg/Odometry', SENSOR),
         TopicSpec(ACCEL, 'geometry_msgs/msg/AccelStamped', SENSOR),
+        # high-rate feedback judged by its age (eco_common.lead.LeadInput), never waited for
+        TopicSpec(LEAD, 'trajectory_msgs/msg/JointTrajectory', SENSOR),
         TopicSpec(TRAJECTORY, 'trajectory_msgs/msg/JointTrajectory', RELIABLE),
         TopicSpec(EXTERNAL_TRAJECTORY, 'trajectory_msgs/msg/JointTrajectory', RELIABLE),
         TopicSpec(PLANNING_STATUS, 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE),

@@ -93,6 +93,30 @@ eco_tracker_node:
     # stop-line guard: the time envelope asks the vehicle to reach the line this long after the
     #   red's end (s); [0.0, 5.0]
     guard_green_margin_s: 0.0
+    # gap layer: the gap to the vehicle ahead never given up, standing or moving (m); [0.5, 20.0]
+    gap_min_m: 2.0
+    # gap layer: the time gap its ACC law holds (s); above the judged floor, below the planned gap;
+    #   [0.3, 5.0]
+    gap_time_s: 1.3
+    # gap layer: ACC gain on the gap error ((m/s²)/m); [0.01, 5.0]
+    gap_k_gap: 0.3
+    # gap layer: ACC gain on the speed difference ((m/s²)/(m/s)); [0.0, 5.0]
+    gap_k_speed: 0.8
+    # gap layer: the braking envelope kept behind the lead (m/s²); [0.5, 8.0]
+    gap_brake_decel: 3.0
+    # gap layer: the strongest braking it commands (m/s²; the command is then clamped at a_min
+    #   too); [0.5, 8.0]
+    gap_max_decel: 4.0
+    # gap layer: how hard the lead is assumed able to brake (m/s²); [0.5, 12.0]
+    gap_lead_decel: 8.0
+    # a lead not reported again within this is lost and assumed braking at lead_lost_decel from its
+    #   last state (s); [0.05, 5.0]; read-only
+    lead_timeout_s: 0.5
+    # the braking a lost lead is assumed to do (m/s²); [0.5, 12.0]; read-only
+    lead_lost_decel: 8.0
+    # uninterrupted free-road reports needed before a lost lead is let go (s); [0.0, 30.0];
+    #   read-only
+    lead_clear_after_s: 1.0
     # SPaT signal group of the approach (0: the first); [0, 255]; read-only
     signal_group_id: 0
     # a /spat document larger than this (bytes, UTF-8) is rejected before parsing; [1024,

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
+from eco_common.lead import LeadPrediction
 from eco_common.trajectory import EgoState, Trajectory
 
 from eco_control_pkg.controller import ControlOutput, LongitudinalController, Mode
@@ -20,6 +21,8 @@ from eco_control_pkg.safety import RedPhase
 # engage_time is None until the vehicle crossed engage_s (t0).
 PlanSource = Callable[[float, EgoState, float | None], Trajectory | None]
 RedSource = Callable[[float], RedPhase | None]
+# lead_source(now, measured ego) -> the lead the tracker assumes (None: free road)
+LeadSource = Callable[[float, EgoState], LeadPrediction | None]
 
 
 class ReissuedPlan:
@@ -88,7 +91,8 @@ class ClosedLoopLog:
 def run_closed_loop(controller: LongitudinalController, vehicle, plan_source: PlanSource,
                     duration: float, red_source: RedSource | None = None,
                     state_filter: Callable[[float, EgoState], EgoState | None] | None = None,
-                    stop_when: Callable[[EgoState], bool] | None = None) -> ClosedLoopLog:
+                    stop_when: Callable[[EgoState], bool] | None = None,
+                    lead_source: LeadSource | None = None) -> ClosedLoopLog:
     """Simulate `duration` seconds at the controller's period.
 
     `vehicle` is a dbw_can_bridge LongitudinalVehicle (step(dt, throttle_pct, brake_decel)
@@ -117,7 +121,8 @@ def run_closed_loop(controller: LongitudinalController, vehicle, plan_source: Pl
             t0 = now
         plan = plan_source(now, EgoState(vs.s, vs.v, vs.a, now), t0)
         red = red_source(now) if red_source is not None else None
-        out: ControlOutput = controller.step(now, last_state, plan, red)
+        lead = lead_source(now, EgoState(vs.s, vs.v, vs.a, now)) if lead_source else None
+        out: ControlOutput = controller.step(now, last_state, plan, red, lead)
         pedals = (out.throttle_pct, out.brake_decel)
         for key, value in (('t', now), ('s', vs.s), ('v', vs.v), ('a', vs.a),
                            ('s_ref', out.s_ref), ('v_ref', out.v_ref),

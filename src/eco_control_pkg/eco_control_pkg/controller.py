@@ -24,6 +24,7 @@ from collections import Counter, deque
 from dataclasses import dataclass, field, replace
 from typing import Protocol
 
+from eco_common.lead import LeadPrediction
 from eco_common.trajectory import EgoState, Trajectory
 
 from eco_control_pkg.envelope import (
@@ -33,6 +34,7 @@ from eco_control_pkg.envelope import (
     apply_envelope,
     envelope_counts,
 )
+from eco_control_pkg.gap import GapConfig, gap_cap
 from eco_control_pkg.pedal_map import PedalLimits, PedalRequest, PedalShaper
 from eco_control_pkg.safety import (
     RedPhase,
@@ -82,6 +84,7 @@ class ControllerConfig:
     safety: SafetyLimits = field(default_factory=SafetyLimits)
     stop: StopConfig = field(default_factory=StopConfig)
     envelope: EnvelopeConfig = field(default_factory=EnvelopeConfig)
+    gap: GapConfig = field(default_factory=GapConfig)
     control_period_s: float = 0.02
     delay_compensation_s: float = 0.2
     a_min: float = -4.0
@@ -108,6 +111,7 @@ class ControlOutput:
     state_age_s: float = float('nan')
     error: str = ''               # non-empty: the ERROR status reason
     envelope: str = ''            # the envelope's intervention this step (Intervention)
+    gap: float = float('nan')     # the gap to the lead τ ahead (m; nan: no lead)
 
     @property
     def is_error(self) -> bool:
@@ -144,6 +148,8 @@ class LongitudinalController:
         self.interventions: Counter[str] = Counter()
         self.dilemma_entries = 0
         self._in_dilemma = False
+        self._lead: LeadPrediction | None = None
+        self._gap = math.nan
         for i in range(len(self._pipe)):
             self._pipe[i] = 0.0
 
@@ -171,8 +177,9 @@ class LongitudinalController:
         return self._engaged
 
     def step(self, now: float, state: EgoState | None, plan: Trajectory | None,
-             red: RedPhase | None = None) -> ControlOutput:
+             red: RedPhase | None = None, lead: LeadPrediction | None = None) -> ControlOutput:
         cfg = self.config
+        self._lead = lead
         dt = cfg.control_period_s if self._last_now is None else now - self._last_now
         dt = min(max(dt, 1e-3), 5 * cfg.control_period_s)
         self._last_now = now
@@ -230,7 +237,8 @@ class LongitudinalController:
         self._commit(a_cmd)
         out = self._output(Mode.HOLD_ENTRY_SPEED, a_cmd, pedals, state, None, plan_age,
                            state_age, '')
-        return replace(out, v_ref=cfg.entry_speed, a_ref=0.0, e_v=e_v, envelope=why)
+        return replace(out, v_ref=cfg.entry_speed, a_ref=0.0, e_v=e_v, envelope=why,
+                       gap=self._gap)
 
     def _track(self, now, state, plan, red, dt, plan_age, state_age) -> ControlOutput:
         cfg, g, st = self.config, self.config.gains, self.config.stop
@@ -278,22 +286,32 @@ class LongitudinalController:
         out = self._output(Mode.TRACKING, a_cmd, pedals, state, ref_now, plan_age,
                            state_age, error)
         return replace(out, error=error or tracking_error_reason(out.e_s, cfg.safety),
-                       envelope=why)
+                       envelope=why, gap=self._gap)
 
     # -- helpers -------------------------------------------------------------------------
 
     def _envelope(self, a_cmd: float, now: float, s_hat: float, v_hat: float, a_now: float,
                   red: RedPhase | None) -> tuple[float, str]:
         """The command inside the safety envelope, counted per intervention."""
+        cfg = self.config
         res = apply_envelope(a_cmd, now, s_hat, v_hat, None if red is None else red.until,
-                             self.config.envelope, self.guard, a_now)
+                             cfg.envelope, self.guard, a_now)
         dilemma = res.intervention is Intervention.DILEMMA
         if dilemma and not self._in_dilemma:
             self.dilemma_entries += 1
         self._in_dilemma = dilemma
-        if res.intervention:
-            self.interventions[res.intervention.value] += 1
-        return _clamp(res.a_cmd, self.config.a_min, self.config.a_max), res.intervention.value
+        out, why = res.a_cmd, res.intervention
+        self._gap = math.nan
+        if self._lead is not None:
+            # the car ahead bounds every command, a dilemma zone's included
+            cap, self._gap, collision = gap_cap(
+                now, s_hat, v_hat, a_now, self._lead, cfg.gap, cfg.delay_compensation_s,
+                cfg.envelope.guard_delay_s, cfg.envelope.governor_time_s)
+            if cap < out:
+                out, why = cap, Intervention.GAP_BRAKE if collision else Intervention.GAP
+        if why:
+            self.interventions[why.value] += 1
+        return _clamp(out, cfg.a_min, cfg.a_max), why.value
 
     def _predict(self, state: EgoState) -> tuple[float, float]:
         """State τ ahead, integrating the commands issued in the last τ (still in the pipe)."""

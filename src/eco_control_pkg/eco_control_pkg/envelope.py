@@ -65,6 +65,8 @@ class Intervention(enum.StrEnum):
     SPEED = 'speed_governor'        # the command was lowered to hold v_max
     STOP_LINE = 'stop_line_guard'   # the command was lowered to keep a stop before the line
     DILEMMA = 'dilemma_zone'        # the vehicle could no longer stop before the line on red
+    GAP = 'time_gap'                # the command was lowered to hold the time gap (gap.py)
+    GAP_BRAKE = 'collision_brake'   # ... to keep a stop behind the braking lead possible
 
 
 @dataclass(frozen=True)
@@ -188,15 +190,19 @@ def apply_envelope(a_cmd: float, now: float, s_pred: float, v_pred: float,
 
 # The envelope's counts as every report names them: the tracker's /control/status keys,
 # the lockstep's sweep rows and campaign cells, eco-run's monitor.json.
-COUNT_KEYS = ('governor_steps', 'guard_steps', 'dilemma_entries')
+COUNT_KEYS = ('governor_steps', 'guard_steps', 'dilemma_entries', 'gap_steps',
+              'gap_brake_steps')
 
 
 def envelope_counts(interventions: Mapping[str, int], dilemma_entries: int) -> dict[str, int]:
-    """Control steps the speed governor and the stop-line guard bound the command, and how
-    often the vehicle entered the dilemma zone."""
+    """Control steps the speed governor, the stop-line guard and the gap layer (its
+    time-gap and collision caps) bound the command, and how often the vehicle entered the
+    dilemma zone."""
     return {'governor_steps': int(interventions.get(Intervention.SPEED.value, 0)),
             'guard_steps': int(interventions.get(Intervention.STOP_LINE.value, 0)),
-            'dilemma_entries': int(dilemma_entries)}
+            'dilemma_entries': int(dilemma_entries),
+            'gap_steps': int(interventions.get(Intervention.GAP.value, 0)),
+            'gap_brake_steps': int(interventions.get(Intervention.GAP_BRAKE.value, 0))}
 
 
 def counts_from_status(values: Mapping[str, str]) -> dict[str, int]:

@@ -18,6 +18,7 @@ import can
 from dbw_can_bridge.codec import AuthKeyError, CounterCheck, Decoded
 from dbw_can_bridge.transport import TransportError, open_bus, resolve_transport
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from eco_common.lead import LeadError, msg_to_lead
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, declare_all
 from eco_common.plan_msg import msg_to_trajectory
@@ -50,7 +51,7 @@ from eco_control_pkg.tracker import CanStateEstimate
 STATUS_KEYS = ('mode', 's_ref', 'v_ref', 'a_ref', 's', 'v', 'e_s', 'e_v', 'a_cmd',
                'throttle_pct', 'brake_decel', 'plan_age_ms', 'state_age_ms', 'odom_stamp',
                'error', 'ecu', 'trigger', 'send_errors', 'max_command_gap_ms', 'rejected_inputs',
-               'spat_trust', 'envelope', *COUNT_KEYS)
+               'spat_trust', 'envelope', *COUNT_KEYS, 'lead', 'gap', 'lead_rejected')
 _LIVE_PARAMS = frozenset(s.name for s in SPECS if not s.read_only)
 
 
@@ -109,6 +110,9 @@ class EcoTrackerNode(Node):
                                  topics.qos_for(topics.TRAJECTORY), raw=True)
         self.spat_sub = self.create_subscription(String, topics.SPAT, self._on_spat,
                                                  topics.qos_for(topics.SPAT))
+        self.lead_rejected = 0
+        self.create_subscription(JointTrajectory, topics.LEAD, self._on_lead,
+                                 topics.qos_for(topics.LEAD))
         self._state_from_can = v['state_source'] == 'can'
         if not self._state_from_can:
             self.create_subscription(Odometry, topics.ODOM, self._on_odom,
@@ -181,6 +185,20 @@ class EcoTrackerNode(Node):
         if reason:
             self.rejected_inputs += 1
             self.get_logger().warning(f'SPaT rejected: {reason}', throttle_duration_sec=5.0)
+
+    def _on_lead(self, msg: JointTrajectory):
+        now = self._now()
+        try:
+            lead, reason = msg_to_lead(msg, 'ros'), ''
+        except LeadError as err:
+            lead, reason = None, str(err)
+        if not reason:
+            with self._lock:
+                reason = self.core.on_lead(lead, now)
+        if reason:  # the last accepted lead ages as if nothing came: lost, it brakes
+            self.rejected_inputs += 1
+            self.lead_rejected += 1
+            self.get_logger().warning(f'lead rejected: {reason}', throttle_duration_sec=5.0)
 
     def _on_accel(self, msg: AccelStamped):
         self._accel = msg.accel.linear.x
@@ -312,6 +330,9 @@ class EcoTrackerNode(Node):
         kv['envelope'].value = out.envelope
         for key, count in self.core.controller.envelope_counts.items():
             kv[key].value = str(count)
+        kv['lead'].value = self.core.lead.status
+        kv['gap'].value = f'{out.gap:.3f}'
+        kv['lead_rejected'].value = str(self.lead_rejected)
         self.status_pub.publish(msg)
 
     # -- shutdown ------------------------------------------------------------------------

@@ -12,12 +12,14 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+from eco_common.lead_params import LEAD_INPUT_PARAMS, lead_input_from
 from eco_common.params import ParamSpec
 from eco_common.spat_codec import MAX_DOCUMENT_BYTES
 from eco_common.spat_trust import DEFAULT_CLEAR_AFTER_S
 
 from eco_control_pkg.controller import ControllerConfig, StopConfig, TrackerGains
 from eco_control_pkg.envelope import EnvelopeConfig
+from eco_control_pkg.gap import GapConfig
 from eco_control_pkg.pedal_map import GradeProfile, PedalLimits
 from eco_control_pkg.safety import SafetyLimits
 
@@ -107,6 +109,22 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec('guard_green_margin_s', EnvelopeConfig.guard_green_margin_s, 'stop-line guard: '
               "the time envelope asks the vehicle to reach the line this long after the red's "
               'end (s)', 0.0, 5.0),
+    # gap layer (eco_control_pkg.gap) and the lead it assumes (eco_common.lead.LeadInput)
+    ParamSpec('gap_min_m', GapConfig.min_gap_m, 'gap layer: the gap to the vehicle ahead '
+              'never given up, standing or moving (m)', 0.5, 20.0),
+    ParamSpec('gap_time_s', GapConfig.time_gap_s, 'gap layer: the time gap its ACC law '
+              'holds (s); above the judged floor, below the planned gap', 0.3, 5.0),
+    ParamSpec('gap_k_gap', GapConfig.k_gap, 'gap layer: ACC gain on the gap error '
+              '((m/s²)/m)', 0.01, 5.0),
+    ParamSpec('gap_k_speed', GapConfig.k_speed, 'gap layer: ACC gain on the speed '
+              'difference ((m/s²)/(m/s))', 0.0, 5.0),
+    ParamSpec('gap_brake_decel', GapConfig.brake_decel, 'gap layer: the braking envelope '
+              'kept behind the lead (m/s²)', 0.5, 8.0),
+    ParamSpec('gap_max_decel', GapConfig.max_decel, 'gap layer: the strongest braking it '
+              'commands (m/s²; the command is then clamped at a_min too)', 0.5, 8.0),
+    ParamSpec('gap_lead_decel', GapConfig.lead_decel, 'gap layer: how hard the lead is '
+              'assumed able to brake (m/s²)', 0.5, 12.0),
+    *LEAD_INPUT_PARAMS,
     ParamSpec('signal_group_id', 0, 'SPaT signal group of the approach (0: the first)', 0, 255, read_only=True),
     ParamSpec('spat_max_bytes', MAX_DOCUMENT_BYTES, 'a /spat document larger than this '
               '(bytes, UTF-8) is rejected before parsing', 1024, 16 * 1024 * 1024,
@@ -236,6 +254,10 @@ def controller_config(values: dict[str, Any]) -> ControllerConfig:
                                 guard_margin_m=v['guard_margin_m'],
                                 guard_delay_s=v['guard_delay_s'],
                                 guard_green_margin_s=v['guard_green_margin_s']),
+        gap=GapConfig(min_gap_m=v['gap_min_m'], time_gap_s=v['gap_time_s'],
+                      k_gap=v['gap_k_gap'], k_speed=v['gap_k_speed'],
+                      brake_decel=v['gap_brake_decel'], max_decel=v['gap_max_decel'],
+                      lead_decel=v['gap_lead_decel']),
         control_period_s=1.0 / v['control_rate_hz'],
         delay_compensation_s=v['delay_compensation_s'],
         a_min=v['a_min'], a_max=v['a_max'],
@@ -290,7 +312,8 @@ def make_tracker_core(values: dict[str, Any], codec=None):
                         enable_retry_s=values['enable_retry_s'],
                         heartbeat=values['system_heartbeat']),
         signal_group_id=values['signal_group_id'] or None,
-        spat_fault_hold=values['spat_fault_hold'])
+        spat_fault_hold=values['spat_fault_hold'],
+        leads=lead_input_from(values))
 
 
 def profile_values(values: dict[str, Any]) -> dict[str, Any]:

@@ -13,6 +13,7 @@ import can
 from dbw_can_bridge.codec import Decoded
 from dbw_can_bridge.profile_api import CommandIntent, DbwProfile
 from dbw_can_bridge.profiles import load_profile
+from eco_common.lead import AssumedLead, LeadInput, LeadPrediction
 from eco_common.spat_trust import DEFAULT_CLEAR_AFTER_S, RedMemory, SpatTrust, Verdict
 from eco_common.trajectory import EgoState, Trajectory
 
@@ -67,7 +68,8 @@ class CanStateEstimate:
 class TrackerCore:
     def __init__(self, controller: LongitudinalController, frames: CommandFrames,
                  handshake: EnableHandshake, signal_group_id: int | None = None,
-                 spat_fault_hold: float = DEFAULT_CLEAR_AFTER_S):
+                 spat_fault_hold: float = DEFAULT_CLEAR_AFTER_S,
+                 leads: LeadInput | None = None):
         self.controller = controller
         self.frames = frames
         self.handshake = handshake
@@ -79,6 +81,9 @@ class TrackerCore:
         # accepted document announced (no later document turns it green before min_end).
         self.spat_trust = SpatTrust(spat_fault_hold)
         self.reds = RedMemory()
+        # the vehicle ahead as the gap layer assumes it (a lost one brakes at its limit)
+        self.leads = leads or LeadInput()
+        self.lead = AssumedLead(None, 'none')
         self.feedback = EcuFeedback()
         self._was_active = False
         self.interpreter = frames.profile.interpreter()  # the ECU status from its reports
@@ -102,6 +107,11 @@ class TrackerCore:
 
     def on_spat_publishers(self, count: int, now: float) -> None:
         self.spat_trust.on_publishers(count, now)
+
+    def on_lead(self, lead: LeadPrediction | None, now: float) -> str:
+        """A decoded lead message (None: free road) at receive time `now`: '' accepted,
+        else why it was rejected (then the last accepted lead ages as if nothing came)."""
+        return self.leads.on_lead(lead, now, None if self.state is None else self.state.s)
 
     def on_report(self, frame: Decoded, now: float) -> None:
         """A decoded frame from the bus: the profile's reports, or a command of another
@@ -142,7 +152,9 @@ class TrackerCore:
             if not self._was_active:
                 self.controller.reset()  # pedals ramp from zero: the ECU enabled at zero
                 self._was_active = True
-            out = self.controller.step(now, self.state, self.plan, self.red_phase(now))
+            self.lead = self.leads.assumed(now)
+            out = self.controller.step(now, self.state, self.plan, self.red_phase(now),
+                                       self.lead.lead)
             detail = ''
         else:
             out = self._idle_output(now, _PHASE_MODE[hs.phase])

@@ -62,3 +62,60 @@ def test_it_streams_neutral_frames_until_enabled_and_disables_on_close(node):
         assert tail[-3].signals['ENABLE'] == 0 and tail[-2].signals['DECEL_CMD'] == 0
     finally:
         listener.shutdown()
+
+
+def test_a_forged_lead_over_dds_is_rejected_and_the_last_one_ages_into_braking(node):
+    """/perception/lead from a second node over real DDS: a good report is taken, a NaN one
+    and one behind the ego are rejected (counted, one throttled warning each), and the
+    lead they did not replace is then lost and assumed braking, never free road."""
+    import math
+
+    from eco_common.lead import LOST, lead_to_msg, predict
+    from eco_common.time_util import to_time_msg
+    from nav_msgs.msg import Odometry
+    from trajectory_msgs.msg import JointTrajectory
+
+    from eco_common import topics
+
+    other = rclpy.create_node('lead_forger')
+    try:
+        lead_pub = other.create_publisher(JointTrajectory, topics.LEAD, topics.qos_for(topics.LEAD))
+        odom_pub = other.create_publisher(Odometry, topics.ODOM, topics.qos_for(topics.ODOM))
+
+        def spin(seconds):
+            deadline = time.monotonic() + seconds
+            while time.monotonic() < deadline:
+                rclpy.spin_once(node, timeout_sec=0.01)
+
+        deadline = time.monotonic() + 5.0
+        while lead_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            spin(0.05)
+        now = node.get_clock().now().nanoseconds * 1e-9
+        odom = Odometry()
+        odom.header.stamp = to_time_msg(now)
+        odom.pose.pose.position.x = 50.0
+        odom.twist.twist.linear.x = 8.0
+        odom_pub.publish(odom)
+        spin(0.2)
+        good = predict(70.0, 8.0, 0.0, 4.6, now)
+        lead_pub.publish(lead_to_msg(good))
+        spin(0.2)
+        assert node.core.leads.accepted == 1 and node.lead_rejected == 0
+        forged = lead_to_msg(good)
+        forged.points[0].positions = [math.nan, math.nan]
+        lead_pub.publish(forged)
+        lead_pub.publish(lead_to_msg(predict(30.0, 8.0, 0.0, 4.6, now)))   # behind the ego
+        bad_frame = lead_to_msg(good)
+        bad_frame.header.frame_id = 'map'
+        lead_pub.publish(bad_frame)
+        spin(0.3)
+        assert node.lead_rejected == 3, node.core.leads.last_rejection
+        # the NaN and the frame are refused as messages; the core judged the one behind
+        assert node.core.leads.rejected == 1
+        assert node.core.leads.last_rejection.startswith('lead rear 30.00 m is behind')
+        later = node.get_clock().now().nanoseconds * 1e-9 + 1.0
+        assumed = node.core.leads.assumed(later)
+        assert assumed.status == LOST and assumed.lead.stamp == pytest.approx(now)
+        assert assumed.lead.a[0] < 0
+    finally:
+        other.destroy_node()

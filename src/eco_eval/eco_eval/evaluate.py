@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 from eco_bag.bag_reader import RunData, spat_revisions
 from eco_common.fuel import FuelModel, UtilityWeights
+from eco_common.gap_judge import GapJudge, GapVerdict
+from eco_common.lead import LeadSample, LeadTrack
 from eco_common.trajectory import EgoState, Trajectory
 
 from eco_eval import metrics as M
@@ -78,6 +80,9 @@ class RunReport:
     # the signal as it ran (state, start), where the source is actuated (SUMO)
     signal_truth: list = field(default_factory=list)
     detector_actuations: list = field(default_factory=list)  # SUMO: the major road's
+    # the vehicle ahead: the collision and gap verdict (serialised) and the lead (plots)
+    gaps: GapVerdict | None = None
+    lead_track: LeadTrack | None = None
 
 
 def _card_value(card: dict | None, *path, default=None):
@@ -190,12 +195,41 @@ def regenerate_benchmark(run: RunData, cfg: M.EvalConfig, t0: float, v0: float) 
             kwargs[key] = float(planner_params[key])
     limits = PlannerLimits(**kwargs)
     start = EgoState(s=cfg.s_start, v=max(v0, 0.0), a=0.0, stamp=t0)
+    # the vehicle ahead as it was reported: the benchmark driver follows the same one
+    track = lead_track(run)
+    lead_at = track.at if track is not None else None
     if run.signal_truth:
         # an actuated signal: the benchmark driver meets the light as it really ran
         from eco_common.signal_truth import as_document
         return simulate_benchmark([(t0, as_document(run.signal_truth, stop_line, t0))],
-                                  start, end_s, limits)
-    return simulate_benchmark(run.spat, start, end_s, limits)
+                                  start, end_s, limits, lead_at=lead_at)
+    return simulate_benchmark(run.spat, start, end_s, limits, lead_at=lead_at)
+
+
+def lead_track(run: RunData) -> LeadTrack | None:
+    """The lead as reported (point 0 of each report), or None for a run without one."""
+    samples = [LeadSample(lead.stamp, float(lead.s[0]), float(lead.v[0]), float(lead.a[0]),
+                          lead.length) for _t, lead in run.lead if lead is not None]
+    return LeadTrack(samples) if samples else None
+
+
+def judge_gaps(run: RunData) -> GapVerdict | None:
+    """The collision and gap verdict of a run with a lead (eco_common.gap_judge), from the
+    recorded odometry and lead reports in receive order, as the monitor judged them."""
+    if not run.lead or run.executed is None:
+        return None
+    judge = GapJudge()
+    ex = run.executed
+    events = sorted([(float(t), 0, i) for i, t in enumerate(ex.t)]
+                    + [(t, 1, i) for i, (t, _lead) in enumerate(run.lead)])
+    last: tuple[float, float] | None = None
+    for t, kind, i in events:
+        if kind == 0:
+            last = (float(ex.s[i]), float(ex.v[i]))
+            judge.on_state(t, *last)
+        else:
+            judge.on_lead(run.lead[i][1], t, *(last or (None, 0.0)))
+    return judge.finish(float(ex.t[-1]))
 
 
 def evaluate_run(run: RunData, options: EvalOptions | None = None) -> RunReport:
@@ -256,7 +290,8 @@ def evaluate_run(run: RunData, options: EvalOptions | None = None) -> RunReport:
                      consistency=consistency,
                      executed_traj=executed, benchmark_traj=bench_traj, plans=run.plans,
                      spat=run.spat, signal_truth=list(run.signal_truth),
-                     detector_actuations=list(run.detector_actuations))
+                     detector_actuations=list(run.detector_actuations),
+                     gaps=judge_gaps(run), lead_track=lead_track(run))
 
 
 

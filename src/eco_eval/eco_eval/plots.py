@@ -114,6 +114,22 @@ def plot_time_space(r: RunReport, path: Path):
     ax.plot(plan_t - t0, plan_s, color='tab:orange', lw=0.5, alpha=0.35,
             label='plan horizons (plans made from t0 on)')
     ax.plot(ex.t - t0, ex.s, color='tab:blue', lw=1.8, label='executed J')
+    if r.lead_track is not None and len(r.lead_track):
+        # the vehicle ahead as reported: its rear, broken where it was not reported or
+        # another vehicle took its place (a cut-in)
+        lt = np.array([x.t for x in r.lead_track.samples]) - t0
+        ls = np.array([x.s for x in r.lead_track.samples])
+        breaks = np.flatnonzero((np.diff(lt) > r.lead_track.hold_s)
+                                | (np.abs(np.diff(ls)) > 2.0)) + 1
+        for k, (seg_t, seg_s) in enumerate(zip(np.split(lt, breaks), np.split(ls, breaks),
+                                               strict=True)):
+            ax.plot(seg_t, seg_s, color='tab:red', lw=1.2, ls='--',
+                    label="the vehicle ahead (its rear)" if k == 0 else None)
+        g = r.gaps
+        if g is not None and g.min_gap_t is not None:
+            ax.annotate(f'min gap {g.min_gap_m:.1f} m', (g.min_gap_t - t0,
+                        float(np.interp(g.min_gap_t, ex.t, ex.s))), fontsize=7,
+                        xytext=(5, -12), textcoords='offset points')
     stop_line = r.spat[-1][1].stop_line if r.spat else None
     title = 'time-space diagram (signal at the stop line, from the SPaT in force)'
     if stop_line is not None:

@@ -52,6 +52,8 @@ def report_dict(r: RunReport) -> dict:
         'n_plans': r.n_plans,
         'plan_consistency': _consistency_dict(r),
         'planner_status': r.planner_status,
+        # the vehicle ahead: collisions, the minimum gap and time gap (eco_common.gap_judge)
+        'lead': None if r.gaps is None else r.gaps.as_dict(),
         'notes': r.notes,
     }
 
@@ -141,6 +143,13 @@ def markdown_report(r: RunReport) -> str:
                   f'in the next {c.horizon_s:g} s predict the executed position '
                   f'{c.horizon_s:g} s ahead with p95 error {c.p95_m:.3f} m (max {c.max_m:.3f} m, '
                   f'plan made at t0 + {c.worst_stamp - r.executed.t_start:.1f} s).', '']
+    g = r.gaps
+    if g is not None:
+        lines += [f'Vehicle ahead: {g.collisions} collision step(s); minimum gap '
+                  f'{format_value(_num(g.min_gap_m))} m, minimum time gap '
+                  f'{format_value(_num(g.min_time_gap_s))} s (floor {g.as_dict()["floor_time_gap_s"]} '
+                  f's); {g.cut_ins} cut-in(s), longest restore {g.longest_restore_s:.2f} s; '
+                  f'{g.floor_violations} step(s) below the floor outside a cut-in.', '']
     for i in r.indicators:
         if i.value is None:
             lines.append(f'{i.name} undefined: {i.reason}')

@@ -52,6 +52,14 @@ eco_planner_node:
     # plan to cross no earlier than this after green begins (s): keeps a tracking lead from
     #   crossing on red; [0.0, 5.0]
     green_start_margin: 0.3
+    # a lead not reported again within this is lost and assumed braking at lead_lost_decel from its
+    #   last state (s); [0.05, 5.0]; read-only
+    lead_timeout_s: 0.5
+    # the braking a lost lead is assumed to do (m/s²); [0.5, 12.0]; read-only
+    lead_lost_decel: 8.0
+    # uninterrupted free-road reports needed before a lost lead is let go (s); [0.0, 30.0];
+    #   read-only
+    lead_clear_after_s: 1.0
     # expected (cruise) speed (m/s); [0.5, 60.0]; read-only
     v_exp: 10.0
     # speed limit (m/s); <= 0 means v_exp + 1; [-1.0, 70.0]; read-only

@@ -12,25 +12,40 @@ the built-once IPOPT variant of the same problem and the seed-style baseline
 it is timed on every k-th state because one call takes ~0.1 to 1 s). It then compares the
 fuel of the optimization plans with a tightly converged IPOPT solve (tol 1e-8) of the same
 inputs, and prints a markdown table.
+
+In the same process it drives the same experiment behind a vehicle ahead (`BenchLead`,
+API 3 plugins get it): a lead 30 m ahead at the approach speed that stops at the red line
+and leaves after the green, and a cut-in 5 m ahead (closer than the following rule), and
+prints the optimization QP's replan time with the lead beside the one without (the
+acceptance: p99 within 1.5x), the closest gap and the worst excess over the rule.
 """
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
 import os
 import pathlib
 import platform
 import sys
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
 from eco_common.bench_figures import Headline, Stat
+from eco_common.lead import (
+    DEFAULT_LENGTH_M,
+    FOLLOW_MIN_GAP_M,
+    FOLLOW_TIME_GAP_S,
+    LeadPrediction,
+    predict,
+)
 from eco_common.trajectory import EgoState
 
 from eco_planner_pkg import arrival as arr
 from eco_planner_pkg.ocp import IpoptBackend
-from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
+from eco_planner_pkg.plugin_api import PlannerLimits, SignalView, takes_lead
 from eco_planner_pkg.plugins.optimization import targets_for
 from eco_planner_pkg.registry import load_planner
 from eco_planner_pkg.scenarios import reference_spat
@@ -58,6 +73,9 @@ class Timing:
     cpu_ms: list[float] = field(default_factory=list)
     fallbacks: int = 0
     note: str = ''
+    min_gap: float = float('nan')      # m, behind a lead: the closest gap (true lead)
+    rule_excess: float = float('nan')  # m, the largest s + h v - (lead - d0) (> 0: closer)
+    causes: Counter = field(default_factory=Counter)   # fallback statuses, counted
 
     def add(self, wall_s: float, cpu_s: float):
         self.ms.append(wall_s * 1e3)
@@ -89,24 +107,125 @@ def load_seed(path: pathlib.Path):
     return mod
 
 
+@dataclass(frozen=True)
+class BenchLead:
+    """The benchmark's vehicle ahead, scripted, and reported as a perception stack would:
+    its state with eco_common.lead.predict's constant-acceleration prediction.
+
+    'queue': its rear `gap_m` ahead of the ego's start at `speed` (the approach speed); it
+    brakes at `decel` to stand with its front `stop_short_m` before the stop line, and
+    leaves arrival.QUEUE_START_DELAY_S after the green at arrival.QUEUE_DISCHARGE_ACCEL
+    to v_exp (the discharge the planners assume, so their estimate is the script's).
+    'cut_in': appears at `appear_s`, `gap_m` ahead of the ego's front at the ego's speed
+    less `slower`, and keeps that speed (it reaches the line on the green).
+    """
+    kind: str = 'queue'
+    gap_m: float = 30.0
+    speed: float = 5.0
+    decel: float = 1.0
+    stop_short_m: float = 0.5
+    appear_s: float = 8.0
+    slower: float = 1.0
+    length: float = DEFAULT_LENGTH_M
+
+    def label(self) -> str:
+        if self.kind == 'queue':
+            return (f'lead {self.gap_m:g} m ahead at {self.speed:g} m/s, stops at the red '
+                    'line')
+        return f'cut-in {self.gap_m:g} m ahead at {self.appear_s:g} s, {self.slower:g} m/s slower'
+
+
+class LeadScript:
+    """One run of a BenchLead: `at(now, ego)` is the report (None: no lead yet), `true`
+    the script's own state (the judge's)."""
+
+    def __init__(self, lead: BenchLead, view: SignalView, limits: PlannerLimits):
+        self.lead, self.limits = lead, limits
+        self._cut: tuple[float, float, float] | None = None   # t, s, v when it appears
+        if lead.kind == 'queue':
+            self.s_stop = limits.stop_line - lead.length - lead.stop_short_m
+            brake = lead.speed ** 2 / (2 * lead.decel)
+            self.t_brake = (self.s_stop - brake - lead.gap_m) / lead.speed
+            window = view.first_window(self.t_brake)
+            self.t_go = (window.start if window is not None else math.inf) \
+                + arr.QUEUE_START_DELAY_S
+
+    def true(self, now: float) -> tuple[float, float, float] | None:
+        """(s, v, a) of the lead's rear at `now`, None while there is none."""
+        c = self.lead
+        if c.kind == 'cut_in':
+            if self._cut is None or now < self._cut[0]:
+                return None
+            t0, s0, v = self._cut
+            return s0 + v * (now - t0), v, 0.0
+        if now < self.t_brake:
+            return c.gap_m + c.speed * now, c.speed, 0.0
+        tau = now - self.t_brake
+        t_stop = c.speed / c.decel
+        if tau < t_stop:
+            return (c.gap_m + c.speed * self.t_brake + c.speed * tau - c.decel * tau * tau / 2,
+                    c.speed - c.decel * tau, -c.decel)
+        if now < self.t_go:
+            return self.s_stop, 0.0, 0.0
+        go = now - self.t_go
+        accel = arr.QUEUE_DISCHARGE_ACCEL
+        ramp = min(go, self.limits.v_exp / accel)
+        return (self.s_stop + accel * ramp * ramp / 2 + self.limits.v_exp * (go - ramp),
+                accel * ramp, accel if go < ramp + 1e-12 else 0.0)
+
+    def at(self, now: float, ego: EgoState) -> LeadPrediction | None:
+        c = self.lead
+        if c.kind == 'cut_in' and self._cut is None and now >= c.appear_s:
+            self._cut = (now, ego.s + c.gap_m, max(ego.v - c.slower, 0.0))
+        state = self.true(now)
+        if state is None:
+            return None
+        return predict(*state, c.length, now, source='bench')
+
+
+# the runs behind a vehicle ahead (after the free-road ones, in the same process)
+LEAD_VARIANTS = (
+    ('optimization', {'qp_solver': 'hpipm'}, BenchLead()),
+    ('optimization', {'qp_solver': 'hpipm'}, BenchLead('cut_in', gap_m=5.0)),
+    ('analytical', {}, BenchLead()),
+)
+
+
 def closed_loop(plugin_name: str, params: dict, view: SignalView, limits: PlannerLimits,
-                max_cycles: int = 2000):
+                max_cycles: int = 2000, lead: BenchLead | None = None):
     """Replan every dt from the reference entry state with perfect tracking.
 
-    Returns the timing and the list of (now, ego) replanning states.
+    Returns the timing and the list of (now, ego) replanning states. With `lead`, an API 3
+    plugin is told of it (as the planner cycle does) and the timing records the closest gap
+    and the largest excess over the following rule, judged against the true lead.
     """
     planner = load_planner(plugin_name, params)
     ego = EgoState(0.0, 5.0, 0.0, 0.0)
     timing = Timing(plugin_name if not params.get('qp_solver') else
                     f'{plugin_name} ({params["qp_solver"]})')
+    script = LeadScript(lead, view, limits) if lead is not None else None
+    tell = script is not None and takes_lead(planner)
     states = []
     for c in range(max_cycles):
         now = round(c * limits.dt, 9)
         states.append((now, ego))
+        extra = {}
+        if script is not None:
+            report = script.at(now, ego)
+            truth = script.true(now)
+            if truth is not None:
+                gap = truth[0] - ego.s
+                timing.min_gap = np.nanmin([timing.min_gap, gap])
+                excess = ego.s + FOLLOW_TIME_GAP_S * ego.v - (truth[0] - FOLLOW_MIN_GAP_M)
+                timing.rule_excess = np.nanmax([timing.rule_excess, excess])
+            if tell:
+                extra = {'lead': report}
         t0, c0 = time.perf_counter(), time.thread_time()
-        traj = planner.plan(ego, view, now)
+        traj = planner.plan(ego, view, now, **extra)
         timing.add(time.perf_counter() - t0, time.thread_time() - c0)
-        timing.fallbacks += bool(traj.meta.get('fallback'))
+        if traj.meta.get('fallback'):
+            timing.fallbacks += 1
+            timing.causes[str(traj.meta.get('status', ''))] += 1
         ego = traj.sample(now + limits.dt)
         if ego.s >= limits.exit_s:
             break
@@ -178,6 +297,13 @@ def run_planner_bench(args) -> list[Headline]:
     except FileNotFoundError:
         print(f'seed-style baseline not found at {seed_path}', file=sys.stderr)
     worst, n_fuel = fuel_check(opt_planner, opt_states, view, limits, args.fuel_every)
+    lead_rows: list[tuple[BenchLead, Timing]] = []
+    if not args.no_lead:
+        for name, params, lead in LEAD_VARIANTS:
+            timing, _states, _planner = closed_loop(name, params, view, limits, lead=lead)
+            timing.label = ('optimization, QP (HPIPM)' if name == 'optimization' else name)
+            lead_rows.append((lead, timing))
+            print(f'  {timing.label}, {lead.label()}: {len(timing.ms)} replans', file=sys.stderr)
     opt = rows[2]
     print(f'\nPlanner replan time, reference experiment, horizon N = {opt_planner.problem.N} '
           f'steps of {limits.dt} s, perfect tracking, {len(opt.ms)} replans per plugin')
@@ -194,6 +320,26 @@ def run_planner_bench(args) -> list[Headline]:
               f'{r.cpu_median / opt.cpu_median:.1f}x |')
     print(f'\nQP fuel vs IPOPT tol 1e-8 on the same inputs ({n_fuel} states): '
           f'max relative difference {worst * 100:.4f} %')
+    lead_opt = None
+    if lead_rows:
+        print('\nBehind a vehicle ahead, same experiment and process (API 3 plugins are told '
+              'of the lead; gap and rule judged against the true lead, rule s + h v <= '
+              f'lead - d0 with d0 {FOLLOW_MIN_GAP_M:g} m, h {FOLLOW_TIME_GAP_S:g} s):\n')
+        print('| planner | lead | calls | wall median ms | wall p99 ms | CPU median ms | '
+              'CPU p99 ms | fallbacks | closest gap m | max over the rule m | '
+              'wall p99 / no-lead p99 |')
+        print('|---|---|---|---|---|---|---|---|---|---|---|')
+        for lead, r in lead_rows:
+            base = opt if r.label.startswith('optimization') else rows[1]
+            print(f'| {r.label} | {lead.label()} | {len(r.ms)} | {r.median:.2f} | '
+                  f'{r.p99:.2f} | {r.cpu_median:.2f} | {r.cpu_p99:.2f} | {r.fallbacks} | '
+                  f'{r.min_gap:.2f} | {r.rule_excess:+.2f} | {r.p99 / base.p99:.2f}x |')
+        for lead, r in lead_rows:
+            if r.causes:
+                print(f'fallbacks, {r.label}, {lead.label()}: '
+                      + ', '.join(f'{n}x {cause}' for cause, n in r.causes.most_common()))
+        lead_opt = next(r for lead, r in lead_rows
+                        if r.label.startswith('optimization') and lead.kind == 'queue')
     seed_row = rows[-1] if rows[-1].label.startswith('seed') else None
     ratio = seed_row.median / opt.median if seed_row else float('nan')
     cpu_ratio = seed_row.cpu_median / opt.cpu_median if seed_row else float('nan')
@@ -202,6 +348,14 @@ def run_planner_bench(args) -> list[Headline]:
           f'({opt.cpu_p99:.2f} ms); >= 50x faster than seed-style (median): wall '
           f'{ratio:.0f}x, CPU {cpu_ratio:.0f}x; fuel within 0.5 %: '
           f'{"yes" if worst <= 0.005 else "NO"} ({worst * 100:.4f} %)')
+    lead_ratio = lead_opt.p99 / opt.p99 if lead_opt is not None else float('nan')
+    if lead_opt is not None:
+        print(f'acceptance: QP p99 with the lead within 1.5x of the one without: wall '
+              f'{"yes" if lead_ratio <= 1.5 else "NO"} ({lead_opt.p99:.2f} / {opt.p99:.2f} ms '
+              f'= {lead_ratio:.2f}x), CPU '
+              f'{"yes" if lead_opt.cpu_p99 <= 1.5 * opt.cpu_p99 else "NO"} '
+              f'({lead_opt.cpu_p99:.2f} / {opt.cpu_p99:.2f} ms); '
+              f'{lead_opt.fallbacks} fallbacks')
     seed_stat = (Stat.median_p99(seed_row.ms, 'ms', label='seed-style, rebuilt per call',
                                  n_of='calls') if seed_row else None)
     return [
@@ -216,7 +370,11 @@ def run_planner_bench(args) -> list[Headline]:
                  note=f'{cpu_ratio:.0f}× faster, medians' if seed_row else ''),
         Headline('planner', 'QP fuel vs IPOPT tol 1e-8, max rel. difference',
                  Stat.value(worst * 100, '%', n=n_fuel, n_of='states', digits=4)),
-    ]
+    ] + ([Headline('planner', 'optimization (QP) replan behind a lead, wall',
+                   Stat.median_p99(lead_opt.ms, 'ms', n_of='replans'),
+                   Stat.median_p99(opt.ms, 'ms', label='no lead, same run', n_of='replans'),
+                   note=f'p99 {lead_ratio:.2f}× the one without')]
+         if lead_opt is not None else [])
 
 
 def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -230,6 +388,8 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument('--no-ipopt', action='store_true',
                    help='leave out the built-once IPOPT row (its closed loop is most of the '
                         'run time; the quick size)')
+    p.add_argument('--no-lead', action='store_true',
+                   help='leave out the runs behind a vehicle ahead')
     return p
 
 

@@ -9,6 +9,7 @@
 | configures | `configure()` with the default parameters and the default limits returns |
 | plans | every call over `SITUATIONS` random situations returns a `Trajectory` from `now` on the dt grid, finite, with the meta keys |
 | contract | no plan the plugin does not flag as its own fallback breaks the plan contract (`contract.PlanContract`, crossing rule included) |
+| lead | a plugin told of the vehicle ahead (API 3, `plan(..., lead=)`): no plan it does not flag reaches the lead's predicted rear, over `LEAD_SITUATIONS` seeded leads it can stay behind within its limits; informational for a plugin that plans without the lead (the tracker's gap layer keeps it off) |
 | repeatable | the same call after `reset()` gives the same plan (lockstep rows are repeatable) |
 | time | informational: median and largest call time against the node's `plan_deadline_ms` |
 
@@ -24,6 +25,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from eco_common.lead import FOLLOW_MIN_GAP_M, LeadPrediction, predict
 from eco_common.spat_codec import STATES, SignalEvent, SignalGroup, SpatDocument
 from eco_common.trajectory import EgoState, Trajectory
 
@@ -35,7 +37,10 @@ from eco_planner_pkg.plugin_api import (
     PlannerLimits,
     PlannerPlugin,
     SignalView,
+    api_label,
+    takes_lead,
 )
+from eco_planner_pkg.profiles import stop_distance
 from eco_planner_pkg.registry import REGISTRY, UnknownPlannerError, available_planners
 
 SITUATIONS = 300
@@ -115,7 +120,7 @@ def check_plugin(name: str, count: int = SITUATIONS, seed: int = SEED) -> list[C
     cls = REGISTRY.load_class(eps[name], reasons)
     if cls is None:
         return [CheckResult('loads', False, reasons.last or f'{eps[name].value}: unusable')]
-    results.append(CheckResult('loads', True, f'{eps[name].value}, API {cls.api_version}, '
+    results.append(CheckResult('loads', True, f'{eps[name].value}, {api_label(cls)}, '
                                f'{len(cls.parameters)} parameter(s)'))
     if hasattr(cls, 'offer'):  # plugins.external: the plans come from another process
         return [*results, CheckResult('plans', None, 'its plans come from a process of its '
@@ -162,6 +167,8 @@ def check_plugin(name: str, count: int = SITUATIONS, seed: int = SEED) -> list[C
         'contract', broken == 0, (f'{broken} unflagged plan(s) break it, first {first}'
                                   if broken else f'{len(cases) - flagged} plans keep it') + tail))
 
+    results.append(_lead_check(plugin, limits, seed))
+
     unequal = []
     for case in cases[:20]:
         plugin.reset()
@@ -179,6 +186,66 @@ def check_plugin(name: str, count: int = SITUATIONS, seed: int = SEED) -> list[C
                       f'{times_ms[-1]:.2f} ms per call here; the node allows '
                       f'plan_deadline_ms = {PLAN_DEADLINE_MS:g}'))
     return results
+
+
+LEAD_SITUATIONS = 100
+
+
+def lead_situations(limits: PlannerLimits, count: int = LEAD_SITUATIONS,
+                    seed: int = SEED) -> list[tuple[Situation, LeadPrediction]]:
+    """Seeded situations on a green approach with a vehicle ahead that the ego can stay
+    behind within its limits: a jerk-limited stop at |a_min| from the ego's state ends at
+    least FOLLOW_MIN_GAP_M behind where the lead, braking as predicted, stops."""
+    rng = np.random.default_rng(seed + 1)
+    jerk = min(limits.j_max, -limits.j_min)
+    out: list[tuple[Situation, LeadPrediction]] = []
+    while len(out) < count:
+        now = float(rng.uniform(0.0, 100.0))
+        doc = SpatDocument(1, 0, now, limits.stop_line, (SignalGroup(1, (
+            SignalEvent('green', now - 10.0, now + 200.0, now + 200.0, now + 200.0),)),))
+        ego = EgoState(float(rng.uniform(0.0, 120.0)), float(rng.uniform(0.0, limits.v_max)),
+                       float(rng.uniform(limits.a_min, limits.a_max)), now)
+        v_lead = float(rng.uniform(0.0, limits.v_max))
+        a_lead = float(rng.uniform(-1.5, 0.5)) if v_lead > 0 else 0.0
+        gap = float(rng.uniform(2.0, 80.0))
+        lead = predict(ego.s + gap, v_lead, a_lead, 4.6, now, horizon_s=20.0)
+        lead_stop = float(lead.s[-1]) - (ego.s + gap) if a_lead < 0 else float('inf')
+        ego_stop = stop_distance(ego.v, ego.a, -limits.a_min, jerk)
+        if ego_stop + FOLLOW_MIN_GAP_M < gap + lead_stop:
+            out.append((Situation(len(out), now, ego, SignalView(doc)), lead))
+    return out
+
+
+def _lead_check(plugin: PlannerPlugin, limits: PlannerLimits, seed: int) -> CheckResult:
+    if not takes_lead(plugin):
+        return CheckResult('lead', None, 'plans without the vehicle ahead (no lead= in '
+                           "plan()): the tracker's gap layer keeps it off the car ahead")
+    contract = PlanContract(limits)
+    reached = flagged = 0
+    first = ''
+    cases = lead_situations(limits, seed=seed)
+    for case, lead in cases:
+        try:
+            plan = plugin.plan(case.ego, case.view, case.now, lead=lead)
+        except Exception as err:  # noqa: BLE001
+            return CheckResult('lead', False, f'lead situation {case.index} ({_say(case)}, '
+                               f'lead {float(lead.s[0]) - case.ego.s:.1f} m ahead): '
+                               f'{type(err).__name__}: {err}')
+        if plan.meta.get(META_FALLBACK):
+            flagged += 1
+            continue
+        rule = contract.problem(plan, case.now, case.view, lead)
+        if rule:
+            reached += 1
+            first = first or (f'lead situation {case.index} ({_say(case)}, lead '
+                              f'{float(lead.s[0]) - case.ego.s:.1f} m ahead at '
+                              f'{float(lead.v[0]):.1f} m/s): {rule}')
+    tail = f'; {flagged} flagged as the plugin\'s own fallback'
+    return CheckResult('lead', reached == 0,
+                       (f'{reached} unflagged plan(s) break the rules with a lead, first '
+                        f'{first}' if reached else
+                        f'{len(cases) - flagged} plans behind {len(cases)} leads keep the '
+                        'rules') + tail)
 
 
 class _Reasons:

@@ -15,6 +15,16 @@ the broken rule is the fallback's cause on /planning/status and in the report.
 | 0 ≤ v ≤ v_max, a_min ≤ a ≤ a_max (with a small tolerance) | the card's limits, which the envelope and the evaluation assume |
 | position never decreases | a vehicle on an approach does not reverse |
 | crosses the stop line only where the signal view's rule is not stop | red, yellow, no or stale SPaT: stop before the line |
+| never reaches the lead's predicted rear in the first `lead_horizon_s` (3 s; API 3 plugins, which are told of the lead) | a plan into the car ahead; an older plugin cannot know it, and the tracker's gap layer holds it off |
+
+The lead rule looks 3 s ahead (`LEAD_HORIZON_S`), not over the whole prediction: that is
+what the tracker follows before the next plans, and where a constant-acceleration
+prediction holds. Beyond it a planner may know better than the prediction: a car standing
+at a red is predicted to stand for its whole 10 s, and a planner that plans behind the
+queue's discharge after the green (arrival.expected_lead) would otherwise have its every
+plan replaced while the queue waits (measured: 26-43 contract fallbacks per sumo-queue run
+of the optimization planner with a 10 s rule). The tracker's gap layer judges the lead
+at control rate whatever the plan says.
 
 The last rule leaves the dilemma to the bench: a plan that cannot stop for a yellow is
 replaced by the fallback, which brakes or, unable to stop, crosses with the flag.
@@ -27,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from eco_common.crossing import crossing_time as motion_crossing_time
 from eco_common.crossing import reached
+from eco_common.lead import LeadPrediction
 from eco_common.trajectory import Trajectory
 
 from eco_planner_pkg.plugin_api import STOP, UNKNOWN_STATE, PlannerLimits, SignalView
@@ -38,16 +49,21 @@ POSITION_TOLERANCE = 1e-3  # m a sample may fall behind the previous one
 STEP_TOLERANCE = 0.01      # share of dt
 LINE_TOLERANCE = 0.01      # m: a stop planned at the line is no crossing
 CROSSES_ON_STOP = 'crosses_on_stop'
+INTO_LEAD = 'into_lead'
+LEAD_TOLERANCE = 0.05      # m: a solver's tolerance on the following constraint
+LEAD_HORIZON_S = 3.0       # s of a plan the lead rule judges (see above)
 
 
 @dataclass(frozen=True)
 class PlanContract:
     limits: PlannerLimits
     min_horizon_s: float = 2.0
+    lead_horizon_s: float = LEAD_HORIZON_S
 
-    def problem(self, plan, now: float, view: SignalView | None = None) -> str:
+    def problem(self, plan, now: float, view: SignalView | None = None,
+                lead: LeadPrediction | None = None) -> str:
         """'' for a plan that keeps every rule, else the first broken one, short. Without
-        a signal view the crossing rule is not checked."""
+        a signal view the crossing rule is not checked, without a lead the lead rule."""
         shape = self.shape_problem(plan, now)
         if shape:
             return shape
@@ -70,6 +86,9 @@ class PlanContract:
         if crossing is not None:
             return (f'{CROSSES_ON_STOP}({view.phase_at(crossing)} at the line '
                     f'{crossing - now:.1f}s after the call)')
+        hit = None if lead is None else lead_overlap(plan, lead, self.lead_horizon_s)
+        if hit is not None:
+            return f'{INTO_LEAD}({hit - now:.1f}s after the call)'
         return ''
 
     def shape_problem(self, plan, now: float) -> str:
@@ -96,6 +115,19 @@ class PlanContract:
         if off.any():
             return f'step({float(steps[int(np.argmax(off))]):.3f}s, declared {lim.dt:g}s)'
         return ''
+
+
+def lead_overlap(plan: Trajectory, lead: LeadPrediction,
+                 horizon_s: float = LEAD_HORIZON_S) -> float | None:
+    """The first planned time, within the lead's prediction and `horizon_s` of the plan's
+    start, at which the plan's front reaches the lead's rear (an overlap), or None."""
+    inside = plan.t <= min(lead.end_time, float(plan.t[0]) + horizon_s)
+    if not inside.any():
+        return None
+    t = plan.t[inside]
+    gap = lead.positions(t) - plan.s[inside]
+    hit = np.flatnonzero(gap < -LEAD_TOLERANCE)
+    return float(t[hit[0]]) if len(hit) else None
 
 
 def forbidden_crossing(plan: Trajectory, view: SignalView, line: float) -> float | None:

@@ -18,6 +18,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from eco_common.lead import AssumedLead, LeadInput, LeadPrediction
 from eco_common.params import ParameterError, resolve_values
 from eco_common.spat_codec import SpatDocument
 from eco_common.spat_trust import SpatTrust, Verdict
@@ -35,6 +36,7 @@ from eco_planner_pkg.plugin_api import (
     PlannerLimits,
     PlannerPlugin,
     SignalView,
+    takes_lead,
 )
 from eco_planner_pkg.registry import planner_class
 from eco_planner_pkg.replan_start import ContinuityConfig, replan_start
@@ -63,6 +65,9 @@ class CycleSettings:
     spat_max_bytes: int = _DEFAULT['spat_max_bytes']  # the node decodes /spat with this limit
     plan_deadline_ms: float = _DEFAULT['plan_deadline_ms']
     min_horizon_s: float = _DEFAULT['contract.min_horizon_s']
+    lead_timeout_s: float = _DEFAULT['lead_timeout_s']
+    lead_lost_decel: float = _DEFAULT['lead_lost_decel']
+    lead_clear_after_s: float = _DEFAULT['lead_clear_after_s']
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]) -> CycleSettings:
@@ -74,7 +79,12 @@ class CycleSettings:
                                     float(values['continuity.max_position_error']),
                                     float(values['continuity.max_speed_error'])),
                    float(values['spat_fault_hold']), int(values['spat_max_bytes']),
-                   float(values['plan_deadline_ms']), float(values['contract.min_horizon_s']))
+                   float(values['plan_deadline_ms']), float(values['contract.min_horizon_s']),
+                   float(values['lead_timeout_s']), float(values['lead_lost_decel']),
+                   float(values['lead_clear_after_s']))
+
+    def lead_input(self) -> LeadInput:
+        return LeadInput(self.lead_timeout_s, self.lead_lost_decel, self.lead_clear_after_s)
 
 
 @dataclass(frozen=True)
@@ -85,6 +95,7 @@ class PlanCall:
     view: SignalView
     spat_problem: str
     spat_age_ms: float | None
+    lead: AssumedLead = AssumedLead(None, 'none')   # the vehicle ahead as assumed now
 
 
 @dataclass(frozen=True)
@@ -129,6 +140,7 @@ class PlannerCycle:
         self.last_plan: Trajectory | None = None
         self.cycles = 0
         self.trust = SpatTrust(settings.spat_fault_hold)
+        self.leads = settings.lead_input()
 
     # ---- inputs ---------------------------------------------------------------------------
     def on_spat(self, doc: SpatDocument, now: float | None = None,
@@ -157,6 +169,10 @@ class PlannerCycle:
 
     def on_accel(self, a: float) -> None:
         self._accel = a
+
+    def on_lead(self, lead: LeadPrediction | None, now: float) -> str:
+        """A decoded lead message (None: free road): '' accepted, else the reason."""
+        return self.leads.on_lead(lead, now, None if self._odom is None else self._odom[0])
 
     # ---- the cycle ------------------------------------------------------------------------
     def signal_view(self, now: float) -> tuple[SignalView, float | None, str]:
@@ -200,14 +216,17 @@ class PlannerCycle:
                 view.revision, spat_age_ms, ERROR, f'no plan: {why}'))
         ego = EgoState(odom[0], odom[1], self._accel, odom[2])
         start = replan_start(ego, self.last_plan, now, self.settings.continuity)
-        return PlanCall(now, start.state, view, spat_problem, spat_age_ms)
+        return PlanCall(now, start.state, view, spat_problem, spat_age_ms,
+                        self.leads.assumed(now))
 
     def call_plugin(self, call: PlanCall) -> tuple[object, str, float]:
         """(what the plugin returned, its exception as text or '', wall ms). The only method
         that runs the plugin: the node calls it in its worker thread."""
         t0 = self._clock()
+        # API 3 plugins are told of the vehicle ahead; older ones are called as they were
+        extra = {'lead': call.lead.lead} if takes_lead(self.plugin) else {}
         try:
-            return self.plugin.plan(call.state, call.view, call.now), '', \
+            return self.plugin.plan(call.state, call.view, call.now, **extra), '', \
                 (self._clock() - t0) * 1e3
         except Exception as err:  # a plugin bug must not stop the cycle: report and go on
             return None, f'{type(err).__name__}: {err}', (self._clock() - t0) * 1e3
@@ -215,21 +234,25 @@ class PlannerCycle:
     def give_up(self, call: PlanCall, cause: str, solve_ms: float) -> CycleResult:
         """The call is not waited for (the node's deadline passed): the bench's plan."""
         return self._bench_fallback(call.state, call.view, call.now, solve_ms, cause,
-                                    call.spat_age_ms)
+                                    call.spat_age_ms, lead=call.lead.lead)
 
     def finish(self, call: PlanCall, traj, exception: str, solve_ms: float) -> CycleResult:
         """Judge what the plugin returned: exception, deadline, contract, then publish it."""
         now, view, spat_age_ms = call.now, call.view, call.spat_age_ms
+        lead = call.lead.lead
         if exception:
             return self._bench_fallback(call.state, view, now, solve_ms, 'planner_exception',
-                                        spat_age_ms, exception)
+                                        spat_age_ms, exception, lead)
         if solve_ms > self.settings.plan_deadline_ms:
             return self._bench_fallback(call.state, view, now, solve_ms,
-                                        deadline_cause(solve_ms), spat_age_ms)
-        broken = self.contract.problem(traj, now, view)
+                                        deadline_cause(solve_ms), spat_age_ms, lead=lead)
+        # a plugin that is told of the lead is held to it; an older one is not (it cannot
+        # know), and the tracker's gap layer keeps it off the car ahead
+        broken = self.contract.problem(traj, now, view,
+                                       lead if takes_lead(self.plugin) else None)
         if broken:
             return self._bench_fallback(call.state, view, now, solve_ms,
-                                        f'contract:{broken}', spat_age_ms)
+                                        f'contract:{broken}', spat_age_ms, lead=lead)
         self.last_plan = traj
         meta = traj.meta
         fallback = bool(meta.get(META_FALLBACK, False))
@@ -249,18 +272,19 @@ class PlannerCycle:
 
     def _bench_fallback(self, state: EgoState, view: SignalView, now: float, solve_ms: float,
                         cause: str, spat_age_ms: float | None,
-                        exception: str = '') -> CycleResult:
+                        exception: str = '', lead: LeadPrediction | None = None) -> CycleResult:
         """The plugin's result is not used: the bench's own plan, its cause reported."""
         status = f'fallback:{cause}'
+        extra = {'lead': lead} if takes_lead(self.fallback) else {}
         try:
-            plan = self.fallback.plan(state, view, now)
+            plan = self.fallback.plan(state, view, now, **extra)
         except Exception as err:  # noqa: BLE001 - then there is no plan: the tracker stops
             return CycleResult(None, PlannerReport(
                 self.plugin_name, solve_ms, status + ';no_fallback_plan', True, None, None,
                 '', view.revision, spat_age_ms, ERROR,
                 f'{status}, and the bench fallback failed: {err}'), exception=exception)
         source = f'the bench\'s {FALLBACK_PLANNER} plan'
-        broken = self.contract.problem(plan, now, view)
+        broken = self.contract.problem(plan, now, view, lead if extra else None)
         if broken:
             # the fallback is checked like any plugin; where it breaks a rule the last resort
             # is a bounded stop at the line, unless that cannot stop before the line either

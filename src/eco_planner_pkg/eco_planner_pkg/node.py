@@ -27,6 +27,7 @@ import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+from eco_common.lead import LeadError, msg_to_lead
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, declare_all
 from eco_common.plan_msg import msg_to_trajectory, trajectory_to_msg
@@ -48,6 +49,7 @@ from eco_planner_pkg.cycle import (
     deadline_cause,
 )
 from eco_planner_pkg.parameters import NODE_NAME, NODE_PARAMS
+from eco_planner_pkg.plugin_api import api_label
 from eco_planner_pkg.registry import UnknownPlannerError, planner_class
 from eco_planner_pkg.status import PlannerReport, report_to_msg
 
@@ -67,7 +69,7 @@ class EcoPlannerNode(Node):
             plugin = configure_plugin(cls, self.cfg, plugin_cfg)
         except ValueError as err:
             raise ParameterError(f'{name}: {err}') from None
-        self.get_logger().info(f'planner {name!r} (API v{cls.api_version}) configured in '
+        self.get_logger().info(f'planner {name!r} ({api_label(cls)}) configured in '
                                f'{(time.perf_counter() - t0) * 1e3:.0f} ms')
         self.plugin_name = name
         self.cycle = PlannerCycle(plugin, name, CycleSettings.from_values(self.cfg))
@@ -81,6 +83,9 @@ class EcoPlannerNode(Node):
         self.create_subscription(Odometry, topics.ODOM, self._on_odom, topics.qos_for(topics.ODOM))
         self.create_subscription(AccelStamped, topics.ACCEL, self._on_accel,
                                  topics.qos_for(topics.ACCEL))
+        self.lead_rejected = 0
+        self.create_subscription(JointTrajectory, topics.LEAD, self._on_lead,
+                                 topics.qos_for(topics.LEAD))
         self.external_rejected = 0
         if hasattr(plugin, 'offer'):
             # an out-of-process planner (plugins.external): its plans arrive on a topic, and
@@ -167,6 +172,17 @@ class EcoPlannerNode(Node):
 
     def _on_accel(self, msg: AccelStamped):
         self.cycle.on_accel(msg.accel.linear.x)
+
+    def _on_lead(self, msg: JointTrajectory):
+        now = self._now()
+        try:
+            reason = self.cycle.on_lead(msg_to_lead(msg, 'ros'), now)
+        except LeadError as err:
+            reason = str(err)
+        if reason:  # the last accepted lead ages as if nothing came: lost, it brakes
+            self.lead_rejected += 1
+            self.get_logger().warning(f'lead rejected ({self.lead_rejected} so far): {reason}',
+                                      throttle_duration_sec=5.0)
 
     # ---- the cycle ------------------------------------------------------------------------
     def signal_view(self, now: float):

@@ -17,9 +17,29 @@ Convexity: e is indefinite in (v, a) (γη < θ²/4), but along the dynamics
 a convex, diagonal quadratic. The QP below uses that form; IPOPT gets the original one.
 
 Everything that changes from one call to the next is a bound (initial state, stop-line
-upper bounds before the departure step, the terminal state at the arrival step) or a value
-of the diagonal H and of g (the speed-tracking selection weights). The sparsity never
-changes, so the solver is built once and reused with warm starts.
+upper bounds before the departure step, the terminal state at the arrival step, the
+following rule's bound per stage) or a value of the diagonal H and of g (the
+speed-tracking selection weights). The sparsity never changes, so the solver is built
+once and reused with warm starts.
+
+The vehicle ahead (car following). One general (linear) constraint per stage k = 0..N,
+
+    s_k + h v_k <= u_k,   u_k = max(s_lead(t_k) - d0, s^B_k + h v^B_k + LEAD_SLACK_M),
+
+with d0, h eco_common.lead's FOLLOW_MIN_GAP_M, FOLLOW_TIME_GAP_S. It is linear in (s, v),
+so the QP stays convex, and it couples only the state of its own stage, so it is HPIPM's
+stage-wise C x_k row (ng = 1 per stage; `constraint_rows` gives the layout CasADi's hpipm
+interface wants: per stage k < N its NX dynamics rows, then its ng rows; stage N's ng rows
+last). (s^B, v^B) is `braking`: the fastest jerk- and acceleration-limited stop from the
+start state in the discrete model. It is itself a solution of every stage's relaxed bound,
+so the problem stays feasible when the start already breaks the rule (a cut-in) or a lead
+brakes harder than the ego can: where even full braking cannot keep the rule, the plan
+must do no worse than full braking (within LEAD_SLACK_M, which also keeps the feasible set
+from collapsing onto that single trajectory, what an interior-point method cannot
+handle); wherever full braking keeps the rule with LEAD_SLACK_M to spare, u_k is the rule
+itself. Without a lead u_k is the `far` bound (implied by s <= far and v <= v_max): the
+row is inactive. The QP backend leaves the rows out altogether when there is no lead
+(QpBackend: a second solver, built once as well).
 """
 from __future__ import annotations
 
@@ -30,6 +50,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 from eco_common.fuel import FuelModel
+from eco_common.lead import FOLLOW_MIN_GAP_M, FOLLOW_TIME_GAP_S
 
 from eco_planner_pkg.plugin_api import PlannerLimits
 
@@ -37,7 +58,13 @@ NX, NU = 3, 1
 STAGE = NX + NU
 VIOLATION_TOL = 1e-3   # accepted bound / dynamics residual of a solution (m, m/s, m/s²)
 CLEAR_MARGIN = 0.01    # m past the stop line that counts as "crossed"
-N_TARGETS = 9
+N_TARGETS = 10
+NG = 1                 # general constraint rows per stage: the following rule
+LEAD_SLACK_M = 0.05    # m the relaxed following bound leaves above full braking
+# The following rows' lower bound is s0 - this (inactive). A floor close to the rows'
+# values (s0 - 1 was tried) stalled HPIPM from some shifted warm starts (50 iterations
+# and more where the problem without the rows took 8); far below, it takes the same 8.
+LEAD_ROW_FLOOR = 1e4
 
 
 @dataclass(frozen=True)
@@ -64,6 +91,8 @@ class OcpTargets:
     k_track: from this step on the speed-tracking term is active (None: from k_depart).
     k_clear: from this step on the vehicle must be past the stop line (the window closes);
     None: no such bound.
+    s_arrival: the position at k_arrival (None: the stop line); a stop short of the line,
+    behind a lead standing before it at the horizon's end.
     """
     s0: float
     v0: float
@@ -74,6 +103,7 @@ class OcpTargets:
     k_depart: int
     k_track: int | None = None
     k_clear: int | None = None
+    s_arrival: float | None = None
 
     @property
     def track_from(self) -> int:
@@ -92,6 +122,8 @@ class OcpSolution:
     j: np.ndarray
     raw: np.ndarray
     dm: object = None   # the solution as a CasADi DM (warm start without conversion)
+    rows: str = ''      # with a lead: 'active' (solved with the following rows) or
+    #                     'inactive' (solved without them, and it keeps them)
 
 
 class ArrivalProblem:
@@ -109,7 +141,10 @@ class ArrivalProblem:
         self.i_v = stage + 1
         self.i_a = stage + 2
         self.i_j = stage[:-1] + 3
-        self.A = self._dynamics()
+        self.A = self._constraints(np.arange(n * NX), None)   # the dynamics alone
+        self.dyn_rows, self.lead_rows = constraint_rows(n)
+        self.na = n * NX + (n + 1) * NG
+        self.A_lead = self._constraints(self.dyn_rows, self.lead_rows)
         dt, f = limits.dt, fuel
         h = np.zeros(self.nv)
         g = np.zeros(self.nv)
@@ -122,11 +157,13 @@ class ArrivalProblem:
         self.g_fuel = g
         self.H_sparsity = ca.Sparsity.diag(self.nv)
 
-    def _dynamics(self) -> ca.DM:
+    def _constraints(self, dyn_rows: np.ndarray, lead_rows: np.ndarray | None) -> ca.DM:
+        """The dynamics rows (= 0) and, with lead_rows, the following rule's rows
+        (s_k + h v_k <= u_k), at the given row indices."""
         dt = self.limits.dt
         rows, cols, vals = [], [], []
         for k in range(self.N):
-            r = k * NX
+            r = int(dyn_rows[k * NX])
             xs, xn, ju = k * STAGE, (k + 1) * STAGE, k * STAGE + 3
             entries = [(r, xs, 1.0), (r, xs + 1, dt), (r, xs + 2, dt * dt / 2), (r, xn, -1.0),
                        (r + 1, xs + 1, 1.0), (r + 1, xs + 2, dt), (r + 1, xn + 1, -1.0),
@@ -135,7 +172,13 @@ class ArrivalProblem:
                 rows.append(rr)
                 cols.append(cc)
                 vals.append(vv)
-        sp = ca.Sparsity.triplet(self.N * NX, self.nv, rows, cols)
+        for k in range(self.N + 1 if lead_rows is not None else 0):
+            r = int(lead_rows[k])
+            rows += [r, r]
+            cols += [int(self.i_s[k]), int(self.i_v[k])]
+            vals += [1.0, FOLLOW_TIME_GAP_S]
+        n_rows = len(dyn_rows) + (0 if lead_rows is None else len(lead_rows))
+        sp = ca.Sparsity.triplet(n_rows, self.nv, rows, cols)
         # triplet() sorts entries column-major; place the values to match
         order = np.lexsort((np.array(rows), np.array(cols)))
         return ca.DM(sp, np.array(vals)[order])
@@ -179,10 +222,62 @@ class ArrivalProblem:
         ub[0:NX] = x0
         if t.k_arrival is not None and 0 < t.k_arrival <= n:
             k = t.k_arrival
-            lb[self.i_s[k]] = ub[self.i_s[k]] = lim.stop_line
+            lb[self.i_s[k]] = ub[self.i_s[k]] = (lim.stop_line if t.s_arrival is None
+                                                 else t.s_arrival)
             lb[self.i_v[k]] = max(t.v_arrival_lo, 0.0)
             ub[self.i_v[k]] = min(t.v_arrival_hi, lim.v_max)
         return lb, ub
+
+    def row_bounds(self, t: OcpTargets, lead_ub: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """lba, uba of the constraint rows: the dynamics = 0; the following rule between
+        an inactive lower bound and min(lead_ub, far + h v_max) (far without a lead)."""
+        lim = self.limits
+        far = t.s0 + lim.v_max * (self.N + 1) * lim.dt + 1.0
+        lba = np.zeros(self.na)
+        uba = np.zeros(self.na)
+        lba[self.lead_rows] = t.s0 - LEAD_ROW_FLOOR
+        free = far + FOLLOW_TIME_GAP_S * lim.v_max
+        uba[self.lead_rows] = free if lead_ub is None else np.minimum(lead_ub, free)
+        return lba, uba
+
+    def braking(self, s0: float, v0: float, a0: float) -> tuple[np.ndarray, np.ndarray]:
+        """Full braking from the start state in the discrete model: s and v per stage.
+
+        The acceleration falls at j_min per step to a_min and is released at j_max just in
+        time to end at rest: each step takes the lowest acceleration from which a release
+        at j_max still ends with v >= 0 (`release_accel`), so the release is exact and
+        the vehicle stops with v = 0 (to rounding), not creeping on. This is a trajectory
+        of the QP's own dynamics and bounds (v >= 0, a and j limits), which is what makes
+        the relaxed following bound feasible.
+        """
+        lim, n = self.limits, self.N
+        dt = lim.dt
+        down, up = lim.j_min * dt, lim.j_max * dt
+        k = np.arange(n + 1)
+        a = np.maximum(a0 + down * k, min(lim.a_min, a0))
+        v_before = v0 + dt * np.concatenate(([0.0], np.cumsum(a[:-1])))
+        short = v_before < release_loss(a, up, dt) - 1e-12
+        short[0] = False  # the start state is fixed
+        if short.any():
+            r = int(np.argmax(short))
+            a_r = min(max(a[r], release_accel(float(v_before[r]), up, dt)), a[r - 1] + up)
+            a[r:] = np.minimum(a_r + up * (k[r:] - r), 0.0)
+        v = v0 + dt * np.concatenate(([0.0], np.cumsum(a[:-1])))
+        ds = v[:-1] * dt + a[:-1] * dt * dt / 2
+        s = s0 + np.concatenate(([0.0], np.cumsum(np.maximum(ds, 0.0))))
+        return s, np.maximum(v, 0.0)
+
+    def lead_bounds(self, lead_s: np.ndarray, s0: float, v0: float, a0: float) -> np.ndarray:
+        """u_k = max(lead_s_k - d0, full braking's s + h v + LEAD_SLACK_M), k = 0..N, from
+        the lead's rear at the stages and the start state: the following rule, relaxed
+        where the start state cannot keep it (module doc)."""
+        lim = self.limits
+        v0 = min(max(v0, 0.0), lim.v_max)
+        a0 = min(max(a0, lim.a_min), lim.a_max)
+        s_b, v_b = self.braking(s0, v0, a0)
+        return np.maximum(np.asarray(lead_s, dtype=float) - FOLLOW_MIN_GAP_M,
+                          s_b + FOLLOW_TIME_GAP_S * v_b + LEAD_SLACK_M)
 
     def split(self, x: np.ndarray):
         return x[self.i_s], x[self.i_v], x[self.i_a], x[self.i_j]
@@ -192,13 +287,16 @@ class ArrivalProblem:
         _, v, a, _ = self.split(x)
         return float(self.limits.dt * np.sum(self.fuel.rate(v[:-1], a[:-1])))
 
-    def violation(self, x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> float:
-        """Largest bound or dynamics violation of a candidate solution."""
+    def violation(self, x: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+                  lead_ub: np.ndarray | None = None) -> float:
+        """Largest bound, dynamics or following-rule violation of a candidate solution."""
         s, v, a, j = self.split(x)
         dt = self.limits.dt
         gaps = (np.abs(s[1:] - s[:-1] - v[:-1] * dt - a[:-1] * dt * dt / 2),
                 np.abs(v[1:] - v[:-1] - a[:-1] * dt), np.abs(a[1:] - a[:-1] - j * dt))
-        return float(max(np.max(lb - x), np.max(x - ub), *(np.max(g) for g in gaps), 0.0))
+        lead = 0.0 if lead_ub is None else float(np.max(s + FOLLOW_TIME_GAP_S * v - lead_ub))
+        return float(max(np.max(lb - x), np.max(x - ub), *(np.max(g) for g in gaps), lead,
+                         0.0))
 
     def guess_from(self, s, v, a) -> np.ndarray:
         """A full variable vector from sampled s, v, a (jerk by differences)."""
@@ -225,41 +323,88 @@ class ArrivalProblem:
         return np.concatenate([shifted.ravel(), x[self.N * STAGE:]])
 
 
+def constraint_rows(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row indices of the dynamics and of the following rule, in the order CasADi's hpipm
+    interface (its N/nx/nu/ng layout) requires: for stage k < N the NX rows of
+    x_{k+1} = f(x_k, u_k), then stage k's NG general rows (C x_k + D u_k); stage N's NG
+    rows last (hpipm_interface.cpp's A/B/C/D/I blocks; test_lead_following.py solves a
+    problem with active rows against IPOPT)."""
+    per = NX + NG
+    dyn = (np.arange(n)[:, None] * per + np.arange(NX)[None, :]).ravel()
+    lead = np.concatenate([np.arange(n) * per + NX, [n * per]])
+    return dyn, lead
+
+
+def release_loss(a: np.ndarray, up: float, dt: float) -> np.ndarray:
+    """Speed lost from applying acceleration a (< 0) now and then raising it by `up` per
+    step until 0: dt Σ_{i<m} -(a + i·up), m = ceil(-a / up); 0 for a >= 0."""
+    m = np.ceil(np.maximum(-a, 0.0) / up)
+    return dt * (-m * a - up * m * (m - 1) / 2)
+
+
+def release_accel(v: float, up: float, dt: float) -> float:
+    """The acceleration a <= 0 whose release (release_loss) loses exactly v."""
+    if v <= 0:
+        return 0.0
+    q = 2 * v / (up * dt)
+    m = max(math.ceil((-1 + math.sqrt(1 + 4 * q)) / 2 - 1e-12), 1)
+    return -(v / (m * dt) + up * (m - 1) / 2)
+
+
 class QpBackend:
     """The convex QP with a structure-exploiting CasADi conic solver (default HPIPM).
 
     Converting a 1400-element numpy vector into a CasADi DM costs ~0.2 ms, more than a
     solver iteration, so the per-call bounds, H and g are computed by a CasADi Function from
-    nine numbers (OcpTargets) and the previous solution, which stays a DM throughout.
+    ten numbers (OcpTargets) and the previous solution, which stays a DM throughout; the
+    following rule's bounds come in as one vector of N+1.
+
+    Two solvers, both built here, once: the problem without the following rows (no lead:
+    exactly the QP of API 2, so free-road plans and their solve times are unchanged) and
+    the problem with them (ng = 1 per stage). One solver with the rows always present and
+    an inactive bound without a lead was measured first: its free-road solutions moved by
+    up to 0.12 m (both within the solver's tolerance, the interior-point path differs) and
+    its solve time grew by ~18 % (median), so the rows are only solved for when there is a
+    lead. Both solvers share the variable layout: either's solution warm-starts the other.
+
+    With the rows, HPIPM's fast mode (speed_abs) can stall on the hardest lead problems
+    (a cut-in: the start far inside the rule, full braking and the relaxed rows nearly
+    active together; it stops on its minimum step); such a solve is repeated once by a
+    third solver, the same problem in HPIPM's robust mode (built here too), which is
+    ~1.7x slower per call and so is not the default. The caller may ask for the robust
+    one first (`robust_first`): the optimization planner does on a cold start (no shifted
+    warm start) from a state that already breaks the rule, where the fast mode stalled in
+    the cut-ins tried; there the fast one is the retry.
     """
 
     def __init__(self, problem: ArrivalProblem):
         self.p = problem
-        st = problem.settings
-        opts: dict = {'error_on_fail': False}
-        if st.qp_solver == 'hpipm':
-            n = problem.N
-            opts.update({'N': n, 'nx': [NX] * (n + 1), 'nu': [NU] * n + [0], 'ng': [0] * (n + 1),
-                         'hpipm': {'mode': 'speed_abs', 'iter_max': st.iter_max,
-                                   'res_g_max': st.tol, 'res_b_max': st.tol,
-                                   'res_d_max': st.tol, 'res_m_max': st.tol,
-                                   'warm_start': 1}})
-            if st.mu0 > 0:
-                opts['hpipm']['mu0'] = st.mu0
-        elif st.qp_solver == 'osqp':
-            opts.update({'osqp': {'verbose': False, 'eps_abs': st.tol, 'eps_rel': st.tol,
-                                  'max_iter': 100 * st.iter_max, 'polish': False},
-                         'warm_start_primal': True})
-        self.solver = ca.conic('eco_arrival_qp', st.qp_solver,
-                               {'h': problem.H_sparsity, 'a': problem.A.sparsity()}, opts)
+        self.solver = _conic(problem, problem.A, 0, 'eco_arrival_qp')
+        self.solver_lead = _conic(problem, problem.A_lead, NG, 'eco_arrival_qp_lead')
+        self.solver_lead_retry = (_conic(problem, problem.A_lead, NG, 'eco_arrival_qp_lead_r',
+                                         mode='robust')
+                                  if problem.settings.qp_solver == 'hpipm' else None)
         self._inputs = _input_function(problem)
+        self._inputs_lead = _solver_input_function(problem)
         self._shift_one = _shift_function(problem)
 
     def shift_one(self, x: ca.DM) -> ca.DM:
         return self._shift_one(x)
 
-    def solve(self, targets: OcpTargets, warm) -> OcpSolution:
-        """Solve; `warm` is a DM (kept from the last call) or a numpy vector or None."""
+    def solve(self, targets: OcpTargets, warm, lead_ub: np.ndarray | None = None,
+              robust_first: bool = False, rows_first: bool = True,
+              retry: bool = True) -> OcpSolution:
+        """Solve; `warm` is a DM (kept from the last call) or a numpy vector or None;
+        `lead_ub` the following rule's bound per stage (ArrivalProblem.lead_bounds) or
+        None (no lead).
+
+        With a lead and rows_first=False the problem is first solved without the rows:
+        if that solution keeps every row (to VIOLATION_TOL) it is the solution with them
+        too (a minimum over a larger set that lies in the smaller one), and it is
+        returned (`rows` 'inactive'); otherwise the rows are solved for ('active'). The
+        caller guesses (the optimization planner: from the last call's slack).
+        robust_first: the robust solver first and the fast one as the retry (the
+        caller's guess that the fast one would stall); retry=False: no retry."""
         p = self.p
         lim = p.limits
         if warm is None:
@@ -267,20 +412,76 @@ class QpBackend:
         elif not isinstance(warm, ca.DM):
             warm = ca.DM(np.asarray(warm, dtype=float))
         t0 = time.perf_counter()
-        H, g, lbx, ubx, x0 = self._inputs(_target_vector(targets, lim), warm)
-        res = self.solver(h=H, g=g, a=p.A, lbx=lbx, ubx=ubx, lba=0.0, uba=0.0, x0=x0)
+        tv = _target_vector(targets, lim)
+        rows = ''
+        if lead_ub is None or not rows_first:
+            H, g, lbx, ubx, x0 = self._inputs(tv, warm)
+            res = self.solver(h=H, g=g, a=p.A, lbx=lbx, ubx=ubx, lba=0.0, uba=0.0, x0=x0)
+            stats = self.solver.stats()
+            status = str(stats.get('return_status', ''))
+            iters = int(stats.get('iter_count', -1) or -1)
+            if lead_ub is not None:
+                x_dm = res['x']
+                x = x_dm.full().ravel()
+                if stats.get('success', False) and float(np.max(
+                        x[p.i_s] + FOLLOW_TIME_GAP_S * x[p.i_v] - lead_ub)) <= VIOLATION_TOL:
+                    rows = 'inactive'
+                else:
+                    res = None
+            if lead_ub is None or res is not None:
+                return self._package(res, stats, status, iters, t0, targets, lead_ub, rows)
+            status, iters = f'{status}:rows_active->', iters
+        else:
+            status, iters = '', 0
+        rows = 'active'
+        first, second = self.solver_lead, self.solver_lead_retry
+        if robust_first and second is not None:
+            first, second = second, first
+        H, g, lbx, ubx, x0, lba, uba = self._inputs_lead(tv, warm, ca.DM(lead_ub))
+        res = first(h=H, g=g, a=p.A_lead, lbx=lbx, ubx=ubx, lba=lba, uba=uba, x0=x0)
+        stats = first.stats()
+        status += str(stats.get('return_status', ''))
+        iters += int(stats.get('iter_count', -1) or -1)
+        if not stats.get('success', False) and retry and second is not None:
+            res = second(h=H, g=g, a=p.A_lead, lbx=lbx, ubx=ubx, lba=lba, uba=uba, x0=x0)
+            stats = second.stats()
+            kind = 'fast' if robust_first else 'robust'
+            status = f'{status}->{kind}:{stats.get("return_status", "")}'
+            iters += int(stats.get('iter_count', -1) or -1)
+        return self._package(res, stats, status, iters, t0, targets, lead_ub, rows)
+
+    def _package(self, res, stats, status, iters, t0, targets, lead_ub, rows) -> OcpSolution:
         solve_ms = (time.perf_counter() - t0) * 1e3
-        stats = self.solver.stats()
         x_dm = res['x']
         x = x_dm.full().ravel()
-        sol = _solution(p, x, None, None, bool(stats.get('success', False)),
-                        str(stats.get('return_status', '')), solve_ms,
-                        int(stats.get('iter_count', -1) or -1), targets)
+        sol = _solution(self.p, x, None, None, bool(stats.get('success', False)), status,
+                        solve_ms, iters, targets, lead_ub)
         sol.dm = x_dm
+        sol.rows = rows
         return sol
 
 
-# Building the conic solver and its input functions takes ~60 ms, as long as 30 solves; a
+def _conic(problem: ArrivalProblem, A: ca.DM, ng: int, name: str,
+           mode: str = 'speed_abs') -> ca.Function:
+    st = problem.settings
+    opts: dict = {'error_on_fail': False}
+    if st.qp_solver == 'hpipm':
+        n = problem.N
+        opts.update({'N': n, 'nx': [NX] * (n + 1), 'nu': [NU] * n + [0], 'ng': [ng] * (n + 1),
+                     'hpipm': {'mode': mode, 'iter_max': st.iter_max,
+                               'res_g_max': st.tol, 'res_b_max': st.tol,
+                               'res_d_max': st.tol, 'res_m_max': st.tol,
+                               'warm_start': 1}})
+        if st.mu0 > 0:
+            opts['hpipm']['mu0'] = st.mu0
+    elif st.qp_solver == 'osqp':
+        opts.update({'osqp': {'verbose': False, 'eps_abs': st.tol, 'eps_rel': st.tol,
+                              'max_iter': 100 * st.iter_max, 'polish': False},
+                     'warm_start_primal': True})
+    return ca.conic(name, st.qp_solver, {'h': problem.H_sparsity, 'a': A.sparsity()}, opts)
+
+
+# Building the conic solvers and their input functions takes ~100 ms, as long as 30 solves; a
 # lockstep sweep configures a planner per run, mostly with the same problem. A solver is a
 # pure function of its inputs (each call gets its bounds, weights and warm start), so runs
 # share one per (limits, fuel model, settings); test_sweep.py checks that a run's row does
@@ -302,12 +503,27 @@ def _target_vector(t: OcpTargets, lim: PlannerLimits) -> list[float]:
     return [t.s0, min(max(t.v0, 0.0), lim.v_max), min(max(t.a0, lim.a_min), lim.a_max),
             float(k_arr), max(t.v_arrival_lo, 0.0), min(t.v_arrival_hi, lim.v_max),
             float(t.k_depart), float(t.track_from),
-            float(t.k_clear) if t.k_clear is not None else 1e9]
+            float(t.k_clear) if t.k_clear is not None else 1e9,
+            lim.stop_line if t.s_arrival is None else float(t.s_arrival)]
 
 
 def _input_function(p: ArrivalProblem) -> ca.Function:
-    """(targets[9], warm start) -> (H, g, lbx, ubx, clipped warm start), the numpy
+    """(targets[10], warm start) -> (H, g, lbx, ubx, clipped warm start), the numpy
     ArrivalProblem.bounds / h_g written as one CasADi expression graph."""
+    par, warm, _, out = _input_expressions(p)
+    fn = ca.Function('eco_arrival_inputs', [par, warm], out[:5])
+    return fn.expand()  # SX evaluation of these elementwise ops is several times faster
+
+
+def _solver_input_function(p: ArrivalProblem) -> ca.Function:
+    """(targets[10], warm start, lead bound[N+1]) -> (H, g, lbx, ubx, warm start, lba,
+    uba): _input_function's graph plus the constraint rows' bounds (row_bounds)."""
+    par, warm, lead, out = _input_expressions(p)
+    fn = ca.Function('eco_arrival_solver_inputs', [par, warm, lead], out)
+    return fn.expand()
+
+
+def _input_expressions(p: ArrivalProblem):
     lim, st = p.limits, p.settings
     idx = np.arange(p.nv)
     stage = ca.DM(idx // STAGE)
@@ -315,7 +531,9 @@ def _input_function(p: ArrivalProblem) -> ca.Function:
     is_s, is_v, is_a, is_j = (ca.DM((comp == c).astype(float)) for c in range(STAGE))
     par = ca.MX.sym('targets', N_TARGETS)
     warm = ca.MX.sym('warm', p.nv)
-    s0, v0, a0, k_arr, v_lo, v_hi, k_dep, k_track, k_clear = (par[i] for i in range(N_TARGETS))
+    lead = ca.MX.sym('lead_ub', p.N + 1)
+    (s0, v0, a0, k_arr, v_lo, v_hi, k_dep, k_track, k_clear,
+     s_arr) = (par[i] for i in range(N_TARGETS))
     w = lim.dt * st.w_speed * (stage >= k_track) * is_v
     at_arrival = (stage == k_arr) * (k_arr > 0)
     h = (ca.DM(p.h_fuel) + 2 * w) * st.cost_scale
@@ -327,17 +545,25 @@ def _input_function(p: ArrivalProblem) -> ca.Function:
     lb_s = ca.if_else(stage >= ca.fmax(k_clear, 1), lim.stop_line + CLEAR_MARGIN, s0 - 1e-3)
     lb = is_s * lb_s + is_a * lim.a_min + is_j * lim.j_min
     ub = is_s * ub_s + is_v * lim.v_max + is_a * lim.a_max + is_j * lim.j_max
-    lb = ca.if_else(at_arrival * is_s, lim.stop_line, lb)
-    ub = ca.if_else(at_arrival * is_s, lim.stop_line, ub)
+    lb = ca.if_else(at_arrival * is_s, s_arr, lb)
+    ub = ca.if_else(at_arrival * is_s, s_arr, ub)
     lb = ca.if_else(at_arrival * is_v, v_lo, lb)
     ub = ca.if_else(at_arrival * is_v, v_hi, ub)
     first = ca.DM((idx < NX).astype(float))
     x0 = ca.vertcat(s0, v0, a0, ca.DM.zeros(p.nv - NX))
     lb = ca.if_else(first, x0, lb)
     ub = ca.if_else(first, x0, ub)
-    fn = ca.Function('eco_arrival_inputs', [par, warm],
-                     [ca.diag(h), g, lb, ub, ca.fmin(ca.fmax(warm, lb), ub)])
-    return fn.expand()  # SX evaluation of these elementwise ops is several times faster
+    # the constraint rows: dynamics = 0, the following rule in
+    # [s0 - LEAD_ROW_FLOOR, min(lead, free)]
+    rows = np.zeros(p.na)
+    rows[p.lead_rows] = 1.0
+    pick = ca.DM(ca.Sparsity.triplet(p.na, p.N + 1, p.lead_rows.tolist(),
+                                     list(range(p.N + 1))), 1.0)
+    free = far + FOLLOW_TIME_GAP_S * lim.v_max
+    uba = ca.mtimes(pick, ca.fmin(lead, free))
+    lba = ca.DM(rows) * (s0 - LEAD_ROW_FLOOR)
+    out = [ca.diag(h), g, lb, ub, ca.fmin(ca.fmax(warm, lb), ub), lba, uba]
+    return par, warm, lead, out
 
 
 def _shift_function(p: ArrivalProblem) -> ca.Function:
@@ -372,42 +598,52 @@ class IpoptBackend:
         track = ca.sum1(w * (v - lim.v_exp) ** 2)
         reward = st.w_arrival_speed * ca.dot(sel, v)
         cost = st.cost_scale * (fuel + track + st.w_jerk * ca.sumsqr(j) - reward)
-        g = ca.mtimes(ca.MX(problem.A), x)
         opts = {'ipopt.print_level': 0, 'print_time': False, 'ipopt.sb': 'yes',
                 'ipopt.tol': tol, 'ipopt.max_iter': max_iter, 'error_on_fail': False,
                 'ipopt.hessian_constant': 'yes', 'ipopt.jac_c_constant': 'yes',
                 'ipopt.jac_d_constant': 'yes', 'ipopt.warm_start_init_point': 'yes'}
-        self.solver = ca.nlpsol('eco_arrival_nlp', 'ipopt',
-                                {'x': x, 'p': ca.vertcat(w, sel), 'f': cost, 'g': g}, opts)
+        # as the QP backend: without the following rows when there is no lead
+        self.solver, self.solver_lead = (
+            ca.nlpsol(name, 'ipopt', {'x': x, 'p': ca.vertcat(w, sel), 'f': cost,
+                                      'g': ca.mtimes(ca.MX(A), x)}, opts)
+            for name, A in (('eco_arrival_nlp', problem.A),
+                            ('eco_arrival_nlp_lead', problem.A_lead)))
         self._lam = None
 
-    def solve(self, targets: OcpTargets, warm: np.ndarray | None) -> OcpSolution:
+    def solve(self, targets: OcpTargets, warm: np.ndarray | None,
+              lead_ub: np.ndarray | None = None) -> OcpSolution:
         p = self.p
         lb, ub = p.bounds(targets)
+        solver = self.solver
+        lbg = ubg = 0.0
+        if lead_ub is not None:
+            solver = self.solver_lead
+            lbg, ubg = p.row_bounds(targets, lead_ub)
         sel = np.zeros(p.N + 1)
         if targets.k_arrival is not None and 0 < targets.k_arrival <= p.N:
             sel[targets.k_arrival] = 1.0
         args = dict(p=np.concatenate([p.speed_weights(targets.track_from), sel]),
-                    lbx=lb, ubx=ub, lbg=0.0, ubg=0.0,
+                    lbx=lb, ubx=ub, lbg=lbg, ubg=ubg,
                     x0=np.clip(warm, lb, ub) if warm is not None else (lb + ub) / 2)
         t0 = time.perf_counter()
-        res = self.solver(**args)
+        res = solver(**args)
         solve_ms = (time.perf_counter() - t0) * 1e3
-        stats = self.solver.stats()
+        stats = solver.stats()
         x = np.asarray(res['x']).ravel()
         return _solution(p, x, lb, ub, bool(stats.get('success', False)),
                          str(stats.get('return_status', '')), solve_ms,
-                         int(stats.get('iter_count', -1)), targets)
+                         int(stats.get('iter_count', -1)), targets, lead_ub)
 
 
 def _solution(p: ArrivalProblem, x, lb, ub, success, status, solve_ms, iters,
-              targets: OcpTargets | None = None) -> OcpSolution:
+              targets: OcpTargets | None = None,
+              lead_ub: np.ndarray | None = None) -> OcpSolution:
     """Package a solver result; a non-finite or constraint-violating one is a failure."""
     if lb is None:
         lb, ub = p.bounds(targets)
     if not np.all(np.isfinite(x)):
         success, status = False, status + ':non_finite'
-    elif success and p.violation(x, lb, ub) > VIOLATION_TOL:
+    elif success and p.violation(x, lb, ub, lead_ub) > VIOLATION_TOL:
         success, status = False, status + ':constraint_violation'
     s, v, a, j = p.split(x)
     return OcpSolution(success, status, solve_ms, iters, s.copy(), v.copy(), a.copy(),

@@ -7,6 +7,7 @@ generated from NODE_PARAMS and the shipped plugins' tables (`eco-params --write`
 """
 from __future__ import annotations
 
+from eco_common.lead_params import LEAD_INPUT_PARAMS
 from eco_common.params import ParamSpec
 from eco_common.spat_codec import MAX_DOCUMENT_BYTES
 from eco_common.spat_trust import DEFAULT_CLEAR_AFTER_S
@@ -49,6 +50,7 @@ NODE_PARAMS = (
     ParamSpec('green_start_margin', DEFAULT_GREEN_START_MARGIN, 'plan to cross no earlier '
               'than this after green begins (s): keeps a tracking lead from crossing on red',
               0.0, 5.0),
+    *LEAD_INPUT_PARAMS,   # the vehicle ahead (eco_common.lead.LeadInput), as the tracker
     ParamSpec('v_exp', PlannerLimits.v_exp, 'expected (cruise) speed (m/s)', 0.5, 60.0,
               read_only=True),
     ParamSpec('v_max', -1.0, 'speed limit (m/s); <= 0 means v_exp + 1', -1.0, 70.0,

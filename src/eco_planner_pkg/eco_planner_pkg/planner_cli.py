@@ -16,6 +16,7 @@ import re
 import sys
 from pathlib import Path
 
+from eco_planner_pkg.plugin_api import api_label
 from eco_planner_pkg.registry import GROUP, available_planners, loadable_planners
 
 NAME_RULE = re.compile(r'^[a-z][a-z0-9_]{0,39}$')
@@ -148,7 +149,7 @@ def write_package(name: str, directory: Path) -> list[Path]:
 def _list() -> int:
     for name, cls in loadable_planners().items():
         params = ', '.join(f'{p.name}={p.default!r}' for p in cls.parameters) or '(none)'
-        print(f'{name}: API {cls.api_version}; parameters: {params}')
+        print(f'{name}: {api_label(cls)}; parameters: {params}')
     return 0
 
 

@@ -18,12 +18,15 @@ Signal rules (how each SPaT state is treated when planning a crossing of the sto
 """
 from __future__ import annotations
 
+import functools
+import inspect
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar
 
+from eco_common.lead import LeadPrediction
 from eco_common.params import ParamSpec
 from eco_common.spat_codec import SpatDocument
 from eco_common.trajectory import EgoState, Trajectory
@@ -31,8 +34,11 @@ from eco_common.trajectory import EgoState, Trajectory
 # 2: `parameters` are eco_common.params.ParamSpec rows with read_only=True: one parameter
 # spec type for nodes and plugins. Version 1 plugins still load (PLANNER_API_COMPATIBLE):
 # their PluginParam rows are built as ParamSpec by the PluginParam constructor below.
-PLANNER_API_VERSION = 2
-PLANNER_API_COMPATIBLE = (1,)
+# 3: plan() takes the vehicle ahead, `lead` (eco_common.lead.LeadPrediction or None), as
+# a keyword. The cycle passes it to version 3 plugins only (`takes_lead`): v1 and v2 plugins
+# are called as before, and the tracker's gap layer keeps them off the car ahead.
+PLANNER_API_VERSION = 3
+PLANNER_API_COMPATIBLE = (1, 2)
 
 GO = 'go'
 STOP = 'stop'
@@ -294,5 +300,37 @@ class PlannerPlugin(ABC):
         """Forget state carried between calls (warm starts, previous plan)."""
 
     @abstractmethod
-    def plan(self, ego: EgoState, signal: SignalView, now: float) -> Trajectory:
-        """Plan from `ego` at ROS time `now`; Trajectory.t starts at now, step limits.dt."""
+    def plan(self, ego: EgoState, signal: SignalView, now: float,
+             lead: LeadPrediction | None = None) -> Trajectory:
+        """Plan from `ego` at ROS time `now`; Trajectory.t starts at now, step limits.dt.
+
+        `lead` (API 3): the vehicle ahead as the bench assumes it (a lost one braking at its
+        limit), or None for free road. A plan is to keep s(t) <= lead(t) - (FOLLOW_MIN_GAP_M
+        + FOLLOW_TIME_GAP_S·v(t)), the car-following rule every bench planner keeps."""
+
+
+def api_label(plugin: PlannerPlugin | type[PlannerPlugin]) -> str:
+    """'API 3', or 'API 3, without the lead' for one whose plan() does not take it."""
+    cls = plugin if isinstance(plugin, type) else type(plugin)
+    version = int(getattr(cls, 'api_version', 1))
+    return f'API {version}' + ('' if version < 3 or takes_lead(cls) else ', without the lead')
+
+
+def takes_lead(plugin: PlannerPlugin | type[PlannerPlugin]) -> bool:
+    """Whether plan() is called with the lead: a plugin of API 3 or later whose plan()
+    takes `lead`. The version alone does not say it: a class that does not set api_version
+    inherits the newest one, and a plugin written for API 2 then still plans without it."""
+    cls = plugin if isinstance(plugin, type) else type(plugin)
+    return _takes_lead(cls)
+
+
+@functools.lru_cache(maxsize=256)
+def _takes_lead(cls: type) -> bool:
+    if int(getattr(cls, 'api_version', 1)) < 3:
+        return False
+    try:
+        params = inspect.signature(cls.plan).parameters
+    except (TypeError, ValueError):
+        return False
+    return 'lead' in params or any(p.kind is inspect.Parameter.VAR_KEYWORD
+                                   for p in params.values())

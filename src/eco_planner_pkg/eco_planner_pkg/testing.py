@@ -73,3 +73,27 @@ def install_fault_cycle(directory: Path) -> Path:
     sys.path or PYTHONPATH)."""
     return write_plugin_distribution(directory, 'eco_faultcycle_planner', FAULT_CYCLE,
                                      {'faultcycle': 'eco_faultcycle_planner:Faulty'})
+
+
+# A planner written for API 1 that knows nothing of the vehicle ahead: it cruises towards
+# v_exp and stops only for the light (the shipped analytical planner's plan, called without
+# the lead). The vehicles-ahead acceptance runs it beside the bench's planners: the cycle
+# must call it as it was written, and the tracker's gap layer alone keeps it off the lead.
+LEAD_BLIND = '''
+from eco_planner_pkg.plugins.analytical import AnalyticalPlanner
+
+
+class LeadBlind(AnalyticalPlanner):
+    api_version = 1
+    name = "leadblind"
+
+    def plan(self, ego, signal, now):
+        return super().plan(ego, signal, now)
+'''
+
+
+def install_lead_blind(directory: Path) -> Path:
+    """The 'leadblind' plugin (API 1, no lead) installed as a distribution under
+    `directory` (put it on sys.path or PYTHONPATH)."""
+    return write_plugin_distribution(directory, 'eco_leadblind_planner', LEAD_BLIND,
+                                     {'leadblind': 'eco_leadblind_planner:LeadBlind'})

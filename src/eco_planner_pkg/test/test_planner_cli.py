@@ -31,10 +31,12 @@ def test_a_new_plugin_installs_and_passes_the_bench_checks(tmp_path):
     check = _run(['-m', 'eco_planner_pkg.planner_cli', 'check', 'template_probe'], site)
     assert check.returncode == 0, check.stdout + check.stderr
     lines = check.stdout.splitlines()
-    assert [line.split()[0] for line in lines[:-1]] == ['PASS'] * 5 + ['INFO']
+    assert [line.split()[:2] for line in lines[:-1]] == [
+        ['PASS', 'loads'], ['PASS', 'configures'], ['PASS', 'plans'], ['PASS', 'contract'],
+        ['INFO', 'lead'], ['PASS', 'repeatable'], ['INFO', 'time']]   # the template: no lead
     assert lines[-1] == 'template_probe: all checks passed'
     listed = _run(['-m', 'eco_planner_pkg.planner_cli', 'list'], site)
-    assert 'template_probe: API 2; parameters: horizon=30.0' in listed.stdout
+    assert 'template_probe: API 3, without the lead; parameters: horizon=30.0' in listed.stdout
     # the package's own test is the same check, as pytest runs it in the author's CI
     own = _run(['-m', 'pytest', '-q', '-p', 'no:cacheprovider', 'tests'], site,
                cwd=tmp_path / 'pkg')

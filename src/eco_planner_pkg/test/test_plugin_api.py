@@ -33,7 +33,7 @@ def test_limits_reject_inconsistent_values():
 
 
 def test_api_version_and_abstract_base():
-    assert PLANNER_API_VERSION == 2 and PlannerPlugin.api_version == 2
+    assert PLANNER_API_VERSION == 3 and PlannerPlugin.api_version == 3
     with pytest.raises(TypeError):
         PlannerPlugin()
 

@@ -93,7 +93,7 @@ def third_party_plugins(tmp_path, monkeypatch):
         'class Legacy(AnalyticalPlanner):\n    api_version = 1\n    name = "legacy"\n'
         '    parameters = (PluginParam("gain", 1.0, "a gain", 0.0, 2.0),\n'
         '                  PluginParam("mode", "soft", "mode", choices=("soft", "firm")))\n'
-        'class Future(AnalyticalPlanner):\n    api_version = 3\n    name = "future3"\n'
+        'class Future(AnalyticalPlanner):\n    api_version = 4\n    name = "future3"\n'
         'class Writable(AnalyticalPlanner):\n'
         '    name = "writable"\n'
         '    parameters = (ParamSpec("gain", 1.0, "a gain", 0.0, 2.0),)\n'
@@ -125,7 +125,7 @@ def test_plugins_whose_parameters_the_node_cannot_declare_are_skipped(third_part
     assert {'tuned', 'legacy'} <= set(loaded)
     assert not {'future3', 'writable', 'old_row'} & set(loaded)
     log = caplog.text
-    assert "planner plugin 'future3' has API version 3, expected 2 or 1; skipped" in log
+    assert "planner plugin 'future3' has API version 4, expected 3 or 1 or 2; skipped" in log
     assert ("'writable' (eco_param_plugins:Writable): parameter 'gain' is not read_only "
             "(configure() reads it once, so a runtime change would be ignored); skipped") in log
     assert "'old_row' (eco_param_plugins:OldRow): parameter Row(name='gain'" in log

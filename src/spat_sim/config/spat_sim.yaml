@@ -113,3 +113,50 @@ spat_sim_node:
     # fault injection (tests): stop (the simulation is gone) or stall (its step never returns); one
     #   of: stop, stall; read-only
     sumo_fault: stop
+    # none: no vehicle ahead; script: the lead_* script below (spat_sim.lead_script); sumo: the
+    #   nearest SUMO vehicle ahead of the ego; one of: none, script, sumo; read-only
+    lead_source: none
+    # lead publication period (s); [0.01, 1.0]; read-only
+    lead_period_s: 0.1
+    # lead script: appear_s (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a
+    #   change at -1 s: none); read-only
+    lead_appear_s: 0.0
+    # lead script: placement (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a
+    #   change at -1 s: none); one of: gap, position; read-only
+    lead_placement: gap
+    # lead script: gap_m (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a change
+    #   at -1 s: none); read-only
+    lead_gap_m: 25.0
+    # lead script: gap_time_s (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a
+    #   change at -1 s: none); read-only
+    lead_gap_time_s: 0.0
+    # lead script: position_m (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a
+    #   change at -1 s: none); read-only
+    lead_position_m: 150.0
+    # lead script: speed (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a change
+    #   at -1 s: none); read-only
+    lead_speed: 10.0
+    # lead script: speed_share (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a
+    #   change at -1 s: none); read-only
+    lead_speed_share: 0.0
+    # lead script: change1_s (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a
+    #   change at -1 s: none); read-only
+    lead_change1_s: -1.0
+    # lead script: change1_speed (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²;
+    #   a change at -1 s: none); read-only
+    lead_change1_speed: 0.0
+    # lead script: change1_rate (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a
+    #   change at -1 s: none); read-only
+    lead_change1_rate: 4.0
+    # lead script: change2_s (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a
+    #   change at -1 s: none); read-only
+    lead_change2_s: -1.0
+    # lead script: change2_speed (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²;
+    #   a change at -1 s: none); read-only
+    lead_change2_speed: 10.0
+    # lead script: change2_rate (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a
+    #   change at -1 s: none); read-only
+    lead_change2_rate: 1.5
+    # lead script: length (spat_sim.lead_script; times after t0, s; speeds m/s; rates m/s²; a
+    #   change at -1 s: none); read-only
+    lead_length: 4.6

@@ -6,6 +6,7 @@ about the plan (plan_file, red_offset), the anchor or the extension.
 """
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -13,6 +14,7 @@ from typing import Any
 from spat_sim.actuation import ActuationError, ExtensionConfig
 from spat_sim.degradation import ChannelConfig, ChannelError, V2xChannel
 from spat_sim.generator import GeneratorConfig, SpatGenerator
+from spat_sim.lead_script import LeadScriptConfig, ScriptedLead
 from spat_sim.plan_file import PlanFileError, load_plan
 from spat_sim.signal_plan import PlanError, SignalPlan
 from spat_sim.sumo.scenario import GreenBounds, ScenarioError, SumoScenario
@@ -87,12 +89,27 @@ def make_sumo_source(values: Mapping[str, Any], start_time: float):
                           str(values.get('sumo_fault', 'stop')))
 
 
+LEAD_SOURCES = ('none', 'script', 'sumo')
+# spat_sim_node's flat lead_* parameters <-> LeadScriptConfig fields (the one mapping)
+LEAD_SCRIPT_FIELDS = {f'lead_{f.name}': f.name for f in dataclasses.fields(LeadScriptConfig)
+                      if f.name != 'vehicle_id'}
+
+
+def lead_script_config(values: Mapping[str, Any]) -> LeadScriptConfig:
+    return LeadScriptConfig(**{name: str(values[key]) if name == 'placement'
+                               else float(values[key])
+                               for key, name in LEAD_SCRIPT_FIELDS.items()})
+
+
 @dataclass
 class SpatCore:
-    """What spat_sim_node runs: the generator (or SUMO's source) and the degraded channel."""
+    """What spat_sim_node runs: the generator (or SUMO's source), the degraded channel and
+    the vehicle ahead (a ScriptedLead, SUMO's source itself, or None)."""
     generator: Any  # SpatGenerator, or spat_sim.sumo.source.SumoSpatSource
     channel: V2xChannel
     publish_period_s: float
+    lead: Any = None   # .lead(now) -> LeadPrediction | None, .record: the truth
+    lead_period_s: float = 0.1
 
 
 def make_spat_core(values: Mapping[str, Any], start_time: float) -> SpatCore:
@@ -100,7 +117,16 @@ def make_spat_core(values: Mapping[str, Any], start_time: float) -> SpatCore:
     channel.stale = bool(values['stale'])
     source = make_sumo_source(values, start_time) if values.get('source') == 'sumo' \
         else make_generator(values, start_time)
-    return SpatCore(source, channel, float(values['publish_period_s']))
+    kind = values.get('lead_source', 'none')
+    if kind == 'sumo' and values.get('source') != 'sumo':
+        raise ValueError('lead_source: sumo needs source: sumo (the lead is a SUMO vehicle)')
+    lead = None
+    if kind == 'script':
+        lead = ScriptedLead(lead_script_config(values))
+    elif kind == 'sumo':
+        lead = source
+    return SpatCore(source, channel, float(values['publish_period_s']), lead,
+                    float(values.get('lead_period_s', 0.1)))
 
 
 def sumo_flat(scenario: SumoScenario, warmup_s: float) -> dict[str, Any]:

@@ -10,10 +10,11 @@ import faulthandler
 import sys
 
 import rclpy
+from eco_common.lead import lead_to_msg
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, ParamSpec, declare_all
 from eco_common.time_util import to_sec
-from eco_common.topics import ODOM, SPAT, SPAT_TRUTH, qos_for
+from eco_common.topics import LEAD, ODOM, SPAT, SPAT_TRUTH, qos_for
 from eco_common.trajectory import OdomSample
 from nav_msgs.msg import Odometry
 from rclpy.exceptions import (
@@ -23,6 +24,7 @@ from rclpy.exceptions import (
 )
 from rclpy.node import Node
 from std_msgs.msg import String
+from trajectory_msgs.msg import JointTrajectory
 
 from eco_common import signal_truth
 from eco_common import spat_codec as codec
@@ -33,12 +35,15 @@ from spat_sim.actuation import (
 )
 from spat_sim.factory import (
     CONFIG_ERRORS,
+    LEAD_SCRIPT_FIELDS,
+    LEAD_SOURCES,
     SIGNAL_SOURCES,
     channel_config,
     make_spat_core,
     sumo_flat,
 )
 from spat_sim.generator import ANCHOR_MODES
+from spat_sim.lead_script import PLACEMENTS, LeadScriptConfig
 from spat_sim.signal_plan import (
     REFERENCE_GREEN_S,
     REFERENCE_RED_S,
@@ -54,6 +59,7 @@ SUMO_FAULT_EXIT = 4  # SUMO stopped mid-run (a hung one: faulthandler's exit cod
 RUNTIME = ('stale', 'loss_probability', 'latency_s', 'latency_jitter_s', 'likely_end_noise_s')
 BIG_TIME = 1e12  # ROS seconds; far beyond any wall-clock epoch this bench will see
 _SUMO_FLAT = sumo_flat(SumoScenario(), DEFAULT_WARMUP_S)
+_LEAD = LeadScriptConfig()
 
 PARAMS = (
     ParamSpec('source', 'plan', 'plan: the fixed-time plan and red extension below; sumo: '
@@ -153,6 +159,15 @@ PARAMS = (
               'the start (s); 0 = never', 0.0, 1e6, read_only=True),
     ParamSpec('sumo_fault', 'stop', 'fault injection (tests): stop (the simulation is gone) '
               'or stall (its step never returns)', read_only=True, choices=SUMO_FAULTS),
+    # The vehicle ahead, published on /perception/lead (eco_common.lead)
+    ParamSpec('lead_source', 'none', 'none: no vehicle ahead; script: the lead_* script below '
+              '(spat_sim.lead_script); sumo: the nearest SUMO vehicle ahead of the ego',
+              read_only=True, choices=LEAD_SOURCES),
+    ParamSpec('lead_period_s', 0.1, 'lead publication period (s)', 0.01, 1.0, read_only=True),
+    *(ParamSpec(key, getattr(_LEAD, name), f'lead script: {name} (spat_sim.lead_script; '
+                'times after t0, s; speeds m/s; rates m/s²; a change at -1 s: none)',
+                read_only=True, choices=PLACEMENTS if name == 'placement' else None)
+      for key, name in LEAD_SCRIPT_FIELDS.items()),
 )
 
 
@@ -187,6 +202,12 @@ class SpatSimNode(Node):
         self.create_subscription(Odometry, ODOM, self._on_odom, qos_for(ODOM))
         self.add_post_set_parameters_callback(self._on_params_set)
         self.timer = self.create_timer(v['publish_period_s'], self._tick)
+        # the vehicle ahead (a script, or SUMO's nearest vehicle), on /perception/lead
+        self.lead_source = core.lead
+        self.lead_publisher = None
+        if self.lead_source is not None:
+            self.lead_publisher = self.create_publisher(JointTrajectory, LEAD, qos_for(LEAD))
+            self.lead_timer = self.create_timer(core.lead_period_s, self._publish_lead)
         # the watchdog of a hung SUMO: faulthandler's, a C thread that needs no GIL
         # (libsumo holds the GIL while it computes, so no Python thread could see the hang)
         self._stall_s = float(v['sumo_stall_s']) if self.record is not None else 0.0
@@ -215,16 +236,17 @@ class SpatSimNode(Node):
             self.get_logger().warning('odometry with NaN/inf ignored', throttle_duration_sec=5.0)
             return
         self.generator.on_odom(sample)
+        if self.lead_source is not None and self.lead_source is not self.generator:
+            self.lead_source.on_odom(sample)
         self._log_changes()
 
-    def _tick(self) -> None:
-        if self.exit_code:
-            return
-        now = self._now()
+    def _watched(self, call, now: float):
+        """`call(now)` under the hung-SUMO watchdog (faulthandler's, a C thread that needs
+        no GIL); a SUMO that fails ends the node with its own code: (ok, result)."""
         if self._stall_s:
             faulthandler.dump_traceback_later(self._stall_s, exit=True, file=sys.stderr)
         try:
-            doc = self.generator.document(now)
+            return True, call(now)
         except SumoFault as err:
             # no SPaT from now on: the planner and tracker see it go stale and stop at the
             # line; this node ends with its own code, which the supervisor reports
@@ -232,10 +254,26 @@ class SpatSimNode(Node):
             self.get_logger().error(f'{err}; SPaT stops (exit {SUMO_FAULT_EXIT})')
             self.timer.cancel()
             rclpy.shutdown(context=self.context)
-            return
+            return False, None
         finally:
             if self._stall_s:
                 faulthandler.cancel_dump_traceback_later()
+
+    def _publish_lead(self) -> None:
+        if self.exit_code:
+            return
+        now = self._now()
+        ok, lead = self._watched(self.lead_source.lead, now)
+        if ok:
+            self.lead_publisher.publish(lead_to_msg(lead, now))
+
+    def _tick(self) -> None:
+        if self.exit_code:
+            return
+        now = self._now()
+        ok, doc = self._watched(self.generator.document, now)
+        if not ok:
+            return
         self._log_changes()
         if self.truth_publisher is not None:
             actuations = self.record.actuations[self._actuations_sent:]

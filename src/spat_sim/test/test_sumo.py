@@ -32,7 +32,6 @@ def test_bad_scenarios_are_one_line_naming_the_key():
     cases = [({'demand': {'N-X': 100.0}}, 'scenario.signal.sumo.demand.N-X: unknown movement'),
              ({'demand': {'N-Z': 100.0}}, 'did you mean'),
              ({'demand': {'N-S': -5.0}}, 'scenario.signal.sumo.demand.N-S: must be >= 0'),
-             ({'demand': {'W-E': 100.0}}, 'the ego is the only vehicle on its approach'),
              ({'major_green': GreenBounds(40.0, 30.0)},
               'scenario.signal.sumo.major_green: minDur 40 s > maxDur 30 s'),
              ({'minor_green': GreenBounds(10.0, math.nan)},

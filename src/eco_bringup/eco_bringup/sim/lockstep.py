@@ -36,6 +36,8 @@ from dbw_can_bridge.ecu import EcuCore
 from dbw_can_bridge.ecu_sim import make_ecu_core, settings_from_mapping
 from dbw_can_bridge.vehicle_model import load_vehicle_params
 from eco_bag.bag_reader import RunData, Series
+from eco_common.gap_judge import GapVerdict
+from eco_common.lead import LeadPrediction, lead_to_msg, msg_to_lead
 from eco_common.params import resolve_values
 from eco_common.spat_codec import SpatDocument
 from eco_common.trajectory import EgoState, OdomSample, Trajectory
@@ -43,7 +45,7 @@ from eco_control_pkg.controller import Mode
 from eco_control_pkg.parameters import SPECS as TRACKER_SPECS
 from eco_control_pkg.parameters import make_tracker_core, profile_values
 from eco_control_pkg.schedule import CommandSchedule, ScheduleConfig
-from eco_eval.evaluate import EvalOptions, RunReport, evaluate_run
+from eco_eval.evaluate import EvalOptions, RunReport, evaluate_run, judge_gaps
 from eco_planner_pkg.cycle import CycleResult, make_planner_cycle
 from eco_planner_pkg.status import report_values
 from spat_sim.factory import make_spat_core
@@ -207,6 +209,11 @@ class LockstepResult:
     signal_truth: list[tuple[str, float]] = field(default_factory=list)
     red_min_s: float = math.nan          # SUMO: the shortest red its program allows
     detector_actuations: list[float] = field(default_factory=list)  # SUMO: the major road's
+    # the vehicle ahead: every report as the tracker received it, the gap judge's verdict,
+    # and the source's own record of the lead (eco_common.lead.LeadSample)
+    lead_reports: list[tuple[float, LeadPrediction | None]] = field(default_factory=list)
+    gaps: GapVerdict = field(default_factory=GapVerdict)
+    lead_truth: list = field(default_factory=list)
 
     @property
     def realised_extension_s(self) -> float:
@@ -285,6 +292,10 @@ def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
     planner_spat_limit = cycle.settings.spat_max_bytes
     tracker_spat_limit = int(tv['spat_max_bytes'])
     generator, channel = spat.generator, spat.channel
+    lead_source = spat.lead                             # the vehicle ahead, if any
+    lead_period = spat.lead_period_s
+    next_lead = t_start
+    lead_reports: list[tuple[float, LeadPrediction | None]] = []
     record = getattr(generator, 'record', None)         # SUMO: the signal as it ran
     truth = None if record is None else RecordedTruth(record, generator.advance)
     lifecycle = Lifecycle.from_card(card, t_start, truth)  # the supervisor's judge
@@ -333,7 +344,10 @@ def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
             tracker.on_state(EgoState(sample.s, sample.v, sample.a, sample.t))
             cycle.on_odom(sample.s, sample.v, sample.t, now)
             cycle.on_accel(sample.a)
-            generator.on_odom(OdomSample(sample.t, sample.s, sample.v))
+            odom = OdomSample(sample.t, sample.s, sample.v)
+            generator.on_odom(odom)
+            if lead_source is not None and lead_source is not generator:
+                lead_source.on_odom(odom)
             lifecycle.on_state(sample.t, sample.s, sample.v)
             fresh_state = True
         vs = ecu.vehicle_state
@@ -357,6 +371,14 @@ def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
                 cycle.on_spat_rejected()
             if spat_codec.within_limit(wire, tracker_spat_limit):
                 tracker.on_spat(received)
+
+        if lead_source is not None and now >= next_lead - _EPS:
+            next_lead = round(next_lead + lead_period, 9)
+            # through the wire format, as the tracker and the planner node receive it
+            received = msg_to_lead(lead_to_msg(lead_source.lead(now), now))
+            lead_reports.append((now, received))
+            tracker.on_lead(received, now)
+            cycle.on_lead(received, now)
 
         if now >= next_replan - _EPS:
             next_replan = round(next_replan + replan_period, 9)
@@ -398,7 +420,11 @@ def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
         signal_truth=[] if record is None else list(zip(record.states, record.starts,
                                                         strict=True)),
         red_min_s=generator.scenario.ego_red_min_s if record is not None else math.nan,
-        detector_actuations=[] if record is None else list(record.actuations))
+        detector_actuations=[] if record is None else list(record.actuations),
+        lead_reports=lead_reports,
+        lead_truth=list(getattr(lead_source, 'lead_record', None) or []))
+    # judged as eco-eval judges the bag: odometry by stamp, lead reports by receive time
+    result.gaps = judge_gaps(to_run_data(result)) or GapVerdict()
     if evaluate:
         try:
             result.report = evaluate_run(to_run_data(result), EvalOptions())
@@ -421,14 +447,16 @@ def to_run_data(result: LockstepResult) -> RunData:
     """What a recorder would have stored for this run, in eco-eval's input type."""
     counts = {'/vehicle/odom': len(result.executed), '/vehicle/accel': len(result.executed),
               '/planning/trajectory': len(result.plans), '/spat': len(result.spat),
-              '/planning/status': len(result.planner_status)}
+              '/planning/status': len(result.planner_status),
+              '/perception/lead': len(result.lead_reports)}
     return RunData(source=result.config.name, files=[], executed=result.executed,
                    plans=sorted(result.plans, key=lambda p: p.stamp), spat=list(result.spat),
                    spat_rejected=0, plans_rejected=0, card=result.config.evaluation_card(),
                    metadata={}, topic_counts=counts, planning_status=result.planner_status,
                    notes=['lockstep simulation (simulated time, no ROS graph)'],
                    signal_truth=list(result.signal_truth),
-                   detector_actuations=list(result.detector_actuations))
+                   detector_actuations=list(result.detector_actuations),
+                   lead=list(result.lead_reports))
 
 
 def tracking_bound_m(config: LockstepConfig) -> float:

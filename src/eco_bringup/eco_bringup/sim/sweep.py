@@ -34,7 +34,9 @@ ROW_COLUMNS = ('job', 'test', 'planner', 'parameter', 'value', 'seed', 'kind', '
                'ill_conditioned', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'RMSE_v', 'E',
                'T_pass', 'stops', 'plan_p95_5s_m', 'crossing_state', 'crossing_margin_s',
                'end_reason', 'fallbacks', 'deadline_fallbacks', 'latency_model', 'v_peak',
-               'v_over', *COUNT_KEYS, 'realised_extension_s', 'sim_time_s', 'error')
+               'v_over', *COUNT_KEYS, 'realised_extension_s', 'collisions', 'min_gap_m',
+               'min_time_gap_s', 'cut_ins', 'floor_violations', 'unrestored_cut_ins',
+               'longest_restore_s', 'lead_reports', 'sim_time_s', 'error')
 # the columns summarised with mean, std and CI in every cell
 SUMMARISED = ('U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s')
 
@@ -107,7 +109,7 @@ def run_job(job: SweepJob) -> tuple[int, dict]:
                latency_model=result.latency_model,
                realised_extension_s=_finite(result.realised_extension_s),
                v_peak=round(result.v_peak, 3), v_over=round(result.v_over, 3),
-               **result.envelope, error=result.evaluation_error)
+               **result.envelope, **gap_columns(result.gaps), error=result.evaluation_error)
     rep = result.report
     if rep is not None:
         ind = {i.name: i.value for i in rep.indicators}
@@ -154,8 +156,21 @@ def _mean(xs: list) -> float | None:
     return float(np.mean(xs)) if xs else None
 
 
+def gap_columns(gaps) -> dict:
+    """The vehicle ahead in a row: the gap judge's verdict (eco_common.gap_judge); the
+    minima are None for a run that never had a lead."""
+    d = gaps.as_dict()
+    return {key: d[key] for key in ('collisions', 'min_gap_m', 'min_time_gap_s', 'cut_ins',
+                                    'floor_violations', 'unrestored_cut_ins',
+                                    'longest_restore_s', 'lead_reports')}
+
+
 def _max(xs: list) -> float | None:
     return max((x for x in xs if x is not None), default=None)
+
+
+def _min(xs: list) -> float | None:
+    return min((x for x in xs if x is not None), default=None)
 
 
 def envelope_columns(group: list[dict]) -> dict:
@@ -167,6 +182,15 @@ def envelope_columns(group: list[dict]) -> dict:
             'governor_steps_mean': _mean([r.get('governor_steps') for r in group]),
             'guard_steps_mean': _mean([r.get('guard_steps') for r in group]),
             'dilemma_entries': sum(r.get('dilemma_entries') or 0 for r in group),
+            'collisions': sum(r.get('collisions') or 0 for r in group),
+            'min_gap_m': _min([r.get('min_gap_m') for r in group]),
+            'min_time_gap_s': _min([r.get('min_time_gap_s') for r in group]),
+            'cut_ins': sum(r.get('cut_ins') or 0 for r in group),
+            'floor_violations': sum(r.get('floor_violations') or 0 for r in group),
+            'unrestored_cut_ins': sum(r.get('unrestored_cut_ins') or 0 for r in group),
+            'longest_restore_s': _max([r.get('longest_restore_s') for r in group]),
+            'gap_steps_mean': _mean([r.get('gap_steps') for r in group]),
+            'gap_brake_steps_mean': _mean([r.get('gap_brake_steps') for r in group]),
             'fallbacks_mean': _mean([r.get('fallbacks') for r in group]),
             'deadline_fallbacks_mean': _mean([r.get('deadline_fallbacks') for r in group]),
             'latency_model': ', '.join(sorted({r.get('latency_model') or 'none'
@@ -273,6 +297,12 @@ def cell_table(cells: list[dict]) -> str:
         'U(J*)', 'RMSE (m)', 'on green', 'min margin (s)', 'stops: mean (max)',
         'v over v_max: max (m/s)', 'governor / guard steps: mean', 'dilemma',
         'fallbacks (deadline): mean', 'conditioning']
+    # the vehicle ahead, where a run had one: collisions, the smallest gap and time gap, and
+    # the gap layer's steps (time gap / collision brake)
+    leads = any(c.get('min_gap_m') is not None for c in cells)
+    if leads:
+        head += ['collisions', 'min gap (m) / time gap (s)', 'cut-ins (restored by, s)',
+                 'gap / brake steps: mean']
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '|'.join(['---'] * len(head)) + '|']
     for c in cells:
         ind = (f"{c['indicator']} = {_interval(c, 'ind')}" if c['n_defined']
@@ -299,7 +329,15 @@ def cell_table(cells: list[dict]) -> str:
             str(c['dilemma_entries']),
             f"{format_value(c['fallbacks_mean'], 1)} ({format_value(c['deadline_fallbacks_mean'], 1)})"
             + ('' if c['latency_model'] == 'none' else f" [{c['latency_model']}]"),
-            c['conditioning'] or 'ok']) + ' |')
+            c['conditioning'] or 'ok'] + ([
+                str(c['collisions']),
+                f"{format_value(c['min_gap_m'], 2)} / {format_value(c['min_time_gap_s'], 2)}",
+                f"{c['cut_ins']} ({format_value(c['longest_restore_s'], 2)})"
+                + (f", {c['unrestored_cut_ins']} unrestored" if c['unrestored_cut_ins'] else '')
+                + (f", {c['floor_violations']} steps below the floor" if c['floor_violations']
+                   else ''),
+                f"{format_value(c['gap_steps_mean'], 0)} / "
+                f"{format_value(c['gap_brake_steps_mean'], 0)}"] if leads else [])) + ' |')
     return '\n'.join(lines) + '\n'
 
 

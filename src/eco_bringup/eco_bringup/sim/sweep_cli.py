@@ -37,6 +37,8 @@ NAMED_GRIDS = {
     'speed_noise': ('vehicle.disturbance.speed_noise', 'speed noise (m/s)'),
     # scenario.signal.source sumo: the major road's through flow (N-S + S-N)
     'demand': ('scenario.signal.sumo.major_vph', 'major road demand (veh/h)'),
+    # ... and the ego's own movement (W-E): the queue it meets (cards with a lead)
+    'queue': ('scenario.signal.sumo.queue_vph', "queue demand on the ego's movement (veh/h)"),
 }
 
 
@@ -65,6 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--demand', nargs='+', type=float, metavar='VPH',
                    help='SUMO scenarios: veh/h through the major road, both directions '
                         '(scenario.signal.sumo.major_vph), e.g. 300 900 1500')
+    p.add_argument('--queue', nargs='+', type=float, metavar='VPH',
+                   help="SUMO scenarios: veh/h on the ego's own movement W-E, the queue ahead "
+                        '(scenario.signal.sumo.queue_vph; with scenario.lead.source sumo, e.g. '
+                        '--scenario sumo-queue --queue 300 600 900)')
     p.add_argument('--grid', nargs='+', metavar=('PATH', 'VALUE'),
                    help='any card path and its values, e.g. --grid scenario.v2x.noise_s 0 0.5 1')
     p.add_argument('--seeds', type=int, default=10, help='runs per cell (default 10)')

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from eco_common.lead import FOLLOW_MIN_GAP_M, FOLLOW_TIME_GAP_S
 from eco_common.params import ParamSpec
 from eco_common.spat_codec import SpatDocument
 from eco_common.trajectory import EgoState, Trajectory
@@ -62,6 +63,22 @@ class DriverSettings:
     stop_dwell: float = 2.0      # s at the line for flashing red / dark
 
 
+# LeadAt(t) -> (rear s, v) of the vehicle ahead at t, or None on a free road
+LeadAt = Callable[[float], 'tuple[float, float] | None']
+
+
+def follow_accel(s: float, v: float, lead_s: float, lead_v: float, limits: PlannerLimits,
+                 settings: DriverSettings) -> float:
+    """The intelligent driver model's acceleration behind a lead (Treiber, Hennecke and
+    Helbing 2000) with the bench's following rule as its desired gap: d0 + h·v, plus the
+    braking term v·Δv/(2·sqrt(a_max·b)). A conventional driver's car following, which the
+    benchmark drive J^B keeps so that R and G compare planners behind the same lead."""
+    gap = max(lead_s - s, 1e-3)
+    desired = FOLLOW_MIN_GAP_M + max(0.0, v * FOLLOW_TIME_GAP_S + v * (v - lead_v) / (
+        2.0 * (limits.a_max * settings.comfort_decel) ** 0.5))
+    return limits.a_max * (1.0 - (v / limits.v_exp) ** 4 - (desired / gap) ** 2)
+
+
 @dataclass
 class DriveResult:
     t: np.ndarray
@@ -73,6 +90,7 @@ class DriveResult:
     stopped: bool
     emergency: bool
     red_entry: bool = False
+    followed: bool = False   # a step followed the lead (its jerk is the driver model's)
 
     @property
     def flagged(self) -> bool:
@@ -86,10 +104,14 @@ class DriveResult:
 
 
 def drive(start: EgoState, t0: float, phase_at: Callable[[float], str], limits: PlannerLimits,
-          settings: DriverSettings, t_end: float, end_s: float) -> DriveResult:
+          settings: DriverSettings, t_end: float, end_s: float,
+          lead_at: LeadAt | None = None) -> DriveResult:
     """Run the stop-and-go driver on the grid t0 + k dt until s >= end_s or t_end.
 
     phase_at(t) is the SPaT state the driver sees at time t ('unknown' is treated as red).
+    lead_at(t), where given, is the vehicle ahead: a step whose planned acceleration would
+    exceed the car-following one (`follow_accel`) takes that instead, inside
+    [a_min, a_max], and the driver then cruises on from where it got to.
     """
     dt = limits.dt
     jerk = min(limits.j_max, -limits.j_min)
@@ -102,7 +124,7 @@ def drive(start: EgoState, t0: float, phase_at: Callable[[float], str], limits: 
     dwell_done = False
     ts, ss, vs, as_ = [], [], [], []
     t_arrival = v_arrival = None
-    ever_stopped = emergency = red_entry = False
+    ever_stopped = emergency = red_entry = followed = False
     n_max = int(round((t_end - t0) / dt))
     for k in range(n_max + 1):
         t = t0 + k * dt
@@ -156,6 +178,24 @@ def drive(start: EgoState, t0: float, phase_at: Callable[[float], str], limits: 
             s_end = min(end.s, limits.stop_line) if mode == BRAKING else end.s
             nxt = Kinematic(s_end, 0.0, 0.0)
         nxt = Kinematic(nxt.s, max(nxt.v, 0.0), nxt.a)
+        ahead = lead_at(t) if lead_at is not None else None
+        if ahead is not None:
+            a_follow = follow_accel(state.s, state.v, ahead[0], ahead[1], limits, settings)
+            a_step = (nxt.v - state.v) / dt
+            if a_follow < a_step:
+                a = max(a_follow, limits.a_min)
+                v_next = max(state.v + a * dt, 0.0)
+                moved = (state.v + v_next) / 2 * dt
+                nxt = Kinematic(state.s + moved, v_next, a if v_next > 0 else 0.0)
+                followed = True
+                if mode == STOPPED:
+                    mode = CRUISING
+                if mode == CRUISING:
+                    profile = cruise_from(t + dt, nxt, limits)
+                elif mode in (BRAKING, EMERGENCY):
+                    # the stop for the light goes on from here, no later than planned
+                    mode = CRUISING
+                    profile = cruise_from(t + dt, nxt, limits)
         if mode in (BRAKING, EMERGENCY) and nxt.v <= 1e-9:
             mode = STOPPED
             stopped_since = t + dt
@@ -175,7 +215,7 @@ def drive(start: EgoState, t0: float, phase_at: Callable[[float], str], limits: 
                 red_entry = True
         state = nxt
     return DriveResult(np.array(ts), np.array(ss), np.array(vs), np.array(as_), t_arrival,
-                       v_arrival, ever_stopped, emergency, red_entry)
+                       v_arrival, ever_stopped, emergency, red_entry, followed)
 
 
 def _too_late_after_step(ahead: Kinematic, stop_line: float, b_max: float,
@@ -192,7 +232,9 @@ def _to_trajectory(res: DriveResult, stamp: float, limits: PlannerLimits,
     meta = {META_CASE: 'stop' if res.stopped else 'cruise', META_T_ARRIVAL: res.t_arrival,
             META_V_ARRIVAL: res.v_arrival, META_FALLBACK: res.flagged, META_STATUS: res.status}
     traj = Trajectory.from_arrays(res.t, res.s, res.v, res.a, stamp, planner, **meta)
-    return flag_if_out_of_bounds(cut_at_exit(traj, limits), limits, check_jerk=True)
+    # behind a lead the driver model's jerk is its own (a braking lead is not waited for)
+    return flag_if_out_of_bounds(cut_at_exit(traj, limits), limits,
+                                 check_jerk=not res.followed)
 
 
 class _Timeline:
@@ -214,17 +256,20 @@ def simulate_benchmark(spat_timeline: list[tuple[float, SpatDocument]], start: E
                        group_id: int | None = None, conservative: bool = False,
                        comfort_decel: float = DriverSettings.comfort_decel,
                        stop_dwell: float = DriverSettings.stop_dwell,
-                       time_limit: float = 600.0) -> Trajectory:
+                       time_limit: float = 600.0,
+                       lead_at: LeadAt | None = None) -> Trajectory:
     """Regenerate J^B offline: stop-and-go with perfect tracking from `start` to end_s.
 
     spat_timeline: (receive time, document) pairs; start.stamp is the start time.
+    lead_at: the vehicle ahead as it drove (eco_common.lead.LeadTrack.at), which the
+    benchmark driver follows as the tested one had to.
     """
     if abs(limits.dt - dt) > 1e-12:
         limits = PlannerLimits(**{**limits.as_dict(), 'dt': dt})
     timeline = _Timeline(spat_timeline, group_id, conservative)
     settings = DriverSettings(comfort_decel, stop_dwell)
     res = drive(start, start.stamp, timeline.phase_at, limits, settings,
-                start.stamp + time_limit, end_s)
+                start.stamp + time_limit, end_s, lead_at)
     traj = Trajectory.from_arrays(res.t, res.s, res.v, res.a, start.stamp, NAME,
                                   case='stop' if res.stopped else 'cruise',
                                   t_arrival=res.t_arrival, v_arrival=res.v_arrival,
@@ -252,9 +297,10 @@ class StopAndGoPlanner(PlannerPlugin):
     def reset(self):
         pass
 
-    def plan(self, ego, signal, now):
+    def plan(self, ego, signal, now, lead=None):
         res = drive(ego, now, signal.phase_at, self.limits, self.settings,
-                    now + float(self.params['horizon']), self.limits.exit_s)
+                    now + float(self.params['horizon']), self.limits.exit_s,
+                    None if lead is None else lead.at)
         traj = _to_trajectory(res, now, self.limits)
         crossing = None if traj.meta[META_FALLBACK] else forbidden_crossing(
             traj, signal, self.limits.stop_line)

@@ -16,7 +16,11 @@ What it gives back:
   eco_common.spat_revision says the change needs one;
 - `record`: the signal the ego's movement really showed (`SignalRecord`), the ground
   truth of the red-light judge and the evaluation; a planner is never judged against
-  what SUMO predicted.
+  what SUMO predicted;
+- `lead(now)`: the vehicle ahead of the ego on its lane (eco_common.lead.LeadPrediction,
+  the bench's approach frame, constant-acceleration prediction), and `lead_record`, the
+  lead as SUMO ran it at each step it existed (eco_common.lead.LeadSample, its SUMO id as
+  vehicle_id), the ground truth of the gap judge.
 """
 from __future__ import annotations
 
@@ -24,11 +28,20 @@ import math
 import time
 from dataclasses import dataclass, replace
 
+from eco_common.lead import LeadPrediction, LeadSample, predict
 from eco_common.signal_truth import SignalRecord
 from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument
 from eco_common.spat_revision import revision_change
 
-from spat_sim.sumo.scenario import EGO_ID, MAJOR_ARMS, TLS_ID, BuiltScenario, SumoScenario
+from spat_sim.sumo.scenario import (
+    EGO_APPROACH,
+    EGO_EXIT,
+    EGO_ID,
+    MAJOR_ARMS,
+    TLS_ID,
+    BuiltScenario,
+    SumoScenario,
+)
 
 GREEN, YELLOW, RED = 'green', 'yellow', 'red'
 # SUMO's signal characters (sumo.dlr.de "Traffic Lights": G/g green, y yellow, r red,
@@ -41,6 +54,14 @@ MAJOR_APPROACHES = tuple(f'{arm}2C' for arm in MAJOR_ARMS)
 EXIT_MARGIN_M = 5.0
 FAULTS = ('stop', 'stall')   # the injectable faults (tests)
 STALL_FOREVER_S = 3600.0   # the ego leaves SUMO this far before the end of its exit lane
+# The lead's sensor range: a SUMO vehicle counts as the lead only if its rear is at most this
+# far ahead of the ego's front (a radar's or camera's range; V2X reaches further).
+LEAD_RANGE_M = 150.0
+LEAD_SOURCE = 'sumo'
+# At the bench's start the ego's approach is cleared behind its entry (start_s) and this far
+# ahead of it: a vehicle SUMO drove there would overlap the ego (a collision at t = 0), or
+# block its insertion, which SUMO would then delay to a place the ego has left.
+ENTRY_CLEARANCE_M = 10.0
 
 
 class SumoFault(RuntimeError):
@@ -127,8 +148,13 @@ class SumoIntersection:
         self._last_doc: SpatDocument | None = None
         self._ego_state: tuple[float, float] | None = None   # (s, v), latest odometry
         self._ego_in = False
+        self._ego_seen = False   # SUMO has inserted it (an added ego may wait to be)
         self._ego_done = False
         self.steps = 0
+        self.cleared: tuple[str, ...] = ()   # vehicles removed to clear the ego's entry
+        # the lead at SUMO's time (None: none ahead) and at every recorded step it existed
+        self._lead: LeadSample | None = None
+        self.lead_record: list[LeadSample] = []
         # fault injection (tests): this long after the start SUMO is shut down, as if its
         # simulation died (the next step then fails as any SUMO failure does), or its step
         # never returns (`fault: stall`), as a hung simulation
@@ -153,6 +179,7 @@ class SumoIntersection:
         self._major_loops = [d for d in loops.getIDList()
                              if loops.getLaneID(d).split('_')[0] in MAJOR_APPROACHES]
         self._phase: tuple[int, float] | None = None   # (index, began τ)
+        self._ego_lanes = ego_route_lanes(libsumo.lane)
         self._recording = False
         self._observe()
         while self._tau() < warmup_s - 1e-9:
@@ -168,8 +195,11 @@ class SumoIntersection:
                 self.close()
                 raise SumoFault("the program never turned the ego's movement red")
         self.offset = start_time - self._tau()
+        if ego:
+            self.cleared = self._clear_entry()
         self._recording = True
         self._observe()
+        self._observe_lead()
 
     # ------------------------------------------------------------------ clock and ego
     def _tau(self) -> float:
@@ -209,6 +239,7 @@ class SumoIntersection:
                        for _vid, _length, entered, _left, _type in
                        self._sumo.inductionloop.getVehicleData(loop) if entered >= since]
             self.record.actuations.extend(round(t + self.offset, 6) for t in sorted(entries))
+            self._observe_lead()
 
     def _observe(self) -> None:
         self._last_now = self.now()
@@ -230,7 +261,7 @@ class SumoIntersection:
             return
         s, v = self._ego_state
         vehicle = self._sumo.vehicle
-        x = self.built.x_stop_line + (s - self.scenario.stop_line)
+        x = network_x(self.built, self.scenario, s)
         try:
             if x >= self.built.x_exit_end - EXIT_MARGIN_M:
                 # past the network's end (the bench drives on): the ego leaves SUMO
@@ -238,6 +269,13 @@ class SumoIntersection:
                     vehicle.remove(EGO_ID)
                 self._ego_done = True
                 return
+            if not self._ego_in or EGO_ID not in vehicle.getIDList():
+                if self._ego_in and self._ego_seen:
+                    return  # it has left the network
+                # where the ego enters now (the bench may have held it at start_s for a
+                # while, the full graph's start-up): clear it again, or a vehicle that
+                # arrived meanwhile blocks its insertion and then drives through it
+                self.cleared += self._clear_entry(s)
             if not self._ego_in:
                 vehicle.add(EGO_ID, 'ego_route', typeID='ego_type', depart='now',
                             departPos=f'{ego_lane_position(self.built, self.scenario, s):.3f}',
@@ -247,7 +285,8 @@ class SumoIntersection:
                 self._ego_in = True
                 return
             if EGO_ID not in vehicle.getIDList():
-                return  # not inserted yet, or it has left the network
+                return  # not inserted yet: SUMO inserts it once its entry is clear
+            self._ego_seen = True
             vehicle.moveToXY(EGO_ID, '', -1, x, self.built.y_ego_lane, 90.0, keepRoute=1)
             vehicle.setSpeed(EGO_ID, v)
         except self._sumo.TraCIException as err:
@@ -255,6 +294,73 @@ class SumoIntersection:
                 self._ego_done = True  # past the end of the network: nothing to mirror
                 return
             raise SumoFault(f'SUMO refused the ego at s = {s:.1f} m: {err}') from None
+
+    def _clear_entry(self, s: float | None = None) -> tuple[str, ...]:
+        """Remove the vehicles on the ego's approach lane whose rear is less than
+        ENTRY_CLEARANCE_M ahead of the ego's entry (`s`, default start_s), those behind it included
+        (inside it, or closing on it faster than they could brake); their ids. SUMO's
+        traffic is otherwise left alone: a run without the ego, or without vehicles from
+        the west, is the run it was."""
+        vehicle = self._sumo.vehicle
+        limit = (self.scenario.start_s if s is None else s) + ENTRY_CLEARANCE_M
+        gone = tuple(vid for vid in self._sumo.lane.getLastStepVehicleIDs(self._ego_lanes[0])
+                     if bench_rear(self.built, self.scenario, vehicle.getPosition(vid)[0],
+                                   float(vehicle.getLength(vid))) < limit)
+        for vid in gone:
+            vehicle.remove(vid)
+        return gone
+
+    # ------------------------------------------------------------------ the lead
+    def _observe_lead(self) -> None:
+        """The lead at SUMO's time, kept for `lead()` and, when there is one, recorded."""
+        self._lead = self._find_lead()
+        if self._lead is not None:
+            self.lead_record.append(self._lead)
+
+    def _find_lead(self) -> LeadSample | None:
+        """The nearest SUMO vehicle ahead of the ego on the ego's lanes (its approach lane,
+        the junction's W-E lane(s), its exit lane), its rear within LEAD_RANGE_M of the
+        ego's front. A vehicle on another lane (one that turned off) does not count. The
+        ego's front is SUMO's ego while it is in SUMO, else the bench's last odometry (else
+        its entry, start_s). Ahead means its front is ahead of the ego's: a vehicle that
+        overlaps the ego is still the lead (a collision is the judge's, not hidden)."""
+        vehicle, lane = self._sumo.vehicle, self._sumo.lane
+        ego_s = None
+        others = []
+        for lane_id in self._ego_lanes:
+            for vid in lane.getLastStepVehicleIDs(lane_id):
+                if vid == EGO_ID:
+                    ego_s = bench_rear(self.built, self.scenario,
+                                       vehicle.getPosition(vid)[0], 0.0)
+                else:
+                    others.append(vid)
+        if not others:
+            return None
+        if ego_s is None:
+            ego_s = self._ego_state[0] if self._ego_state is not None else self.scenario.start_s
+        best: tuple[float, str, float] | None = None
+        for vid in others:
+            length = float(vehicle.getLength(vid))
+            rear = bench_rear(self.built, self.scenario, vehicle.getPosition(vid)[0], length)
+            if rear + length > ego_s and rear - ego_s <= LEAD_RANGE_M \
+                    and (best is None or rear < best[0]):
+                best = (rear, vid, length)
+        if best is None:
+            return None
+        rear, vid, length = best
+        return LeadSample(round(self.now(), 6), rear, float(vehicle.getSpeed(vid)),
+                          float(vehicle.getAcceleration(vid)), length, vid)
+
+    def lead(self, now: float) -> LeadPrediction | None:
+        """The vehicle ahead at `now` (SUMO first brought to `now`, as by `document`): its
+        state at SUMO's time (the stamp, at most a step after `now`) and a constant-
+        acceleration prediction from it; None when there is none within range."""
+        self.advance(now)
+        got = self._lead
+        if got is None:
+            return None
+        return predict(got.s, got.v, got.a, got.length, got.t,
+                       source=f'{LEAD_SOURCE}:{got.vehicle_id}')
 
     # ------------------------------------------------------------------ SPaT
     def predicted_end(self, index: int, began: float, now: float, next_switch: float) -> float:
@@ -323,3 +429,32 @@ def ego_lane_position(built: BuiltScenario, scenario: SumoScenario, s: float) ->
 def bench_position(built: BuiltScenario, scenario: SumoScenario, lane_pos: float) -> float:
     """The inverse of `ego_lane_position` on the approach lane."""
     return scenario.stop_line - (built.approach_lane_length - lane_pos)
+
+
+def bench_rear(built: BuiltScenario, scenario: SumoScenario, x: float, length: float) -> float:
+    """Bench s of the rear of a vehicle `length` long whose SUMO position (its front bumper)
+    has network x `x`, on any of the ego's lanes (approach, junction, exit: they run along
+    +x at y_ego_lane); length 0 gives its front, the ego's s. The one mapping, tested; on
+    the approach lane it is `bench_position` of the lane position, less the length."""
+    return scenario.stop_line + (x - built.x_stop_line) - length
+
+
+def network_x(built: BuiltScenario, scenario: SumoScenario, s: float,
+              length: float = 0.0) -> float:
+    """The inverse of `bench_rear`: the network x of the front of a vehicle whose rear is at
+    bench s (length 0: the front is at s, where the ego is moved to)."""
+    return built.x_stop_line + (s + length - scenario.stop_line)
+
+
+def ego_route_lanes(lane) -> tuple[str, ...]:
+    """The ego's lanes in driving order: its approach lane, the junction's internal lane(s)
+    from it to the exit lane (more than one where the junction has an internal stop), the
+    exit lane; `lane` is libsumo.lane."""
+    approach, exit_lane = f'{EGO_APPROACH}_0', f'{EGO_EXIT}_0'
+    lanes = [approach]
+    via = next((link[4] for link in lane.getLinks(approach) if link[0] == exit_lane), '')
+    while via:
+        lanes.append(via)
+        via = next((link[4] for link in lane.getLinks(via) if link[0] == exit_lane), '')
+    lanes.append(exit_lane)
+    return tuple(lanes)

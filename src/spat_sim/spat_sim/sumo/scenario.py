@@ -5,7 +5,10 @@ Four arms around one junction `C`. The ego's approach is the minor road from the
 north-south with `major_lanes` lanes each way. Movements are named `FROM-TO` by arm
 (`N-S` is the southbound through movement, `W-E` the ego's). Demand is vehicles per hour
 per movement, drawn at random (a Bernoulli draw each second, SUMO's `probability` flow),
-so the seed decides the gaps that the actuated controller reacts to.
+so the seed decides the gaps that the actuated controller reacts to. Demand on the ego's
+own movement (`with_queue`) puts vehicles ahead of it: they enter where its approach lane
+begins (SUMO inserts a vehicle only where it fits, the ego included), so the ones ahead of
+the ego are those already on the approach when the bench starts.
 
 The program is the one netconvert builds for an `actuated` junction (detectors
 `detector_gap_s` ahead of each stop line, greens extended while vehicles arrive within
@@ -111,9 +114,6 @@ class SumoScenario:
             if _number(f'{k}.demand.{movement}', vph) > 3600.0:
                 raise ScenarioError(f'{k}.demand.{movement}', f'{vph:g} veh/h is more than one '
                                     'vehicle a second, which a single flow cannot insert')
-        if movement_of_ego_in(self.demand):
-            raise ScenarioError(f'{k}.demand.{EGO_MOVEMENT}', 'the ego is the only vehicle on '
-                                'its approach (vehicles ahead are another scenario)')
 
     @property
     def ego_red_min_s(self) -> float:
@@ -132,8 +132,19 @@ class SumoScenario:
         """The demand level: veh/h through the major road, both directions."""
         return sum(float(self.demand.get(m, 0.0)) for m in MAJOR_THROUGH)
 
+    def with_queue(self, ego_vph: float) -> SumoScenario:
+        """This scenario with `ego_vph` veh/h on the ego's own movement (W-E): the vehicles
+        ahead of it on its approach (0: none). Checked as every demand is."""
+        return replace(self, demand={**self.demand, EGO_MOVEMENT: ego_vph})
+
+    @property
+    def queue_demand(self) -> float:
+        """veh/h on the ego's own movement (W-E), the traffic that queues ahead of it."""
+        return float(self.demand.get(EGO_MOVEMENT, 0.0) or 0.0)
+
 
 def movement_of_ego_in(demand: Mapping[str, float]) -> bool:
+    """Whether `demand` puts traffic on the ego's own movement (a queue ahead of it)."""
     return float(demand.get(EGO_MOVEMENT, 0.0) or 0.0) > 0.0
 
 

@@ -5,6 +5,8 @@ parameters (factory.make_spat_core with `source: sumo`); it answers the generato
 (`on_odom`, `advance`, `document`, `changes`, `entry`) so the V2X channel, the node's
 timer and the lockstep loop run unchanged. The signal is SUMO's, not anchored to the
 ego: t0 (the ego's crossing of s = 0) is still measured, for the evaluation window only.
+`lead(now)` is SUMO's vehicle ahead of the ego (SumoIntersection.lead), `lead_record` its
+ground truth.
 """
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import shutil
 import tempfile
 from dataclasses import dataclass
 
+from eco_common.lead import LeadPrediction, LeadSample
 from eco_common.spat_codec import SpatDocument
 from eco_common.trajectory import OdomSample
 
@@ -62,6 +65,16 @@ class SumoSpatSource:
         for _when, why in self.sumo.revisions_needed[known:]:
             self.changes.append(SourceChange(f'SUMO schedule changed ({why})', doc.revision))
         return doc
+
+    def lead(self, now: float) -> LeadPrediction | None:
+        """The vehicle ahead of the ego at `now`, SUMO first brought to `now` exactly as
+        `document(now)` brings it (asked at a time SUMO has passed, it steps nothing)."""
+        return self.sumo.lead(now)
+
+    @property
+    def lead_record(self) -> list[LeadSample]:
+        """The lead as SUMO ran it (SumoIntersection.lead_record), the gap judge's truth."""
+        return self.sumo.lead_record
 
     def describe(self) -> str:
         sc = self.scenario
