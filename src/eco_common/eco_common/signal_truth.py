@@ -28,6 +28,7 @@ class TruthError(ValueError):
 
 
 GREEN = 'green'
+RED = 'red'
 
 
 @dataclass
@@ -80,6 +81,17 @@ class SignalRecord:
 
     def phases(self) -> list[tuple[str, float]]:
         return list(zip(self.states, self.starts, strict=True))
+
+
+def red_extensions(phases: list[tuple[str, float]], red_min_s: float,
+                   since: float = -math.inf) -> tuple[float, ...]:
+    """How much longer than `red_min_s` each complete red of `phases` ((state, start), in
+    order) that began at or after `since` lasted: the extensions an actuated controller
+    dealt (SUMO: red_min_s is SumoScenario.ego_red_min_s). One definition for the lockstep's
+    rows and the honesty measurement."""
+    return tuple(round(end - start - red_min_s, 6) + 0.0     # + 0.0: no -0.0
+                 for (state, start), (_next, end) in zip(phases, phases[1:], strict=False)
+                 if state == RED and start >= since)
 
 
 @dataclass(frozen=True)

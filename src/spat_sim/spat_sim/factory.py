@@ -23,7 +23,6 @@ from spat_sim.sumo.scenario import GreenBounds, ScenarioError, SumoScenario
 CONFIG_ERRORS = (PlanError, PlanFileError, ActuationError, ChannelError, ScenarioError,
                  ValueError)
 SIGNAL_SOURCES = ('plan', 'sumo')
-_SUMO_DEFAULT = SumoScenario()
 # spat_sim_node's flat sumo_* parameters <-> SumoScenario fields (the one mapping, both ways)
 SUMO_FIELDS = {'sumo_major_lanes': 'major_lanes', 'sumo_major_speed': 'major_speed',
                'sumo_minor_speed': 'minor_speed', 'sumo_all_red_s': 'all_red_s',

@@ -39,6 +39,7 @@ from eco_bag.bag_reader import RunData, Series
 from eco_common.gap_judge import GapVerdict
 from eco_common.lead import LeadPrediction, lead_to_msg, msg_to_lead
 from eco_common.params import resolve_values
+from eco_common.signal_truth import red_extensions
 from eco_common.spat_codec import SpatDocument
 from eco_common.trajectory import EgoState, OdomSample, Trajectory
 from eco_control_pkg.controller import Mode
@@ -219,11 +220,8 @@ class LockstepResult:
     def realised_extension_s(self) -> float:
         """SUMO: how much longer than its shortest the red the ego met lasted (the
         disturbance its actuated controller dealt); nan for a plan source."""
-        truth = self.signal_truth
-        for (state, start), (_next, end) in zip(truth, truth[1:], strict=False):
-            if state == 'red':
-                return round(end - start - self.red_min_s, 6) + 0.0  # no -0.0
-        return math.nan
+        first = red_extensions(self.signal_truth, self.red_min_s)[:1]
+        return first[0] if first else math.nan
 
     @property
     def v_peak(self) -> float:
@@ -297,8 +295,8 @@ def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
     next_lead = t_start
     lead_reports: list[tuple[float, LeadPrediction | None]] = []
     record = getattr(generator, 'record', None)         # SUMO: the signal as it ran
-    truth = None if record is None else RecordedTruth(record, generator.advance)
-    lifecycle = Lifecycle.from_card(card, t_start, truth)  # the supervisor's judge
+    judged_by = None if record is None else RecordedTruth(record, generator.advance)
+    lifecycle = Lifecycle.from_card(card, t_start, judged_by)  # the supervisor's judge
 
     executed: list[tuple[float, float, float, float]] = []
     truth: list[tuple[float, float, float, float]] = []
@@ -417,8 +415,7 @@ def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
         revisions=sorted({doc.revision for _t, doc in received_spat}), tracker_modes=modes,
         tracker_errors=errors, envelope=tracker.controller.envelope_counts,
         v_max=float(tv['v_max']), speed_margin=float(tv['speed_margin']),
-        signal_truth=[] if record is None else list(zip(record.states, record.starts,
-                                                        strict=True)),
+        signal_truth=[] if record is None else record.phases(),
         red_min_s=generator.scenario.ego_red_min_s if record is not None else math.nan,
         detector_actuations=[] if record is None else list(record.actuations),
         lead_reports=lead_reports,

@@ -15,6 +15,7 @@ from collections import deque
 from dataclasses import dataclass, replace
 
 import numpy as np
+from eco_common.signal_truth import red_extensions
 from eco_common.spat_revision import start_range
 
 from spat_sim.sumo.intersection import SumoIntersection
@@ -83,11 +84,7 @@ def measure(scenario: SumoScenario, hours: float = 1.0, lead_s: float = LEAD_S) 
                     if announced is not None:
                         ends.append(PhaseEnd(state, start, end, *announced))
                 now = round(now + scenario.step_s, 6)
-            phases = sumo.record.phases()
-            extensions = tuple(round(end - start - scenario.ego_red_min_s, 6) + 0.0
-                               for (state, start), (_next, end) in zip(phases, phases[1:],
-                                                                       strict=False)
-                               if state == 'red' and start >= START)
+            extensions = red_extensions(sumo.record.phases(), scenario.ego_red_min_s, START)
             revisions = sumo.revision
     return Honesty(scenario.major_demand, scenario.seed, hours,
                    tuple(ends), extensions, revisions, time.perf_counter() - wall)

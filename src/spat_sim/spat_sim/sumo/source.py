@@ -12,23 +12,15 @@ from __future__ import annotations
 
 import shutil
 import tempfile
-from dataclasses import dataclass
 
 from eco_common.lead import LeadPrediction, LeadSample
 from eco_common.spat_codec import SpatDocument
 from eco_common.trajectory import OdomSample
 
 from spat_sim.anchor import EntryAnchor
+from spat_sim.generator import Change
 from spat_sim.sumo.intersection import SignalRecord, SumoIntersection
 from spat_sim.sumo.scenario import SumoScenario, build
-
-
-@dataclass(frozen=True)
-class SourceChange:
-    """A new revision and why (the node logs it), as generator.Change."""
-    reason: str
-    revision: int
-    extension: None = None
 
 
 class SumoSpatSource:
@@ -46,7 +38,7 @@ class SumoSpatSource:
         self.sumo = SumoIntersection(scenario, self.built, start_time, warmup_s,
                                      intersection_id=intersection_id, group_id=group_id,
                                      fault_after_s=fault_after_s, fault=fault)
-        self.changes: list[SourceChange] = []
+        self.changes: list[Change] = []   # the node logs them, as the generator's
 
     @property
     def record(self) -> SignalRecord:
@@ -63,7 +55,7 @@ class SumoSpatSource:
         known = len(self.sumo.revisions_needed)
         doc = self.sumo.document(now)
         for _when, why in self.sumo.revisions_needed[known:]:
-            self.changes.append(SourceChange(f'SUMO schedule changed ({why})', doc.revision))
+            self.changes.append(Change(f'SUMO schedule changed ({why})', doc.revision))
         return doc
 
     def lead(self, now: float) -> LeadPrediction | None:
