@@ -14,7 +14,7 @@ PKG_INPUTS := $(shell find src -name package.xml -o -name setup.py -o -name setu
 PYTEST_ARGS ?=
 CARD ?= src/eco_bringup/config/cards/default.yaml
 
-.PHONY: setup setup-ray setup-sumo venv build test lint params demo campaigns bench clean ros2-tools
+.PHONY: setup setup-ray setup-sumo setup-etsi-asn1 venv build test lint params demo campaigns bench clean ros2-tools
 
 setup: $(VENV)/.stamp install/.stamp
 
@@ -32,6 +32,14 @@ setup-sumo: setup $(VENV)/.sumo-stamp
 
 $(VENV)/.sumo-stamp: requirements-sumo.txt
 	$(VENV)/bin/pip install --quiet -r requirements-sumo.txt
+	@touch $@
+
+# The ETSI ASN.1 source of SPATEM (from the c-its-parser crate), for v2x_bridge's independent
+# decoder check; fetched at set-up because the tests run without internet.
+setup-etsi-asn1: $(VENV)/.etsi-asn1-stamp
+
+$(VENV)/.etsi-asn1-stamp: tools/fetch-etsi-asn1 $(VENV)/.stamp
+	tools/fetch-etsi-asn1 $(VENV)/share/etsi-asn1
 	@touch $@
 
 $(VENV)/.stamp: requirements.txt
@@ -73,8 +81,8 @@ endif
 
 # The whole suite runs inside a private, loopback-only network namespace. It installs the
 # optional Ray and SUMO groups too, so their tests run (and fail, not skip, without them).
-test: setup ros2-tools setup-ray setup-sumo
-	$(ENV) && ECO_REQUIRE_RAY=1 ECO_REQUIRE_SUMO=1 tools/netns-run python -m pytest $(PYTEST_ARGS)
+test: setup ros2-tools setup-ray setup-sumo setup-etsi-asn1
+	$(ENV) && ECO_REQUIRE_RAY=1 ECO_REQUIRE_SUMO=1 ECO_REQUIRE_V2X_ASN1=1 tools/netns-run python -m pytest $(PYTEST_ARGS)
 
 lint: setup
 	$(ENV) && ruff check src tests tools

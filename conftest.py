@@ -58,6 +58,14 @@ def optional_group(module: str, required_by: str, setup: str):
 
 
 @pytest.fixture
+def ros():
+    """(context, executor, add): an rclpy graph of the test's own (eco_common.testing)."""
+    from eco_common.testing import ros_graph
+    with ros_graph() as graph:
+        yield graph
+
+
+@pytest.fixture
 def sumo():
     """libsumo (make setup-sumo), required under make test (ECO_REQUIRE_SUMO=1)."""
     return optional_group('libsumo', 'ECO_REQUIRE_SUMO', 'make setup-sumo')

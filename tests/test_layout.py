@@ -48,6 +48,8 @@ ROSDEP_KEYS = {
 }
 # Third-party import name -> its requirements.txt name, for those with no rosdep key.
 PIP_ONLY = {
+    'asn1tools': 'asn1tools',
+    'atheris': 'atheris',
     'cantools': 'cantools',
     'casadi': 'casadi',
     'crccheck': 'crccheck',
@@ -56,6 +58,8 @@ PIP_ONLY = {
     'mcap': 'mcap',
     'mcap_ros2': 'mcap-ros2-support',
     'pyarrow': 'pyarrow',
+    'pycrate_asn1dir': 'pycrate',
+    'pycrate_core': 'pycrate',
     'ray': 'ray',
     'rosbags': 'rosbags',
     'sumo': 'eclipse-sumo',
@@ -76,12 +80,15 @@ WORKSPACE_TOOLS = {'eco_isolation', 'eco_ros2'}
 MAY_IMPORT = {
     'eco_common': set(),
     'eco_bag': {'eco_common'},
-    'spat_sim': {'eco_common'},
+    'v2x_bridge': {'eco_common'},
+    # the RSU emulator encodes its SPaT with the bridge's codec (one mapping both ways)
+    'spat_sim': {'eco_common', 'v2x_bridge'},
     'dbw_can_bridge': {'eco_common'},
     'eco_planner_pkg': {'eco_common'},
     'eco_control_pkg': {'eco_common', 'dbw_can_bridge'},
     'eval_recorder': {'eco_common', 'eco_bag', 'dbw_can_bridge'},
-    'eco_eval': {'eco_common', 'eco_bag', 'eco_planner_pkg', 'eval_recorder'},
+    # eco-replan decodes a bag's raw V2X datagrams again with the bridge's receiver
+    'eco_eval': {'eco_common', 'eco_bag', 'eco_planner_pkg', 'eval_recorder', 'v2x_bridge'},
     'eco_bringup': set(PACKAGES) - {'eco_bringup', 'eco_external_planner_example'},
     # a planner outside the bench: it knows the topic contract, nothing of the workspace
     'eco_external_planner_example': set(),

@@ -121,5 +121,18 @@ class IsolatedNetwork:
         return eco_shm.remove_left_behind(self._shm_before)
 
 
+def record_card_run(card: str, run_dir, *overrides: str,
+                    timeout: float = 240.0) -> subprocess.CompletedProcess:
+    """eco-run CARD (with `--set` overrides, no evaluation) in a namespace of its own, into
+    run_dir: a real recorded run for a test, whatever its outcome."""
+    net = IsolatedNetwork()
+    try:
+        sets = [arg for override in overrides for arg in ('--set', override)]
+        return net.run([sys.executable, '-m', 'eco_bringup.run_cli', str(card), *sets,
+                        '--no-eval', '--run-dir', str(run_dir)], timeout=timeout)
+    finally:
+        net.close()
+
+
 def vcan_required() -> bool:
     return os.environ.get('ECO_REQUIRE_VCAN', '') == '1'

@@ -16,6 +16,7 @@
   <exec_depend>eco_bag</exec_depend>
   <exec_depend>eval_recorder</exec_depend>
   <exec_depend>eco_eval</exec_depend>
+  <exec_depend>v2x_bridge</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>

@@ -12,6 +12,8 @@
   <exec_depend>eco_bag</exec_depend>
   <exec_depend>eco_planner_pkg</exec_depend>
   <exec_depend>eval_recorder</exec_depend>
+  <exec_depend>v2x_bridge</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -23,6 +23,9 @@ from spat_sim.factory import LEAD_SOURCES, SIGNAL_SOURCES
 from spat_sim.lead_script import PLACEMENTS, LeadScriptConfig
 from spat_sim.sumo.intersection import DEFAULT_WARMUP_S
 from spat_sim.sumo.scenario import SumoScenario
+from v2x_bridge.receiver import CLOCK_MODES
+from v2x_bridge.receiver import DEFAULT_PORT as DEFAULT_V2X_PORT
+from v2x_bridge.rsu import V2X_TRANSPORTS, RsuConfig
 
 from eco_bringup.schema import CardError, build, deep_merge, set_path, spec, to_dict
 
@@ -125,6 +128,24 @@ class V2XDegradation:
                                    unit='s', min=0.0, max=10.0)
     stale_after_s: float = spec(0.0, doc='SPaT stops being published this long after the '
                                 'start (stale SPaT); 0 = never', unit='s', min=0.0, max=1e6)
+    transport: str = spec('ros', doc='ros: spat_sim publishes /spat; etsi_spatem: the whole '
+                          'V2X chain, spat_sim as an RSU sending ETSI SPATEM over UDP to '
+                          'v2x_bridge_node, which publishes /spat (docs/V2X.md); j2735: the '
+                          'same with J2735 MessageFrames (j2735_asn1)',
+                          choices=V2X_TRANSPORTS)
+    port: int = spec(DEFAULT_V2X_PORT, doc="the bridge's UDP port (transport etsi_spatem)",
+                     min=1, max=65535)
+    station_id: int = spec(RsuConfig.station_id, doc="the emulated RSU's ITS station id",
+                           min=0, max=2 ** 32 - 1)
+    clock_offset_s: float = spec(0.0, doc="the RSU's clock reads this much less than the "
+                                 "vehicle's: a receiver clock that is off, which the bridge "
+                                 'measures and corrects', unit='s', min=-60.0, max=60.0)
+    clock_mode: str = spec('measured', doc='the bridge: measured (correct the measured clock '
+                           'offset) or none (trust the vehicle clock)', choices=CLOCK_MODES)
+    j2735_asn1: str = spec('', doc="transport j2735: SAE J2735's ASN.1 files, joined by ':' "
+                           '(SAE licenses them; the bench cannot ship them)')
+    bridge_params: dict[str, object] = spec(default_factory=dict, doc='extra '
+                                            'v2x_bridge_node parameters (name: value)')
 
 
 _LEAD = LeadScriptConfig()  # the script's defaults are spat_sim's, not repeated here

@@ -29,6 +29,7 @@ from eco_bringup.schema import CardError
 # node key -> (package, default config file, executable)
 RECORDER, BRIDGE, SPAT, PLANNER, TRACKER, ECU = ('recorder', 'bridge', 'spat', 'planner',
                                                  'tracker', 'ecu')
+V2X = 'v2x'  # v2x_bridge_node: only where scenario.v2x.transport is not ros
 
 
 @dataclass(frozen=True)
@@ -46,6 +47,7 @@ DEFAULTS = {
     PLANNER: NodeDefaults('eco_planner_pkg', 'planner.yaml', 'eco_planner_node'),
     TRACKER: NodeDefaults('eco_control_pkg', 'tracker.yaml', 'eco_tracker_node'),
     ECU: NodeDefaults('dbw_can_bridge', 'ecu_sim.yaml', 'dbw_ecu_sim'),
+    V2X: NodeDefaults('v2x_bridge', 'v2x_bridge.yaml', 'v2x_bridge_node'),
 }
 VEHICLE_DEFAULTS = NodeDefaults('dbw_can_bridge', 'vehicle_default.yaml', '')
 # The reference bound of an actuated red extension (MUTCD): max_end must bound the extension.
@@ -190,7 +192,33 @@ def _spat(card: Card, run_dir: Path | None = None) -> dict:
         'likely_end_noise_s': v2x.noise_s,
         'stale_after_s': v2x.stale_after_s,
         'seed': card.run.seed,
+        'v2x_transport': v2x.transport,
+        'rsu_port': v2x.port,
+        'rsu_station_id': v2x.station_id,
+        'rsu_clock_offset_s': v2x.clock_offset_s,
+        'rsu_j2735_asn1': j2735_files(card),
     }
+
+
+def j2735_files(card: Card) -> list[str]:
+    """scenario.v2x.j2735_asn1 (paths joined by ':') as the nodes' list parameter ([''] when
+    empty: a ROS string array parameter cannot be declared empty)."""
+    return [f for f in card.scenario.v2x.j2735_asn1.split(':') if f] or ['']
+
+
+def uses_v2x_bridge(card: Card) -> bool:
+    """The card's SPaT goes spat_sim -> UDP -> v2x_bridge_node -> /spat."""
+    return card.scenario.v2x.transport != 'ros'
+
+
+def _v2x(card: Card, spat: Mapping) -> dict:
+    """v2x_bridge_node's parameters: it takes the intersection and the signal group the
+    emulator sends (spat_sim's, after the card's scenario.spat_params), and the card's stop
+    line, which SPATEM does not carry."""
+    v2x = card.scenario.v2x
+    return {'port': v2x.port, 'format': v2x.transport, 'stop_line': card.scenario.stop_line,
+            'intersection_id': spat['intersection_id'], 'group_ids': [spat['group_id']],
+            'clock_mode': v2x.clock_mode, 'j2735_asn1': j2735_files(card)}
 
 
 def _can(card: Card) -> dict:
@@ -305,7 +333,8 @@ def vehicle_overrides(card: Card) -> dict:
 
 
 def node_params(card: Card, run_dir: str | Path | None = None) -> dict[str, dict]:
-    """{node: complete flat parameters} for recorder, bridge, spat, planner, tracker, ecu.
+    """{node: complete flat parameters} for recorder, bridge, spat, planner, tracker, ecu,
+    and v2x (the V2X bridge) where the card sends its SPaT through it.
 
     Raises CardError listing every name a free table sets that its node does not declare.
     `run_dir` (default: the card's output.run_dir) matters to the recorder and, with
@@ -329,6 +358,9 @@ def node_params(card: Card, run_dir: str | Path | None = None) -> dict[str, dict
         ECU: (_ecu(card, vehicle, run_dir), [(card.vehicle.ecu_params, 'vehicle.ecu_params',
                                               '')]),
     }
+    if uses_v2x_bridge(card):
+        mapped[V2X] = ({}, [(card.scenario.v2x.bridge_params, 'scenario.v2x.bridge_params',
+                             '')])
     problems: list[str] = []
     out = {node: merge_checked(planner_defaults(plugin) if node == PLANNER
                                else default_params(node), values, tables,
@@ -337,6 +369,10 @@ def node_params(card: Card, run_dir: str | Path | None = None) -> dict[str, dict
     if problems:
         raise CardError(problems)
     out[TRACKER].update(_envelope(card, vehicle, out[PLANNER], out[TRACKER]))
+    if V2X in out:
+        derived = _v2x(card, out[SPAT])
+        out[V2X].update({k: v for k, v in derived.items()
+                         if k not in card.scenario.v2x.bridge_params})
     return out
 
 

@@ -26,9 +26,11 @@ from eco_bringup.node_params import (
     RECORDER,
     SPAT,
     TRACKER,
+    V2X,
     create_run_key,
     nest,
     node_params,
+    uses_v2x_bridge,
     vehicle_defaults,
     vehicle_overrides,
 )
@@ -151,6 +153,14 @@ def control_scheduling(card: Card, key: str) -> dict:
 # graph from its first message, and stops last.
 ROS_NODES = ((RECORDER, 'eval_recorder', 90), (BRIDGE, 'dbw_bridge', 30),
              (SPAT, 'spat_sim', 20), (PLANNER, 'eco_planner', 10), (TRACKER, 'eco_tracker', 0))
+# the V2X bridge, where the card sends SPaT through it: it stops after spat_sim (its only
+# sender) and before the planner, so /spat never goes silent while the planner runs
+V2X_NODE = (V2X, 'v2x_bridge', 15)
+
+
+def ros_nodes(card: Card) -> tuple[tuple[str, str, int], ...]:
+    """(node key, ROS node name, stop order) of the card's ROS nodes, in start order."""
+    return ROS_NODES + ((V2X_NODE,) if uses_v2x_bridge(card) else ())
 
 
 def node_set(card: Card, run_dir: Path, write: bool = True) -> list[ProcessSpec]:
@@ -166,7 +176,8 @@ def node_set(card: Card, run_dir: Path, write: bool = True) -> list[ProcessSpec]
         create_run_key(card, run_dir)  # before any node that reads it starts
     env = child_env(card, run_dir)
     ros_specs = []
-    for key, node_name, stop_order in ROS_NODES:
+    nodes = ros_nodes(card)
+    for key, node_name, stop_order in nodes:
         defaults = DEFAULTS[key]
         params_file = params_dir / f'{key}.yaml'
         if write:
@@ -197,7 +208,7 @@ def node_set(card: Card, run_dir: Path, write: bool = True) -> list[ProcessSpec]
         ecu_file.parent.mkdir(parents=True, exist_ok=True)
         ecu_file.write_text(yaml.safe_dump(nest(ecu), sort_keys=True))
         # The recorder stores this in the bag, so a bag alone says how every node ran.
-        every_node = {node_name: nest(params[key]) for key, node_name, _ in ROS_NODES}
+        every_node = {node_name: nest(params[key]) for key, node_name, _ in nodes}
         every_node['dbw_ecu_sim'] = nest(ecu)
         (params_dir / ALL_PARAMS_FILE).write_text(yaml.safe_dump(every_node, sort_keys=True))
     ecu_package = DEFAULTS[ECU].package

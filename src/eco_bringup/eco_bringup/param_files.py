@@ -32,7 +32,16 @@ from typing import Any
 import yaml
 from eco_common.params import ParamSpec
 
-from eco_bringup.node_params import BRIDGE, DEFAULTS, PLANNER, RECORDER, SPAT, TRACKER, flatten
+from eco_bringup.node_params import (
+    BRIDGE,
+    DEFAULTS,
+    PLANNER,
+    RECORDER,
+    SPAT,
+    TRACKER,
+    V2X,
+    flatten,
+)
 
 REGENERATE = 'eco-params --write'
 SRC = Path(__file__).resolve().parents[2]   # the workspace's src/ (a symlink install links here)
@@ -122,6 +131,9 @@ def param_files() -> list[ParamFile]:
                   note='The gains are tuned for dbw_can_bridge vehicle "default" (0.05 s + '
                        '0.25 s powertrain, 0.03 s + 0.15 s brake); docs/packages/'
                        'eco_control_pkg.md gives the figures.'),
+        ParamFile(V2X, 'v2x_bridge', (SpecTable('v2x_bridge.node:PARAMS'),),
+                  note='Started by eco-run where the card sets scenario.v2x.transport; in a '
+                       'vehicle, point the OBU forwarder at listen_address:port (docs/V2X.md).'),
     ]
 
 

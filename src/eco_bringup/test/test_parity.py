@@ -10,7 +10,7 @@ import yaml
 from eco_bringup.card import load_card, parse_card, resolve
 from eco_bringup.lifecycle import Lifecycle
 from eco_bringup.node_params import ECU, PLANNER, SPAT, flatten, node_params
-from eco_bringup.nodeset import ROS_NODES, node_set
+from eco_bringup.nodeset import node_set, ros_nodes
 from eco_bringup.sim.lockstep import (
     LOCKSTEP_DEADLINE_MS,
     LockstepConfig,
@@ -28,10 +28,10 @@ def test_the_shipped_cards_are_found():
     assert {p.stem for p in CARDS} >= {'default', 'soak'}
 
 
-def _written_params(run_dir: Path) -> dict[str, dict]:
+def _written_params(card, run_dir: Path) -> dict[str, dict]:
     """What eco-run hands each process, read back from the files node_set wrote."""
     out = {}
-    for key, _node, _order in ROS_NODES:
+    for key, _node, _order in ros_nodes(card):
         data = yaml.safe_load((run_dir / 'params' / f'{key}.yaml').read_text())
         out[key] = flatten(data['/**']['ros__parameters'])
     out[ECU] = flatten(yaml.safe_load((run_dir / 'params' / 'ecu.yaml').read_text()))
@@ -43,7 +43,7 @@ def test_eco_run_and_the_lockstep_build_identical_flat_parameters(path, tmp_path
     card = resolve(load_card(path), env={**ENV, 'ECO_RUNS_DIR': str(tmp_path)})
     run_dir = Path(card.output.run_dir)
     node_set(card, run_dir)
-    written = _written_params(run_dir)
+    written = _written_params(card, run_dir)
     lockstep = LockstepConfig.from_card(card).params
     assert set(lockstep) == set(written)
     for node in written:

@@ -19,6 +19,7 @@ GO_STATES = frozenset({'green'})  # protected and permissive green are both 'gre
 # while a 10 MB document (three of them doubled the tracker's command gap) is refused
 # before any parsing. Consumers take their limit from a `spat_max_bytes` parameter.
 MAX_DOCUMENT_BYTES = 64 * 1024
+MAX_SOURCE_CHARS = 128
 
 
 class SpatError(FieldError):
@@ -62,6 +63,10 @@ class SpatDocument:
     stamp: float
     stop_line: float
     groups: tuple[SignalGroup, ...]
+    # who produced it where that is not the bench's own simulator ('' then): the V2X bridge
+    # names the message format and the roadside station ('etsi_spatem station 42'). Trust
+    # (eco_common.spat_trust) takes a change of source for a second source.
+    source: str = ''
 
     def group(self, group_id: int | None = None) -> SignalGroup:
         """The group by id; the first group when id is None."""
@@ -170,12 +175,18 @@ def from_dict(obj) -> SpatDocument:
     ids = [g.id for g in groups]
     if len(set(ids)) != len(ids):
         raise SpatError('document.groups', f'duplicate group ids {ids}')
+    source = obj.get('source', '')
+    if not isinstance(source, str) or len(source) > MAX_SOURCE_CHARS \
+            or not source.isprintable():
+        raise SpatError('document.source', f'must be printable text of at most '
+                                           f'{MAX_SOURCE_CHARS} characters, got {_short(source)}')
     return SpatDocument(
         intersection_id=_integer(obj, 'intersection_id', 'document'),
         revision=revision,
         stamp=_number(obj, 'stamp', 'document'),
         stop_line=_number(obj, 'stop_line', 'document'),
         groups=groups,
+        source=source,
     )
 
 
@@ -223,8 +234,10 @@ def decode(text: str | bytes, max_bytes: int = MAX_DOCUMENT_BYTES) -> SpatDocume
 
 
 def to_dict(doc: SpatDocument) -> dict:
+    source = {'source': doc.source} if doc.source else {}  # absent for the bench's own
     return {
         'schema': SCHEMA,
+        **source,
         'intersection_id': doc.intersection_id,
         'revision': doc.revision,
         'stamp': doc.stamp,

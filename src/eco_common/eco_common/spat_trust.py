@@ -11,6 +11,8 @@ Rules, per intersection, against the last accepted document:
   needs a new one (eco_common.spat_revision states that rule, which the producer follows
   too: extending the horizon and narrowing an uncertain end consistently need none),
   cannot come from one consistent source: rejected and a fault;
+- a document of another source (SpatDocument.source: the V2X bridge names the station)
+  than the last accepted one is a fault;
 - more than one matched publisher, or a publication sequence number that does not grow
   (two writers interleaving, or a restarted one), is a fault.
 A fault holds until `clear_after_s` has passed without new evidence. The document that
@@ -41,6 +43,7 @@ REVISION_BACK = 'spat_revision_back'
 SCHEDULE_CHANGED = 'spat_schedule_without_revision'
 PUBLISHERS = 'spat_publishers'
 TWO_WRITERS = 'spat_two_writers'
+SOURCE_CHANGED = 'spat_source_changed'
 
 
 @dataclass(frozen=True)
@@ -57,6 +60,9 @@ def check_consistent(last: SpatDocument | None, doc: SpatDocument) -> Verdict:
     """The verdict on `doc` given the last accepted document of its intersection."""
     if last is None:
         return ACCEPTED
+    if doc.source != last.source:
+        return Verdict(False, f'{SOURCE_CHANGED}: {last.source or "the bench"} became '
+                              f'{doc.source or "the bench"}', fault=True)
     if doc.stamp < last.stamp:
         return Verdict(False, f'{STAMP_BACK}: stamp {doc.stamp:.3f} < {last.stamp:.3f} of '
                               'the last accepted document')
@@ -84,6 +90,11 @@ class SpatTrust:
         self.rejected = 0
         self.faults = 0
         self.last_rejection = ''
+
+    def on_fault(self, reason: str, now: float) -> None:
+        """Evidence of a second source found outside the documents themselves (the V2X
+        bridge's revision going back across MsgCount's wrap): raise the fault."""
+        self._raise(reason, now)
 
     def _raise(self, reason: str, now: float) -> None:
         if not self.fault(now):

@@ -18,6 +18,10 @@ DBW_STATUS = '/dbw/status'
 # the vehicle ahead on the ego's lane (eco_common.lead): a lead source in the bench, a
 # perception or V2X stack in the car
 LEAD = '/perception/lead'
+# V2X (v2x_bridge): every datagram the bridge received, as bytes (eco_common.v2x_raw), and
+# the bridge's counters, clock offset and source (JSON)
+V2X_RAW = '/v2x/raw'
+V2X_STATUS = '/v2x/status'
 CLOCK = '/clock'
 DBW_ENABLE_SERVICE = '/dbw/enable'
 

@@ -32,6 +32,8 @@ from eco_common.topic_names import (  # noqa: F401 - the names are part of this 
     SPAT,
     SPAT_TRUTH,
     TRAJECTORY,
+    V2X_RAW,
+    V2X_STATUS,
 )
 
 SENSOR = qos_profile_sensor_data
@@ -39,6 +41,13 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 LATCHED = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL, history=HistoryPolicy.KEEP_LAST)
+
+# every datagram for the bag: a burst (an OBU forwarding several RSUs) must not overrun
+# the recorder, and those received before the recorder matched the topic (it looks every
+# 0.5 s) must still reach it, or a re-decoding starts from another state than the bridge's
+RAW_DEPTH = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                       history=HistoryPolicy.KEEP_LAST)
 
 
 @dataclass(frozen=True)
@@ -58,6 +67,10 @@ TOPICS: dict[str, TopicSpec] = {
         # high-rate feedback judged by its age (eco_common.lead.LeadInput), never waited for
         TopicSpec(LEAD, 'trajectory_msgs/msg/JointTrajectory', SENSOR),
         TopicSpec(TRAJECTORY, 'trajectory_msgs/msg/JointTrajectory', RELIABLE),
+        # every datagram, for the bag and replay: none may be lost to the recorder
+        TopicSpec(V2X_RAW, 'std_msgs/msg/UInt8MultiArray', RAW_DEPTH),
+        # the bridge's state (counters, clock offset, source) for a late joiner
+        TopicSpec(V2X_STATUS, 'std_msgs/msg/String', LATCHED),
         TopicSpec(EXTERNAL_TRAJECTORY, 'trajectory_msgs/msg/JointTrajectory', RELIABLE),
         TopicSpec(PLANNING_STATUS, 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE),
         TopicSpec(CONTROL_STATUS, 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE),

@@ -17,16 +17,28 @@ within half a planning period of it. Compared per cycle:
 - the signal at the new plan's arrival by the recorded SPaT: the last document received
   before that moment (the last one of the run when it is later), likely timing. Anything
   but green counts as crossing on red, like the bench's violation check.
+
+--redecode (`redecode`): the SPaT the planner gets is decoded again from the datagrams the
+bag holds on /v2x/raw, by the bridge's own receiver core (v2x_bridge.receiver) configured
+from the recorded v2x_bridge parameters, each datagram at its recorded receive time; the
+re-decoded documents are compared with the recorded /spat (JSON equality) and the
+rejections counted by reason. The receiver is deterministic given the same datagrams and
+receive times, so they differ only where the bag lacks datagrams the bridge had (those it
+got before the recorder's subscription to /v2x/raw matched: `Redecoding.not_in_bag`).
 """
 from __future__ import annotations
 
+import json
 import math
+from collections import Counter
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import yaml
 from eco_common.formatting import format_value
 from eco_common.spat_codec import SpatDocument
+from eco_common.spat_codec import encode as encode_spat
 from eco_common.trajectory import Trajectory
 
 from eco_eval import metrics as M
@@ -37,6 +49,10 @@ MATCH_SHARE = 0.95          # ... for at least this share of the compared cycles
 
 class ReplanError(ValueError):
     """The recorded run or the requested parameters do not allow a re-plan."""
+
+
+class BridgeParameterError(ReplanError):
+    """--redecode: the recorded v2x_bridge parameters do not configure a receiver here."""
 
 
 # ---- the new planner's parameters ---------------------------------------------------------
@@ -486,3 +502,130 @@ def compare(new_plans: list[Trajectory], new_status: list, recorded_plans: list[
                       sorted(new_solve.values()), sorted(solve_window), recorded_on_red, notes,
                       fallbacks(new_status, window), fallbacks(recorded_status, window), t0,
                       recorded_on_red_before_t0)
+
+
+# ---- --redecode: the SPaT decoded again from the recorded datagrams ----------------------
+
+V2X_BRIDGE_NODE = 'v2x_bridge'
+_BRIDGE_KEYS = frozenset({'intersection_id', 'stop_line', 'clock_mode', 'offset_window'})
+
+
+def recorded_bridge_parameters(metadata: dict[str, dict[str, str]]) -> dict | None:
+    """v2x_bridge_node's parameters stored with the run (metadata 'eco_parameters'): the
+    node named v2x_bridge, else the one node with the bridge's parameters; None if none."""
+    text = metadata.get('eco_parameters', {}).get('yaml')
+    try:
+        nodes = yaml.safe_load(text) if text else None
+    except yaml.YAMLError:
+        return None
+    found = []
+    for name, values in nodes.items() if isinstance(nodes, dict) else []:
+        values = values.get('ros__parameters', values) if isinstance(values, dict) else None
+        if isinstance(values, dict) and _BRIDGE_KEYS <= set(values):
+            found.append((str(name).strip('/').rsplit('/', 1)[-1] != V2X_BRIDGE_NODE,
+                          str(name), values))
+    return dict(min(found)[2]) if found else None
+
+
+def _canonical(text: str) -> str:
+    """A document's JSON in one spelling, for JSON equality (not text equality)."""
+    try:
+        return json.dumps(json.loads(text), sort_keys=True)
+    except ValueError:
+        return text
+
+
+@dataclass
+class Redecoding:
+    """What decoding the recorded datagrams again gave, against the recorded /spat."""
+    documents: list[tuple[int, str]]      # (receive time ns, eco_spat/1 JSON), in order
+    datagrams: int
+    rejected: dict[str, int]              # reason -> datagrams
+    recorded: int                         # recorded /spat documents
+    equal: int                            # re-decoded ones JSON-equal to a recorded one
+    # the bridge counted more datagrams (its last /v2x/status) than the bag holds up to
+    # that status: these it got before the recorder's subscription matched (None: no status)
+    not_in_bag: int | None = None
+    bridge_rejected: dict[str, int] | None = None   # ... and what it had rejected by then
+
+    @property
+    def only_redecoded(self) -> int:
+        return len(self.documents) - self.equal
+
+    @property
+    def only_recorded(self) -> int:
+        return self.recorded - self.equal
+
+    def summary(self) -> dict:
+        return {'datagrams': self.datagrams, 'documents': len(self.documents),
+                'recorded_documents': self.recorded, 'equal_to_recorded': self.equal,
+                'only_redecoded': self.only_redecoded,
+                'only_recorded': self.only_recorded, 'rejected': dict(self.rejected),
+                'datagrams_not_in_bag': self.not_in_bag,
+                'bridge_rejected': self.bridge_rejected}
+
+    def summary_lines(self) -> list[str]:
+        def counts(by_reason: dict[str, int]) -> str:
+            return ', '.join(f'{n} {reason}' for reason, n in by_reason.items()) or 'none'
+        lines = [f'SPaT re-decoded from {self.datagrams} recorded /v2x/raw datagrams: '
+                 f'{len(self.documents)} documents, {self.equal} equal to the recorded ones '
+                 f'({self.recorded} recorded; {self.only_redecoded} only re-decoded, '
+                 f'{self.only_recorded} only recorded); rejected: {counts(self.rejected)}'
+                 + ('' if self.bridge_rejected is None else
+                    f' (the bridge by its last /v2x/status: {counts(self.bridge_rejected)})')]
+        if self.not_in_bag:
+            lines.append(f'the bridge had {self.not_in_bag} datagram(s) the bag lacks (sent '
+                         'on /v2x/raw before the recorder had matched it): decoded without '
+                         "them, the receiver may start from another state than the bridge's")
+        return lines
+
+
+def redecode(raw: list, recorded_spat: list[str], values: Mapping,
+             status: list[tuple[int, dict]] = ()) -> Redecoding:
+    """Decode the recorded /v2x/raw messages (eco_bag RawMessages, in recorded order) again
+    with v2x_bridge's receiver configured from the recorded bridge parameters `values`,
+    each at its recorded receive time, and compare the documents with the recorded /spat
+    (`recorded_spat`: their JSON texts). `status`: the recorded /v2x/status (log time ns,
+    values), to count the datagrams the bridge had that the bag does not.
+    BridgeParameterError when the parameters do not configure the receiver, ReplanError
+    when a datagram does not read."""
+    from eco_bag.bag_reader import RunLoadError, decode
+    from eco_common.v2x_raw import RawLabelError, parse_label
+    from v2x_bridge.formats import decoder_for
+    from v2x_bridge.receiver import V2xReceiver, receiver_config
+    try:
+        receiver = V2xReceiver(receiver_config(values), decoder_for(values))
+    except (KeyError, TypeError, ValueError) as err:
+        raise BridgeParameterError(f'the recorded v2x_bridge parameters do not configure the '
+                          f'receiver: {type(err).__name__}: {err}') from None
+    documents: list[tuple[int, str]] = []
+    receive_ns: list[int] = []
+    for m in raw:
+        try:
+            msg = decode(m)
+            if not msg.layout.dim:
+                raise RawLabelError('no layout dimension, so no label')
+            datagram = parse_label(msg.layout.dim[0].label, bytes(msg.data))
+        except (RunLoadError, RawLabelError, AttributeError) as err:
+            raise ReplanError(f'{m.topic} at log time {m.log_time_ns} ns: {err}') from None
+        receive_ns.append(datagram.receive_ns)
+        got = receiver.on_datagram(datagram.data, datagram.sender, datagram.receive_t)
+        if got.document is not None:
+            documents.append((datagram.receive_ns, encode_spat(got.document)))
+    left = Counter(_canonical(t) for t in recorded_spat)
+    equal = 0
+    for _, text in documents:
+        key = _canonical(text)
+        if left[key] > 0:
+            left[key] -= 1
+            equal += 1
+    not_in_bag = bridge_rejected = None
+    if status:
+        at, last = status[-1]
+        counted = last.get('datagrams')
+        if isinstance(counted, int):
+            not_in_bag = max(0, counted - sum(1 for t in receive_ns if t <= at))
+        if isinstance(last.get('rejected'), dict):
+            bridge_rejected = dict(sorted(last['rejected'].items()))
+    return Redecoding(documents, len(raw), dict(sorted(receiver.stats.rejected.items())),
+                      len(recorded_spat), equal, not_in_bag, bridge_rejected)

@@ -11,6 +11,13 @@ every new plan cycle is compared with the recorded one (eco_eval.replan): arriva
 whether a new plan would cross on red by the recorded SPaT. Written: replan.md (the table),
 replan.csv, replan.json; the summary is printed.
 
+--redecode: the planner's SPaT is decoded again from the recorded /v2x/raw datagrams by the
+V2X bridge's receiver (eco_eval.replan.redecode: the recorded v2x_bridge parameters, each
+datagram at its recorded receive time) and published at those times instead of the recorded
+/spat; how many re-decoded documents equal the recorded ones and the rejections by reason
+are printed and kept (replan.md, replan.json 'redecode'). Red crossings are still judged by
+the recorded SPaT. A recording without /v2x/raw or without the bridge's parameters: exit 2.
+
 The replay runs in this process (eval_recorder.replay's ReplayNode, its CLI options and
 exit codes); the planner (eco_planner_pkg.node) and the recorder (eval_recorder.recorder_node)
 run as separate processes, started by module name.
@@ -22,6 +29,7 @@ plugin, 6 (--fail-on-red) a new plan crosses on red. 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime as dt
 import json
 import os
@@ -33,7 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
-from eco_bag.bag_reader import RunData, RunLoadError, load_run
+from eco_bag.bag_reader import RawMessage, RunData, RunLoadError, decode, load_run, read_raw
 from eco_common.process_stop import escalation, stop_group
 from eval_recorder.replay import (
     CliError,
@@ -82,6 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
                         'default the new run holds the plans and points at its source)')
     p.add_argument('--ready-timeout', type=float, default=60.0,
                    help='seconds the planner and the recorder get to come up')
+    p.add_argument('--redecode', action='store_true',
+                   help='give the planner the SPaT decoded again from the recorded /v2x/raw '
+                        "datagrams (the V2X bridge's receiver, its recorded parameters, the "
+                        'recorded receive times) instead of the recorded /spat, and report '
+                        'how many re-decoded documents equal the recorded ones')
     return p
 
 
@@ -96,6 +109,7 @@ class Setup:
     group_id: int | None
     out: Path
     record_inputs: bool = False
+    redecoded: R.Redecoding | None = None   # --redecode
 
 
 def _choose_planner(ns, recorded: dict | None) -> tuple[str, dict]:
@@ -140,10 +154,44 @@ def prepare(ns) -> Setup:
     params = R.planner_parameters(recorded, planner, overrides, spat_stop_line)
     stop_line = float(params.get('stop_line', spat_stop_line or 0.0))
     group = int(params.get('signal_group', -1))
+    redecoded = _redecode(ns, source) if ns.redecode else None
     out = _output_dir(ns, planner)
     return Setup(source, planner, params, overrides, stop_line,
                  float(params.get('replan_period', 0.1)), None if group < 0 else group, out,
-                 ns.record_inputs)
+                 ns.record_inputs, redecoded)
+
+
+def _redecode(ns, source: RunData) -> R.Redecoding:
+    """--redecode: the recorded datagrams decoded again (CliError USAGE when the recording
+    has none, or no v2x_bridge parameters to configure the receiver with)."""
+    if not source.topic_counts.get(T.V2X_RAW):
+        raise CliError(Exit.USAGE, f'--redecode: {ns.run} has no {T.V2X_RAW} datagrams '
+                                   '(v2x_bridge_node records them)')
+    values = R.recorded_bridge_parameters(source.metadata)
+    if values is None:
+        raise CliError(Exit.USAGE, f'--redecode: {ns.run} stores no v2x_bridge parameters '
+                                   "(metadata 'eco_parameters') to configure the receiver")
+    wanted = (T.V2X_RAW, T.SPAT, T.V2X_STATUS)
+    messages: list[RawMessage] = []
+    try:
+        for f in source.files:
+            messages.extend(read_raw(Path(f), ns.allow_truncated, wanted)[0])
+        messages.sort(key=lambda m: m.log_time_ns)
+        spat = [decode(m).data for m in messages if m.topic == T.SPAT]
+        status = []
+        for m in messages:
+            if m.topic == T.V2X_STATUS:
+                try:
+                    status.append((m.log_time_ns, json.loads(decode(m).data)))
+                except ValueError:
+                    continue
+        return R.redecode([m for m in messages if m.topic == T.V2X_RAW], spat, values,
+                          status)
+    except RunLoadError as err:
+        raise run_load_failure(err, ns.run) from None
+    except R.ReplanError as err:
+        raise CliError(Exit.USAGE if isinstance(err, R.BridgeParameterError) else Exit.ERROR,
+                       f'--redecode: {err}') from None
 
 
 def _output_dir(ns, planner: str) -> Path:
@@ -239,6 +287,8 @@ def replay_into_planner(setup: Setup, ns, children: Children, interrupted) -> No
     wanted = [t for t in (*INPUTS, *ORIGINALS) if setup.source.topic_counts.get(t)]
     plan = load_replay(ns.run, wanted, ns.allow_truncated,
                        remap={t: RECORDED_PREFIX + t for t in ORIGINALS})
+    if setup.redecoded is not None:
+        plan = with_redecoded_spat(plan, setup.redecoded)
     for note in plan.notes:
         print(f'eco-replan: note: {note}', file=sys.stderr)
     rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
@@ -270,6 +320,18 @@ def replay_into_planner(setup: Setup, ns, children: Children, interrupted) -> No
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def with_redecoded_spat(plan, redecoded: R.Redecoding):
+    """The replay with the re-decoded documents on /spat, each at its datagram's receive
+    time, in place of the recorded ones (same QoS: the recorded /spat offer)."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+    spat = [RawMessage(T.SPAT, 'std_msgs/msg/String', ns, ns,
+                       serialize_message(String(data=text))) for ns, text in redecoded.documents]
+    messages = sorted([m for m in plan.messages if m.topic != T.SPAT] + spat,
+                      key=lambda m: m.log_time_ns)
+    return dataclasses.replace(plan, messages=messages)
 
 
 def replay_window(source: RunData) -> tuple[float, float]:
@@ -312,6 +374,11 @@ def run(ns, interrupted=lambda: False) -> int:
     (setup.out / 'replan.json').write_text(json.dumps(info, indent=2))
     print(f'eco-replan: {setup.planner} on {ns.run} at {ns.rate:g}x -> {setup.out}',
           file=sys.stderr)
+    if setup.redecoded is not None:
+        info['redecode'] = setup.redecoded.summary()
+        (setup.out / 'replan.json').write_text(json.dumps(info, indent=2))
+        for line in setup.redecoded.summary_lines():
+            print(f'eco-replan: {line}', file=sys.stderr)
     children = Children(setup.out)
     try:
         _start_children(setup, children)
@@ -329,13 +396,21 @@ def run(ns, interrupted=lambda: False) -> int:
         raise CliError(Exit.ERROR, f'the new recording: {err}') from None
     comparison = compare_runs(setup, new, ns.tolerance)
     title = f'Re-plan of {Path(ns.run).resolve().name} with {setup.planner}'
-    (setup.out / 'replan.md').write_text(comparison.markdown(title))
+    markdown = comparison.markdown(title)
+    if setup.redecoded is not None:
+        markdown += ('\n## SPaT re-decoded from /v2x/raw (--redecode)\n\n'
+                     + ''.join(f'- {line}\n' for line in setup.redecoded.summary_lines())
+                     + '- the planner got the re-decoded documents; red crossings are judged '
+                       'by the recorded SPaT\n')
+    (setup.out / 'replan.md').write_text(markdown)
     (setup.out / 'replan.csv').write_text(comparison.csv())
     info.update(planner_exit_code=planner_code, summary=comparison.summary(),
                 notes=comparison.notes, outputs=['replan.md', 'replan.csv', 'run.mcap'])
     (setup.out / 'replan.json').write_text(json.dumps(info, indent=2))
     (setup.out / 'replan_cycles.json').write_text(json.dumps(comparison.as_dict()))
     print('\n'.join(comparison.summary_lines()))
+    if setup.redecoded is not None:
+        print('\n'.join(setup.redecoded.summary_lines()))
     print(f'table: {setup.out / "replan.md"}')
     if ns.fail_on_red and comparison.on_red:
         print(f'eco-replan: {len(comparison.on_red)} new plans cross on red by the recorded '

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import yaml
 from eco_common.spat_codec import SignalEvent, SignalGroup, SpatDocument
+from eco_common.testing import one_line
 from eco_common.trajectory import Trajectory
 from eco_eval.metrics import EvalConfig
 from eval_recorder.synthetic import cruise, write_synthetic_run
@@ -180,11 +181,7 @@ def synthetic_run(tmp_path_factory):
 
 
 def _one_line(capsys) -> str:
-    err = capsys.readouterr().err
-    assert 'Traceback' not in err
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert len(lines) == 1, err
-    return lines[0]
+    return one_line(capsys.readouterr().err)
 
 
 def _truncated_copy(run, tmp_path):

@@ -27,11 +27,25 @@ the wait before the start (so nodes with use_sim_time start on the recording's c
 arrives), before a message whenever it is more than CLOCK_STEP_NS ahead of the last clock,
 and at 100 Hz of wall time in between. A recorded /clock is then not replayed.
 
+V2X: with --v2x-to HOST:PORT, the recorded /v2x/raw datagrams (v2x_bridge_node's record of
+every UDP datagram it received: eco_common.v2x_raw) are sent again as UDP datagrams, the
+`data` bytes exactly, to HOST:PORT, each at its recorded receive time (the label's, the
+bridge's clock) on the recording's timeline, instead of being published; the recorded /spat
+and /v2x/status are not published, since the bridge under test makes them. The bridge must
+run on the recording's clock (use_sim_time, and --clock here): its clock check judges the
+recorded message times against its own. /clock is then set to a datagram's receive time
+V2X_CLOCK_LEAD_S of wall time before the datagram is sent, so the bridge stamps it with the
+recorded receive time unless it reads it late; the start waits for at least one /clock
+subscriber (and every one in the graph; `--wait-for-subscribers /clock` makes it a
+requirement) and keeps /clock at the start V2X_CLOCK_SETTLE_S longer.
+
 Exit codes (one line on stderr, no traceback): see Exit.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import socket
 import sys
 import threading
 import time
@@ -43,6 +57,7 @@ from eco_bag.bag_reader import RawMessage, RunLoadError, channel_offers, read_ra
 from eco_bag.msg_definitions import DefinitionError, message_class
 from eco_bag.qos_yaml import QosYamlError
 from eco_common.node_main import run_node
+from eco_common.v2x_raw import RawLabelError, parse_label
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
@@ -54,6 +69,11 @@ CLOCK_FILL_PERIOD_S = 0.01       # ... and at 100 Hz of wall time between messag
 END_ACK_TIMEOUT_S = 10.0         # the most the end waits for reliable acknowledgements
 DEFAULT_WAIT_TIMEOUT_S = 30.0    # --wait-timeout
 GRAPH_CHECK_PERIOD_S = 0.05      # how often the wait looks at the matches
+# --v2x-to --clock: /clock reaches a datagram's receive time this much wall time before the
+# datagram is sent, so the bridge has it when the datagram arrives (not the clock before)
+V2X_CLOCK_LEAD_S = 0.01
+V2X_CLOCK_SETTLE_S = 0.3         # ... and /clock stays at the start this long once matched
+RAW_TYPE = 'std_msgs/msg/UInt8MultiArray'
 
 
 class Exit(IntEnum):
@@ -92,6 +112,12 @@ class ReplayPlan:
     types: dict[str, str]                # by recorded topic
     names: dict[str, str]                # recorded topic -> topic published on (remaps)
     notes: list[str] = field(default_factory=list)
+    # --v2x-to: the (host, port) the /v2x/raw messages go to as UDP datagrams; their
+    # `data` is then the datagram and their log time its recorded receive time
+    v2x_to: tuple[str, int] | None = None
+
+    def is_datagram(self, message: RawMessage) -> bool:
+        return self.v2x_to is not None and message.topic == T.V2X_RAW
 
     @property
     def duration_s(self) -> float:
@@ -156,11 +182,52 @@ def parse_remaps(items: list[str] | None) -> dict[str, str]:
     return out
 
 
+def parse_address(text: str) -> tuple[str, int]:
+    """--v2x-to HOST:PORT ([v6]:PORT too) -> (host, port); CliError(USAGE) otherwise."""
+    host, sep, port = text.rpartition(':')
+    host = host[1:-1] if host.startswith('[') and host.endswith(']') else host
+    if not sep or not host or not port.isdigit() or not 0 < int(port) <= 65535:
+        raise CliError(Exit.USAGE, f'--v2x-to {text!r}: expected HOST:PORT, e.g. '
+                                   '127.0.0.1:4400 (the port 1..65535)')
+    try:
+        socket.getaddrinfo(host, int(port), type=socket.SOCK_DGRAM)
+    except (OSError, UnicodeError) as err:
+        raise CliError(Exit.USAGE, f'--v2x-to {text!r}: host {host!r} does not resolve '
+                                   f'({err})') from None
+    return host, int(port)
+
+
+def raw_datagram(message: RawMessage) -> RawMessage:
+    """A recorded /v2x/raw message as the datagram to send: `data` the datagram bytes, the
+    log time its receive time from the label; CliError(ERROR) for one that does not read."""
+    from rclpy.serialization import deserialize_message
+    from std_msgs.msg import UInt8MultiArray
+    where = f'{message.topic} message at log time {message.log_time_ns} ns'
+    if message.type_name != RAW_TYPE:
+        raise CliError(Exit.ERROR, f'{where} has type {message.type_name}, expected {RAW_TYPE}')
+    try:
+        msg = deserialize_message(message.data, UInt8MultiArray)
+    except RuntimeError as err:
+        raise CliError(Exit.ERROR, f'{where} does not deserialize: {err}') from None
+    try:
+        if not msg.layout.dim:
+            raise RawLabelError('no layout dimension, so no label')
+        raw = parse_label(msg.layout.dim[0].label, bytes(msg.data))
+    except RawLabelError as err:
+        raise CliError(Exit.ERROR, f'{where}: {err}') from None
+    return dataclasses.replace(message, log_time_ns=raw.receive_ns, data=raw.data)
+
+
 def load_replay(path: str, topics: list[str] | None = None, allow_truncated: bool = False,
                 exclude: frozenset[str] | set[str] = frozenset(),
                 overrides: dict[str, QoSProfile] | None = None,
-                remap: dict[str, str] | None = None) -> ReplayPlan:
-    """Everything to replay `path`; CliError (with its exit code) when it cannot be."""
+                remap: dict[str, str] | None = None,
+                v2x_to: tuple[str, int] | None = None) -> ReplayPlan:
+    """Everything to replay `path`; CliError (with its exit code) when it cannot be.
+
+    v2x_to: the /v2x/raw messages become datagrams for that address (RawMessages whose data
+    is the datagram and log time the receive time), whatever `topics` says; the recorded
+    /spat and /v2x/status are left out. A recording without /v2x/raw is a usage error."""
     messages: list[RawMessage] = []
     offers: dict[str, list[dict]] = {}
     notes: list[str] = []
@@ -184,10 +251,20 @@ def load_replay(path: str, topics: list[str] | None = None, allow_truncated: boo
                        f'{path}: no topic {", ".join(missing)} in the recording (it has '
                        f'{", ".join(sorted(recorded)) or "no topics"})')
     wanted = set(topics) if topics else recorded
+    if v2x_to is not None:
+        if not any(m.topic == T.V2X_RAW for m in messages):
+            raise CliError(Exit.USAGE, f'--v2x-to: {path} has no {T.V2X_RAW} datagrams to '
+                           f'send (v2x_bridge_node records them; the recording has '
+                           f'{", ".join(sorted(recorded)) or "no topics"})')
+        wanted = (wanted | {T.V2X_RAW}) - {T.SPAT, T.V2X_STATUS}
     messages = [m for m in messages if m.topic in wanted and m.topic not in exclude]
+    if v2x_to is not None:
+        messages = [raw_datagram(m) if m.topic == T.V2X_RAW else m for m in messages]
     messages.sort(key=lambda m: m.log_time_ns)
     types: dict[str, str] = {}
     for m in messages:
+        if v2x_to is not None and m.topic == T.V2X_RAW:
+            continue  # sent, not published
         types.setdefault(m.topic, m.type_name)
     qos: dict[str, QoSProfile] = {}
     remap = remap or {}
@@ -203,7 +280,8 @@ def load_replay(path: str, topics: list[str] | None = None, allow_truncated: boo
             raise CliError(Exit.ERROR, f'{path}: {err}') from None
         if warning:
             notes.append(warning)
-    return ReplayPlan(messages, qos, types, {t: remap.get(t, t) for t in types}, notes)
+    return ReplayPlan(messages, qos, types, {t: remap.get(t, t) for t in types}, notes,
+                      v2x_to)
 
 
 class Progress:
@@ -268,6 +346,16 @@ class ReplayNode(Node):
             except DefinitionError as err:
                 raise CliError(Exit.ERROR, f'topic {topic}: {err}') from None
             self._pubs[topic] = self.create_publisher(cls, plan.names[topic], plan.qos[topic])
+        self._udp: socket.socket | None = None
+        self._udp_address = None
+        self.sent = 0                    # datagrams sent (--v2x-to)
+        self.send_failures = 0
+        self._send_error = ''
+        if plan.v2x_to is not None:
+            family, _, _, _, address = socket.getaddrinfo(*plan.v2x_to,
+                                                          type=socket.SOCK_DGRAM)[0]
+            self._udp = socket.socket(family, socket.SOCK_DGRAM)
+            self._udp_address = address
         self._clock_pub = None
         if publish_clock:
             from rosgraph_msgs.msg import Clock
@@ -279,7 +367,8 @@ class ReplayNode(Node):
         self._ready_timeout = ready_timeout
         self._wait_for = wait_for
         if wait_for:
-            unknown = sorted(set(wait_for) - set(plan.names.values()) - set(plan.names))
+            unknown = sorted(set(wait_for) - set(plan.names.values()) - set(plan.names)
+                             - ({T.CLOCK} if publish_clock else set()))
             if unknown:
                 raise CliError(Exit.MISSING_TOPIC, f'--wait-for-subscribers: '
                                f'{", ".join(unknown)} is not replayed (replayed: '
@@ -290,7 +379,8 @@ class ReplayNode(Node):
         self._thread.start()
 
     def _publish_clock(self, ns: int):
-        if self._clock_pub is not None and ns != self._last_clock_ns:
+        # never backwards: --v2x-to sets it ahead of the fill (V2X_CLOCK_LEAD_S)
+        if self._clock_pub is not None and ns > self._last_clock_ns:
             self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(ns, 1_000_000_000)
             self._clock_pub.publish(self._clock_msg)
             self._last_clock_ns = ns
@@ -319,6 +409,16 @@ class ReplayNode(Node):
                 asked = self._wait_for.get(name, self._wait_for.get(recorded_name[name], 0)) \
                     if self._wait_for else 1
             required[name] = max(asked, len(nodes))
+        asked = (self._wait_for or {}).get(T.CLOCK, 0)
+        if self._clock_pub is not None and (asked or self._udp is not None):
+            # named, or --v2x-to: a bridge on use_sim_time without a /clock yet stamps the
+            # datagrams at time 0, so at least one /clock subscriber is waited for (without
+            # --wait-for-subscribers /clock, a timeout is only noted)
+            nodes = [f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                     for i in self.get_subscriptions_info_by_topic(T.CLOCK)]
+            in_graph[T.CLOCK] = nodes
+            matched[T.CLOCK] = self._clock_pub.get_subscription_count()
+            required[T.CLOCK] = max(asked, len(nodes), 1)
         return subscriber_shortfall(required, matched, in_graph)
 
     def _wait_before_start(self, first_ns: int) -> bool:
@@ -335,6 +435,7 @@ class ReplayNode(Node):
                 short, next_check = self.subscriber_shortfall(), now + GRAPH_CHECK_PERIOD_S
             ready = not short and (self._ready is None or self._ready(self))
             if ready:
+                self._settle_clock(first_ns)
                 return True
             if self.stopping.is_set():
                 return False
@@ -344,12 +445,25 @@ class ReplayNode(Node):
                     # only subscribers nobody asked for: say so and replay as before
                     self.notes.append(f'after {self._ready_timeout:g} s, starting without: '
                                       + '; '.join(short))
+                    self._settle_clock(first_ns)
                     return True
                 self.ready_failure = (f'after {self._start_delay + self._ready_timeout:g} s '
                                       'still waiting for subscribers: ' + '; '.join(short)
                                       if short else f'not ready after '
                                       f'{self._start_delay + self._ready_timeout:g} s')
                 return False
+            time.sleep(CLOCK_FILL_PERIOD_S)
+
+    def _settle_clock(self, first_ns: int):
+        """--v2x-to --clock: /clock at the start for V2X_CLOCK_SETTLE_S more, since our
+        writer may see a subscriber before that subscriber sees it (and drops what we send
+        until then); a datagram stamped before its bridge has any /clock is stamped 0."""
+        if self._clock_pub is None or self._udp is None:
+            return
+        end = time.monotonic() + V2X_CLOCK_SETTLE_S
+        while time.monotonic() < end and not self.stopping.is_set():
+            self._last_clock_ns = -1
+            self._publish_clock(first_ns)
             time.sleep(CLOCK_FILL_PERIOD_S)
 
     def _wait_for_acknowledgements(self):
@@ -395,21 +509,42 @@ class ReplayNode(Node):
                     elapsed_ns = int((time.monotonic() - start) * self.rate * 1e9)
                     self._publish_clock(min(first_ns + elapsed_ns, msg.log_time_ns))
                 time.sleep(min(wait, CLOCK_FILL_PERIOD_S))
-            if msg.log_time_ns - self._last_clock_ns > CLOCK_STEP_NS:
-                self._publish_clock(msg.log_time_ns)
-            self._pubs[msg.topic].publish(msg.data)
+            if self.plan.is_datagram(msg):
+                self._send(msg)
+            else:
+                if msg.log_time_ns - self._last_clock_ns > CLOCK_STEP_NS:
+                    self._publish_clock(msg.log_time_ns)
+                self._pubs[msg.topic].publish(msg.data)
             self.published += 1
             if self.progress is not None:
                 self.progress.update((msg.log_time_ns - first_ns) * 1e-9, self.published,
                                      final=self.published == total)
         self._publish_clock(msgs[-1].log_time_ns if msgs else 0)
         self._wait_for_acknowledgements()
+        if self.send_failures:
+            self.notes.append(f'{self.send_failures} of {self.sent + self.send_failures} '
+                              f'datagrams could not be sent to {self._udp_address}: '
+                              f'{self._send_error}')
+
+    def _send(self, msg: RawMessage):
+        """One recorded datagram to --v2x-to, /clock at its receive time just before."""
+        if self._clock_pub is not None and msg.log_time_ns > self._last_clock_ns:
+            self._publish_clock(msg.log_time_ns)
+            time.sleep(V2X_CLOCK_LEAD_S)
+        try:
+            self._udp.sendto(msg.data, self._udp_address)
+            self.sent += 1
+        except OSError as err:
+            self.send_failures += 1
+            self._send_error = err.strerror or str(err)
 
     def close(self):
         """Stop publishing before the node goes (run_node calls this on Ctrl-C too)."""
         self.stopping.set()
         if self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
+        if self._udp is not None:
+            self._udp.close()
 
 
 def add_replay_arguments(p: argparse.ArgumentParser) -> None:
@@ -433,9 +568,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_replay_arguments(p)
     p.add_argument('--topics', nargs='+', help='only these topics')
     p.add_argument('--wait-for-subscribers', nargs='*', metavar='TOPIC[=N]',
-                   help='start once each TOPIC (the published name) has matched N '
-                        'subscribers (default 1; no TOPIC: every replayed topic); exit 1 '
-                        'naming who is missing after --wait-timeout')
+                   help='start once each TOPIC (the published name; /clock with --clock) has '
+                        'matched N subscribers (default 1; no TOPIC: every replayed topic); '
+                        'exit 1 naming who is missing after --wait-timeout')
     p.add_argument('--wait-timeout', type=float, default=DEFAULT_WAIT_TIMEOUT_S,
                    help=f'seconds subscribers get to match (default {DEFAULT_WAIT_TIMEOUT_S:g})')
     p.add_argument('--exclude-topics', nargs='+', default=[], help='never these topics')
@@ -445,6 +580,12 @@ def build_parser() -> argparse.ArgumentParser:
                         'recorded offers')
     p.add_argument('--remap', nargs='+', metavar='FROM:=TO', help='publish a topic under '
                    'another name, e.g. /planning/trajectory:=/recorded/planning/trajectory')
+    p.add_argument('--v2x-to', metavar='HOST:PORT',
+                   help='send the recorded /v2x/raw datagrams (the bytes, at their recorded '
+                        'receive times) over UDP to a V2X bridge under test, which makes '
+                        '/spat: the recorded /spat and /v2x/status are not published. Run the '
+                        'bridge with use_sim_time and pass --clock, or its clock check '
+                        'refuses the recorded message times')
     return p
 
 
@@ -461,6 +602,15 @@ def main(args=None) -> int:
         return err.code
     for note in plan.notes:
         print(f'eco-replay: note: {note}', file=sys.stderr)
+    if plan.v2x_to is not None:
+        print(f'eco-replay: --v2x-to {ns.v2x_to}: {plan.counts().get(T.V2X_RAW, 0)} recorded '
+              f'{T.V2X_RAW} datagrams go out as UDP at their recorded receive times; the '
+              f'recorded {T.SPAT} and {T.V2X_STATUS} are not published (the bridge under test '
+              'makes them)', file=sys.stderr)
+        if not ns.clock:
+            print('eco-replay: note: without --clock a bridge on its own clock refuses these '
+                  "datagrams (clock_offset: their message times are the recording's); run it "
+                  'with use_sim_time and pass --clock', file=sys.stderr)
     progress = Progress('eco-replay', plan.duration_s, len(plan.messages), ns.rate)
     nodes: list[ReplayNode] = []
 
@@ -506,8 +656,9 @@ def _plan_from_args(ns) -> ReplayPlan:
     exclude = set(ns.exclude_topics)
     if ns.clock:
         exclude.add(T.CLOCK)  # we are the /clock source: a recorded /clock would fight ours
+    v2x_to = parse_address(ns.v2x_to) if ns.v2x_to else None
     plan = load_replay(ns.run, ns.topics, ns.allow_truncated, frozenset(exclude), overrides,
-                       parse_remaps(ns.remap))
+                       parse_remaps(ns.remap), v2x_to)
     if not plan.messages:
         raise CliError(Exit.MISSING_TOPIC, f'nothing to replay in {ns.run}'
                        + (f' on {", ".join(ns.topics)}' if ns.topics else ''))

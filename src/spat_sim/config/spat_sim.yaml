@@ -70,6 +70,22 @@ spat_sim_node:
     stale_after_s: 0.0
     # runtime switch: true stops publishing (stale SPaT)
     stale: false
+    # ros: publish /spat; etsi_spatem: send each delivered document as an ETSI SPATEM datagram to
+    #   rsu_address:rsu_port; j2735: as a SAE J2735 MessageFrame, encoded with rsu_j2735_asn1; one
+    #   of: ros, etsi_spatem, j2735; read-only
+    v2x_transport: ros
+    # v2x_transport j2735: the J2735 ASN.1 files (SAE licenses them; the bench cannot ship them);
+    #   read-only
+    rsu_j2735_asn1: ['']
+    # where the RSU emulator sends (the bridge); read-only
+    rsu_address: 127.0.0.1
+    # the bridge's UDP port; [1, 65535]; read-only
+    rsu_port: 4400
+    # the emulated RSU's ITS station id; [0, 4294967295]; read-only
+    rsu_station_id: 1001
+    # the RSU's clock reads this much less than the bench's: a receiver clock that is off, for the
+    #   bridge to measure; [-60.0, 60.0]; read-only
+    rsu_clock_offset_s: 0.0
     # seed of the degradation random streams and of SUMO's traffic; [0, 2147483647]; read-only
     seed: 0
     # veh/h per movement, MOVEMENT=veh/h (FROM-TO of the arms N/E/S/W); read-only

@@ -25,6 +25,7 @@ from rclpy.exceptions import (
 from rclpy.node import Node
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
+from v2x_bridge.rsu import V2X_TRANSPORTS, RsuConfig, RsuEmulator
 
 from eco_common import signal_truth
 from eco_common import spat_codec as codec
@@ -60,6 +61,7 @@ RUNTIME = ('stale', 'loss_probability', 'latency_s', 'latency_jitter_s', 'likely
 BIG_TIME = 1e12  # ROS seconds; far beyond any wall-clock epoch this bench will see
 _SUMO_FLAT = sumo_flat(SumoScenario(), DEFAULT_WARMUP_S)
 _LEAD = LeadScriptConfig()
+_RSU = RsuConfig()
 
 PARAMS = (
     ParamSpec('source', 'plan', 'plan: the fixed-time plan and red extension below; sumo: '
@@ -119,6 +121,22 @@ PARAMS = (
     ParamSpec('stale_after_s', 0.0, 'stop publishing this long after start (s); 0 = never',
               0.0, 1e6, read_only=True),
     ParamSpec('stale', False, 'runtime switch: true stops publishing (stale SPaT)'),
+    # The RSU emulator (v2x_bridge.rsu): the delivered documents go out as standard messages
+    # over UDP to a v2x_bridge_node, which publishes /spat; this node then publishes none.
+    ParamSpec('v2x_transport', 'ros', 'ros: publish /spat; etsi_spatem: send each delivered '
+              'document as an ETSI SPATEM datagram to rsu_address:rsu_port; j2735: as a SAE '
+              'J2735 MessageFrame, encoded with rsu_j2735_asn1', read_only=True,
+              choices=V2X_TRANSPORTS),
+    ParamSpec('rsu_j2735_asn1', [''], 'v2x_transport j2735: the J2735 ASN.1 files (SAE '
+              'licenses them; the bench cannot ship them)', read_only=True),
+    ParamSpec('rsu_address', _RSU.address, 'where the RSU emulator sends (the bridge)',
+              read_only=True),
+    ParamSpec('rsu_port', _RSU.port, "the bridge's UDP port", 1, 65535, read_only=True),
+    ParamSpec('rsu_station_id', _RSU.station_id, "the emulated RSU's ITS station id", 0,
+              2 ** 32 - 1, read_only=True),
+    ParamSpec('rsu_clock_offset_s', _RSU.clock_offset_s, "the RSU's clock reads this much "
+              "less than the bench's: a receiver clock that is off, for the bridge to measure",
+              -60.0, 60.0, read_only=True),
     ParamSpec('seed', 0, "seed of the degradation random streams and of SUMO's traffic",
               0, 2 ** 31 - 1, read_only=True),
     # source: sumo (spat_sim.sumo.scenario has the meaning of each)
@@ -196,7 +214,22 @@ class SpatSimNode(Node):
         self._delivery_timer = None
         self._delivery_at = 0.0
 
-        self.publisher = self.create_publisher(String, SPAT, qos_for(SPAT))
+        self.rsu = None
+        self.publisher = None
+        if v['v2x_transport'] == 'ros':
+            self.publisher = self.create_publisher(String, SPAT, qos_for(SPAT))
+        else:
+            try:
+                self.rsu = RsuEmulator(RsuConfig(
+                    v['rsu_address'], v['rsu_port'], v['rsu_station_id'],
+                    v['rsu_clock_offset_s'], v['v2x_transport'],
+                    tuple(f for f in v['rsu_j2735_asn1'] if f)))
+            except ValueError as err:  # J2735 ASN.1 that does not load
+                raise ParameterError(f'invalid parameters: {err}') from None
+            self.get_logger().info(
+                f'RSU emulator: {v["v2x_transport"]} datagrams to udp {v["rsu_address"]}:'
+                f'{v["rsu_port"]}, station {v["rsu_station_id"]}, clock '
+                f'{-v["rsu_clock_offset_s"]:+.3f} s')
         self.truth_publisher = None if self.record is None else \
             self.create_publisher(String, SPAT_TRUTH, qos_for(SPAT_TRUTH))
         self.create_subscription(Odometry, ODOM, self._on_odom, qos_for(ODOM))
@@ -289,10 +322,17 @@ class SpatSimNode(Node):
         close = getattr(self.generator, 'close', None)
         if callable(close):
             close()
+        if self.rsu is not None:
+            self.rsu.close()
 
     def _deliver(self, now: float) -> None:
         for doc in self.channel.due(now):
-            self.publisher.publish(String(data=codec.encode(doc)))
+            if self.rsu is None:
+                self.publisher.publish(String(data=codec.encode(doc)))
+            elif not self.rsu.send(doc):
+                self.get_logger().error(f'RSU emulator: {self.rsu.last_error}',
+                                        throttle_duration_sec=5.0)
+                continue
             self.published += 1
         nxt = self.channel.next_delivery()
         if nxt is None or (self._delivery_timer is not None and self._delivery_at <= nxt):

@@ -2,46 +2,19 @@
 start-up refusal of bad parameters, runtime stale switch, plan files. Run via netns-run."""
 from __future__ import annotations
 
-import random
-import time
-
 import pytest
 import rclpy
 import yaml
 from eco_common.params import ParameterError
+from eco_common.testing import spin_for
 from eco_common.time_util import to_time_msg
 from eco_common.topics import APPROACH_FRAME, ODOM, SPAT, qos_for
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from spat_sim.node import SpatSimNode, main
 from std_msgs.msg import String
 
 from eco_common import spat_codec as codec
-
-
-@pytest.fixture
-def ros():
-    context = rclpy.Context()
-    # A domain of its own: a /spat publisher left on the default domain by any other test in
-    # this pytest process (or a late transient-local document) must not reach the probe.
-    rclpy.init(context=context, domain_id=random.randint(101, 200))
-    executor = SingleThreadedExecutor(context=context)
-    nodes = []
-
-    def add(node):
-        nodes.append(node)
-        executor.add_node(node)
-        return node
-
-    try:
-        yield context, executor, add
-    finally:
-        for node in nodes:
-            executor.remove_node(node)
-            node.destroy_node()
-        executor.shutdown()
-        rclpy.try_shutdown(context=context)
 
 
 class Probe:
@@ -72,14 +45,6 @@ class Probe:
         self.odom.publish(msg)
 
 
-def spin_for(executor, seconds, every=None, period=0.02):
-    end = time.monotonic() + seconds
-    next_call = time.monotonic()
-    while time.monotonic() < end:
-        if every is not None and time.monotonic() >= next_call:
-            every()
-            next_call += period
-        executor.spin_once(timeout_sec=0.005)
 
 
 def test_documents_at_rate_and_extension_after_trigger(ros):

@@ -50,6 +50,10 @@ from eco_eval.evaluate import EvalOptions, RunReport, evaluate_run, judge_gaps
 from eco_planner_pkg.cycle import CycleResult, make_planner_cycle
 from eco_planner_pkg.status import report_values
 from spat_sim.factory import make_spat_core
+from v2x_bridge.formats import decoder_for
+from v2x_bridge.link import V2xLink
+from v2x_bridge.receiver import V2xReceiver, receiver_config
+from v2x_bridge.rsu import RsuConfig
 
 from eco_bringup.card import EXTERNAL_PLANNER, Card, apply_overrides, parse_card
 from eco_bringup.lifecycle import Lifecycle, RecordedTruth
@@ -59,6 +63,7 @@ from eco_bringup.node_params import (
     PLANNER,
     SPAT,
     TRACKER,
+    V2X,
     create_run_key,
     nest,
     node_params,
@@ -215,6 +220,9 @@ class LockstepResult:
     lead_reports: list[tuple[float, LeadPrediction | None]] = field(default_factory=list)
     gaps: GapVerdict = field(default_factory=GapVerdict)
     lead_truth: list = field(default_factory=list)
+    # scenario.v2x.transport etsi_spatem: the bridge core's status at the end (counters,
+    # rejections by reason, the clock offset), as /v2x/status reports it in the graph
+    v2x_status: dict = field(default_factory=dict)
 
     @property
     def realised_extension_s(self) -> float:
@@ -245,6 +253,19 @@ class LockstepResult:
 def _series(rows: list[tuple[float, float, float, float]]) -> Series:
     arr = np.asarray(rows, dtype=float).reshape(-1, 4)
     return Series(arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 3])
+
+
+def make_v2x_link(params: dict[str, dict[str, Any]]) -> V2xLink | None:
+    """The in-process V2X chain of a card whose SPaT goes through the bridge (None for
+    the direct path): spat_sim's RSU settings and v2x_bridge_node's, from the one mapping."""
+    if V2X not in params:
+        return None
+    spat, bridge = params[SPAT], params[V2X]
+    rsu = RsuConfig(station_id=int(spat['rsu_station_id']),
+                    clock_offset_s=float(spat['rsu_clock_offset_s']),
+                    format=spat['v2x_transport'],
+                    j2735_asn1=tuple(f for f in spat['rsu_j2735_asn1'] if f))
+    return V2xLink(rsu, V2xReceiver(receiver_config(bridge), decoder_for(bridge)))
 
 
 def run_lockstep(config: LockstepConfig, evaluate: bool = True) -> LockstepResult:
@@ -290,6 +311,7 @@ def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
     planner_spat_limit = cycle.settings.spat_max_bytes
     tracker_spat_limit = int(tv['spat_max_bytes'])
     generator, channel = spat.generator, spat.channel
+    v2x = make_v2x_link(config.params)                  # the V2X chain, if the card has it
     lead_source = spat.lead                             # the vehicle ahead, if any
     lead_period = spat.lead_period_s
     next_lead = t_start
@@ -358,6 +380,10 @@ def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
             generated += 1
             next_publish = round(next_publish + spat.publish_period_s, 9)
         for doc in channel.due(now):
+            if v2x is not None:  # through SPATEM and the bridge's core, as in the graph
+                doc = v2x.carry(doc, now)
+                if doc is None:
+                    continue
             # through the wire format, as every consumer of /spat gets it; the recorder and
             # the evaluator read any size, the planner and tracker nodes their spat_max_bytes
             wire = spat_codec.encode(doc)
@@ -419,7 +445,8 @@ def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
         red_min_s=generator.scenario.ego_red_min_s if record is not None else math.nan,
         detector_actuations=[] if record is None else list(record.actuations),
         lead_reports=lead_reports,
-        lead_truth=list(getattr(lead_source, 'lead_record', None) or []))
+        lead_truth=list(getattr(lead_source, 'lead_record', None) or []),
+        v2x_status={} if v2x is None else v2x.receiver.status(now))
     # judged as eco-eval judges the bag: odometry by stamp, lead reports by receive time
     result.gaps = judge_gaps(to_run_data(result)) or GapVerdict()
     if evaluate:
