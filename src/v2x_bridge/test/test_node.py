@@ -9,7 +9,6 @@ import random
 import socket
 import subprocess
 import sys
-import time
 
 import pytest
 import rclpy
@@ -46,13 +45,12 @@ class Probe:
 
 
 
-BASE = time.time()  # the schedule's origin: one schedule for every document of a test
-
-
-def document(stamp: float, revision: int = 0, intersection: int = 1) -> SpatDocument:
-    """The same schedule told at `stamp` (a consistent source: one revision)."""
-    red = SignalEvent('red', BASE - 5.0, BASE + 20.0, BASE + 26.0, BASE + 22.0)
-    green = SignalEvent('green', BASE + 20.0, BASE + 40.0, BASE + 40.0, BASE + 40.0)
+def document(base: float, stamp: float, revision: int = 0,
+             intersection: int = 1) -> SpatDocument:
+    """The schedule that began at `base` (the test's start), told at `stamp`: every
+    document of a test tells the same one (a consistent source: one revision)."""
+    red = SignalEvent('red', base - 5.0, base + 20.0, base + 26.0, base + 22.0)
+    green = SignalEvent('green', base + 20.0, base + 40.0, base + 40.0, base + 40.0)
     return SpatDocument(intersection, revision, stamp, 160.0, (SignalGroup(1, (red, green)),))
 
 
@@ -70,15 +68,16 @@ def bridge(context, add, port, **extra):
 def test_datagrams_become_spat_and_bad_ones_are_counted_by_name(ros):
     context, executor, add = ros
     probe = Probe(context, add)
+    base = probe.now()
     port = free_udp_port()
     node = bridge(context, add, port, clock_mode='none')
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    good = encode_spatem(document(probe.now()), 7)
+    good = encode_spatem(document(base, probe.now()), 7)
     attacks = {
         'truncated': good[:len(good) // 2],
         'oversized': good + bytes(3000),
         'wrong_message_id': bytes([2, 2]) + good[2:],         # a CAM's header
-        'wrong_intersection': encode_spatem(document(probe.now(), intersection=9), 7),
+        'wrong_intersection': encode_spatem(document(base, probe.now(), intersection=9), 7),
         # a SPATEM header and 40 random bytes that decode into an invalid ENUMERATED
         'undecodable': bytes([2, 4, 0, 0, 0, 7]) + garbage(9, 40),
         'trailing_bytes': good + bytes(4),
@@ -90,7 +89,7 @@ def test_datagrams_become_spat_and_bad_ones_are_counted_by_name(ros):
         spin_for(executor, 0.05)
 
     def send_good():
-        data = encode_spatem(document(probe.now()), 7)
+        data = encode_spatem(document(base, probe.now()), 7)
         sender.sendto(data, ('127.0.0.1', port))
         sent.append(data)
 
@@ -115,13 +114,14 @@ def test_datagrams_become_spat_and_bad_ones_are_counted_by_name(ros):
 def test_a_second_station_holds_spat_back(ros):
     context, executor, add = ros
     probe = Probe(context, add)
+    base = probe.now()
     port = free_udp_port()
     bridge(context, add, port, clock_mode='none', clear_after_s=0.5)
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     station = {'id': 7}
 
     def send():
-        sender.sendto(encode_spatem(document(probe.now()), station['id']),
+        sender.sendto(encode_spatem(document(base, probe.now()), station['id']),
                       ('127.0.0.1', port))
 
     spin_for(executor, 0.6, every=send, period=0.1)
