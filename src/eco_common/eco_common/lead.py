@@ -269,6 +269,9 @@ class AssumedLead:
     status: str   # NONE, FRESH or LOST
 
 
+NO_LEAD = AssumedLead(None, NONE)  # a free road: what a consumer assumes before any report
+
+
 class LeadInput:
     """One consumer's view of the vehicle ahead (the planner cycle's, the tracker's).
 
@@ -292,6 +295,7 @@ class LeadInput:
         self.losses = 0
         self.last_rejection = ''
         self._lost = False
+        self._phantom: LeadPrediction | None = None  # the lost lead's braking, made once
 
     def on_lead(self, lead: LeadPrediction | None, now: float, ego_s: float | None = None) -> str:
         """A decoded message at receive time `now`: '' accepted, else the reason."""
@@ -307,21 +311,23 @@ class LeadInput:
             return problem
         self.accepted += 1
         self._last, self._received, self._clear_since = lead, now, None
-        self._lost = False
+        self._lost, self._phantom = False, None
         return ''
 
     def assumed(self, now: float) -> AssumedLead:
         last = self._last
         if last is None:
-            return AssumedLead(None, NONE)
+            return NO_LEAD
         cleared = self._clear_since is not None and now - self._clear_since >= self.clear_after_s
         if cleared:
-            self._last, self._lost = None, False
-            return AssumedLead(None, NONE)
+            self._last, self._lost, self._phantom = None, False, None
+            return NO_LEAD
         if self._clear_since is None and now - self._received <= self.timeout_s:
             return AssumedLead(last, FRESH)
         if not self._lost:
-            self._lost = True
+            # the phantom depends on the last state alone: made once per loss, not at every
+            # 50 Hz tick while the lead stays lost
+            self._lost, self._phantom = True, last.braking(self.lost_decel)
             self.losses += 1
-        return AssumedLead(last.braking(self.lost_decel), LOST)
+        return AssumedLead(self._phantom, LOST)
 

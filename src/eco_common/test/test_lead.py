@@ -106,9 +106,13 @@ def test_a_lost_lead_is_assumed_braking_at_its_limit_never_free_road():
     assert lost.lead.stamp == 100.0 and lost.lead.a[0] == -LEAD_LOST_DECEL
     assert lost.lead.at(105.0) == pytest.approx((40.0 + 100 / (2 * LEAD_LOST_DECEL), 0.0))
     assert leads.assumed(1000.0).status == LOST     # and it stays there: no free road
+    # the phantom is made once per loss, not at every tick while the lead stays lost
+    assert leads.assumed(1000.0).lead is lost.lead
     # a new report replaces the phantom
     leads.on_lead(predict(90.0, 10.0, 0.0, 4.6, 1000.0), 1000.0)
     assert leads.assumed(1000.1).status == FRESH
+    again = leads.assumed(1002.0)   # lost again: the phantom of the new last state
+    assert again.status == LOST and leads.losses == 2 and again.lead.s[0] == 90.0
 
 
 def test_a_rejected_report_changes_nothing_and_the_lead_then_ages_into_lost():

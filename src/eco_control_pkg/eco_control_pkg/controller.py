@@ -148,7 +148,6 @@ class LongitudinalController:
         self.interventions: Counter[str] = Counter()
         self.dilemma_entries = 0
         self._in_dilemma = False
-        self._lead: LeadPrediction | None = None
         self._gap = math.nan
         for i in range(len(self._pipe)):
             self._pipe[i] = 0.0
@@ -179,7 +178,6 @@ class LongitudinalController:
     def step(self, now: float, state: EgoState | None, plan: Trajectory | None,
              red: RedPhase | None = None, lead: LeadPrediction | None = None) -> ControlOutput:
         cfg = self.config
-        self._lead = lead
         dt = cfg.control_period_s if self._last_now is None else now - self._last_now
         dt = min(max(dt, 1e-3), 5 * cfg.control_period_s)
         self._last_now = now
@@ -209,8 +207,8 @@ class LongitudinalController:
             return self._emergency(state, plan, now, dt, plan_age, state_age)
 
         if not self._engaged or awaiting_first_plan:
-            return self._hold_entry_speed(now, state, red, dt, plan_age, state_age)
-        return self._track(now, state, plan, red, dt, plan_age, state_age)
+            return self._hold_entry_speed(now, state, red, lead, dt, plan_age, state_age)
+        return self._track(now, state, plan, red, lead, dt, plan_age, state_age)
 
     # -- modes ---------------------------------------------------------------------------
 
@@ -227,12 +225,12 @@ class LongitudinalController:
         return self._output(Mode.EMERGENCY_STOP, -cfg.emergency_decel, pedals, state, ref,
                             plan_age, state_age, 'emergency stop: ' + self._emergency_reason)
 
-    def _hold_entry_speed(self, now, state, red, dt, plan_age, state_age) -> ControlOutput:
+    def _hold_entry_speed(self, now, state, red, lead, dt, plan_age, state_age) -> ControlOutput:
         cfg = self.config
         e_v = cfg.entry_speed - state.v
         a_cmd = _clamp(cfg.gains.hold_kp_v * e_v, cfg.a_min, cfg.a_max)
         s_hat, v_hat = self._predict(state)
-        a_cmd, why = self._envelope(a_cmd, now, s_hat, v_hat, state.a, red)
+        a_cmd, why = self._envelope(a_cmd, now, s_hat, v_hat, state.a, red, lead)
         pedals = self.shaper.shape(self.pedal_map.request(a_cmd, state.v, state.s), dt)
         self._commit(a_cmd)
         out = self._output(Mode.HOLD_ENTRY_SPEED, a_cmd, pedals, state, None, plan_age,
@@ -240,7 +238,7 @@ class LongitudinalController:
         return replace(out, v_ref=cfg.entry_speed, a_ref=0.0, e_v=e_v, envelope=why,
                        gap=self._gap)
 
-    def _track(self, now, state, plan, red, dt, plan_age, state_age) -> ControlOutput:
+    def _track(self, now, state, plan, red, lead, dt, plan_age, state_age) -> ControlOutput:
         cfg, g, st = self.config, self.config.gains, self.config.stop
         ref_now = plan.sample(now)
         ref = plan.sample(now + cfg.delay_compensation_s)
@@ -276,7 +274,7 @@ class LongitudinalController:
             # Near a planned stop the last decimetres are not worth a throttle pulse: keep
             # decelerating firmly so the vehicle comes to rest instead of creeping.
             a_cmd = min(a_cmd, -st.smooth_stop_decel)
-        a_cmd, why = self._envelope(a_cmd, now, s_hat, v_hat, state.a, red)
+        a_cmd, why = self._envelope(a_cmd, now, s_hat, v_hat, state.a, red, lead)
         # anti-windup: the integrator sees the command the envelope let through, so it
         # never winds up against a cap (conditional integration, as at a_min / a_max)
         self._integrate(e_s, a_unsat, a_cmd, state.v, ref.v, dt, smooth_stop)
@@ -291,7 +289,7 @@ class LongitudinalController:
     # -- helpers -------------------------------------------------------------------------
 
     def _envelope(self, a_cmd: float, now: float, s_hat: float, v_hat: float, a_now: float,
-                  red: RedPhase | None) -> tuple[float, str]:
+                  red: RedPhase | None, lead: LeadPrediction | None) -> tuple[float, str]:
         """The command inside the safety envelope, counted per intervention."""
         cfg = self.config
         res = apply_envelope(a_cmd, now, s_hat, v_hat, None if red is None else red.until,
@@ -302,10 +300,10 @@ class LongitudinalController:
         self._in_dilemma = dilemma
         out, why = res.a_cmd, res.intervention
         self._gap = math.nan
-        if self._lead is not None:
+        if lead is not None:
             # the car ahead bounds every command, a dilemma zone's included
             cap, self._gap, collision = gap_cap(
-                now, s_hat, v_hat, a_now, self._lead, cfg.gap, cfg.delay_compensation_s,
+                now, s_hat, v_hat, a_now, lead, cfg.gap, cfg.delay_compensation_s,
                 cfg.envelope.guard_delay_s, cfg.envelope.governor_time_s)
             if cap < out:
                 out, why = cap, Intervention.GAP_BRAKE if collision else Intervention.GAP

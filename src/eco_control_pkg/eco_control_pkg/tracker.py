@@ -13,7 +13,7 @@ import can
 from dbw_can_bridge.codec import Decoded
 from dbw_can_bridge.profile_api import CommandIntent, DbwProfile
 from dbw_can_bridge.profiles import load_profile
-from eco_common.lead import AssumedLead, LeadInput, LeadPrediction
+from eco_common.lead import NO_LEAD, LeadInput, LeadPrediction
 from eco_common.spat_trust import DEFAULT_CLEAR_AFTER_S, RedMemory, SpatTrust, Verdict
 from eco_common.trajectory import EgoState, Trajectory
 
@@ -83,7 +83,7 @@ class TrackerCore:
         self.reds = RedMemory()
         # the vehicle ahead as the gap layer assumes it (a lost one brakes at its limit)
         self.leads = leads or LeadInput()
-        self.lead = AssumedLead(None, 'none')
+        self.lead = NO_LEAD
         self.feedback = EcuFeedback()
         self._was_active = False
         self.interpreter = frames.profile.interpreter()  # the ECU status from its reports

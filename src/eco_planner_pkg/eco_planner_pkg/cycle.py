@@ -18,7 +18,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from eco_common.lead import AssumedLead, LeadInput, LeadPrediction
+from eco_common.lead import NO_LEAD, AssumedLead, LeadInput, LeadPrediction
+from eco_common.lead_params import lead_input_from
 from eco_common.params import ParameterError, resolve_values
 from eco_common.spat_codec import SpatDocument
 from eco_common.spat_trust import SpatTrust, Verdict
@@ -84,7 +85,8 @@ class CycleSettings:
                    float(values['lead_clear_after_s']))
 
     def lead_input(self) -> LeadInput:
-        return LeadInput(self.lead_timeout_s, self.lead_lost_decel, self.lead_clear_after_s)
+        # the settings hold the lead parameters under their parameter names: the one mapping
+        return lead_input_from(vars(self))
 
 
 @dataclass(frozen=True)
@@ -95,7 +97,7 @@ class PlanCall:
     view: SignalView
     spat_problem: str
     spat_age_ms: float | None
-    lead: AssumedLead = AssumedLead(None, 'none')   # the vehicle ahead as assumed now
+    lead: AssumedLead = NO_LEAD   # the vehicle ahead as assumed now
 
 
 @dataclass(frozen=True)
