@@ -84,8 +84,11 @@ endif
 test: setup ros2-tools setup-ray setup-sumo setup-etsi-asn1
 	$(ENV) && ECO_REQUIRE_RAY=1 ECO_REQUIRE_SUMO=1 ECO_REQUIRE_V2X_ASN1=1 tools/netns-run python -m pytest $(PYTEST_ARGS)
 
-lint: setup
+# Python (ruff), every shell script (shellcheck, found by its #! line), the Dockerfile
+# (hadolint) and the GitHub workflow (actionlint, which runs shellcheck on its steps).
+lint: setup setup-lint
 	$(ENV) && ruff check src tests tools
+	$(ENV) && tools/lint-infra
 
 # Regenerate every node's config/*.yaml from its ParamSpecs (the check runs in make test).
 params: setup
@@ -103,3 +106,52 @@ bench: setup
 
 clean:
 	rm -rf build install log
+
+# --- Containers, and the linters of the container and CI files (issue 25) ---
+# make image: the bench image (docker/Dockerfile) with podman or docker, whichever exists; here
+# on a Debian base built locally (tools/build-base-image), since no registry is reachable.
+# make container-demo: one card with the node set split across five containers
+# (docker/compose.yaml); the run directory lands in runs/, and the host checks it.
+# The base rootfs and podman's storage are cached in ECO_CACHE_DIR (docs/CONTAINERS.md).
+.PHONY: setup-containers image container-demo setup-lint
+CONTAINER_APT_PACKAGES := podman runc debootstrap docker-compose debian-archive-keyring
+CONTAINER_CARD ?= src/eco_bringup/config/cards/default.yaml
+NO_ENGINE := $(if $(shell command -v podman || command -v docker),,1)
+
+setup-containers:
+	@tools/apt-install $(CONTAINER_APT_PACKAGES)
+
+image:
+	$(if $(NO_ENGINE),$(error make image: neither podman nor docker is installed; run 'make setup-containers'))
+	@tools/container-image
+
+container-demo: setup
+	$(if $(NO_ENGINE),$(error make container-demo: neither podman nor docker is installed; run 'make setup-containers'))
+	@tools/container-demo $(CONTAINER_CARD)
+
+ACTIONLINT_VERSION := v1.7.12
+setup-lint: $(VENV)/.lint-stamp
+
+$(VENV)/.lint-stamp: requirements-lint.txt $(VENV)/.stamp
+	$(VENV)/bin/pip install --quiet -r requirements-lint.txt
+	@command -v go >/dev/null || { echo "make setup-lint: go is needed to build actionlint (https://go.dev/dl)" >&2; exit 3; }
+	GOBIN=$(abspath $(VENV))/bin go install github.com/rhysd/actionlint/cmd/actionlint@$(ACTIONLINT_VERSION)
+	@touch $@
+
+# --- SocketCAN in a QEMU guest (issue 25) ---
+# make vcan-test: the ROS-free DBW path over a real SocketCAN vcan0 in a cached QEMU guest
+# (docs/VCAN.md). The guest (Debian kernel, busybox initrd, bookworm rootfs) is cached in
+# VCAN_CACHE_DIR, keyed by its build script and pins; make setup-vcan installs the tools.
+.PHONY: setup-vcan vcan-test
+VCAN_CACHE_DIR ?= $(or $(ECO_CACHE_DIR),/var/cache/eco-bench)
+VCAN_APT_PACKAGES := qemu-system-x86 busybox-static cpio debootstrap kmod e2fsprogs
+VCAN_QEMU ?= qemu-system-x86_64
+
+setup-vcan: $(VENV)/.stamp
+	@tools/apt-install $(VCAN_APT_PACKAGES)
+	ECO_CACHE_DIR=$(VCAN_CACHE_DIR) tools/build-vcan-guest $(VCAN_CACHE_DIR)
+
+# a missing qemu stops here, in one line (the script says the same when run directly)
+vcan-test:
+	$(if $(shell command -v $(VCAN_QEMU)),,$(error make vcan-test: $(VCAN_QEMU) is not installed; run 'make setup-vcan'))
+	@ECO_CACHE_DIR=$(VCAN_CACHE_DIR) ECO_VCAN_QEMU=$(VCAN_QEMU) tools/vcan-test $(if $(VCAN_ARGS),-- $(VCAN_ARGS))

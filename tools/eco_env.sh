@@ -1,3 +1,4 @@
+# shellcheck shell=bash
 # Source this to use the workspace: venv, colcon overlay, and the ament index of the ROS wheels.
 # The wheels install share/ (messages, ament index) under the venv prefix but set no
 # AMENT_PREFIX_PATH, so the venv prefix is appended after the overlay.

@@ -1,9 +1,24 @@
+# The same make targets as .ci/run, one job per stage so they run side by side here.
 name: ci
 on:
   push:
   pull_request:
 
 jobs:
+  lint:
+    name: make lint (ruff, shellcheck, hadolint, actionlint)
+    runs-on: ubuntu-24.04
+    timeout-minutes: 20
+    steps:
+      - uses: actions/checkout@v4
+      - uses: actions/setup-python@v5
+        with:
+          python-version: '3.11'
+      - uses: actions/setup-go@v5
+        with:
+          go-version: '1.23'
+      - run: make lint
+
   test:
     name: make test (SocketCAN vcan0 required)
     runs-on: ubuntu-24.04
@@ -16,7 +31,7 @@ jobs:
       - name: Create vcan0
         run: |
           sudo apt-get update
-          sudo apt-get install -y linux-modules-extra-$(uname -r) iproute2
+          sudo apt-get install -y "linux-modules-extra-$(uname -r)" iproute2
           sudo modprobe vcan
           sudo ip link add dev vcan0 type vcan
           sudo ip link set up vcan0
@@ -25,39 +40,47 @@ jobs:
         # Root is needed for the private network namespaces of the multi-process tests.
         run: sudo -E env "PATH=$PATH" ECO_REQUIRE_VCAN=1 make test
 
-  docker:
-    name: docker image (ros:jazzy-ros-base)
+  containers:
+    name: make image container-demo (BASE=${{ matrix.base }})
     runs-on: ubuntu-24.04
     timeout-minutes: 45
+    strategy:
+      fail-fast: false
+      matrix:
+        # local: the Debian base built by tools/build-base-image (what .ci/run builds);
+        # ros:jazzy-ros-base: the Dockerfile's default, the system-ROS path, pulled here (fully
+        # qualified: the bench's podman configuration searches no registry for short names)
+        base: [local, 'docker.io/library/ros:jazzy-ros-base']
     steps:
       - uses: actions/checkout@v4
-      - name: Build
-        run: docker build -f docker/Dockerfile -t eco-bench:jazzy .
-      - name: Smoke test inside the image
-        run: |
-          docker run --rm eco-bench:jazzy bash -c \
-            'python -c "import rclpy, casadi, can, cantools, mcap; print(\"ok\")" && ros2 pkg list | grep -E "^(spat_sim|eco_planner_pkg|eco_bringup)$"'
-      - name: Launch test inside the image, then rosbag2 reads the bag
-        # The system's ros2 launch runs eco_test.launch.py on the default card in a private
-        # network namespace (SYS_ADMIN); then the first real rosbag2 check of the recorder's
-        # output: `ros2 bag info` and a short `ros2 bag play` of the bag the test wrote.
-        run: |
-          mkdir -p ci-out
-          docker run --rm --cap-add SYS_ADMIN --cap-add NET_ADMIN \
-            --security-opt seccomp=unconfined --security-opt apparmor=unconfined \
-            -v "$PWD/ci-out:/out" eco-bench:jazzy bash -c '
-              set -euo pipefail
-              source tools/eco_env.sh
-              python -m pytest -q -p no:cacheprovider --basetemp=/out/pytest \
-                src/eco_bringup/test/test_launch.py -k ends_by_itself
-              bag=$(dirname "$(ls /out/pytest/launch*/run/run.mcap | head -1)")
-              ros2 bag info "$bag"
-              timeout 120 ros2 bag play "$bag" --playback-duration 5
-            '
-      - name: Keep the launch test's run directory
+      - uses: actions/setup-python@v5
+        with:
+          python-version: '3.11'
+      - run: sudo apt-get update && sudo make setup-containers
+      - name: make image
+        run: sudo -E env "PATH=$PATH" ECO_IMAGE_BASE="${{ matrix.base }}" make image
+      - name: make container-demo
+        run: sudo -E env "PATH=$PATH" make container-demo
+      - name: Keep the run directory
         if: always()
         uses: actions/upload-artifact@v4
         with:
-          name: launch-test-run
-          path: ci-out/pytest
+          name: container-demo-${{ strategy.job-index }}
+          path: runs/container-demo-*
           if-no-files-found: ignore
+
+  vcan:
+    name: make vcan-test (real SocketCAN in a QEMU guest)
+    runs-on: ubuntu-24.04
+    timeout-minutes: 30
+    steps:
+      - uses: actions/checkout@v4
+      - uses: actions/setup-python@v5
+        with:
+          python-version: '3.11'
+      - uses: actions/cache@v4
+        with:
+          path: /var/cache/eco-bench/vcan-guest-*
+          key: vcan-guest-${{ hashFiles('tools/build-vcan-guest', 'tools/vcan/guest-init', 'tools/vcan/guest-constraints.txt', 'requirements.txt') }}
+      - run: sudo apt-get update && sudo -E env "PATH=$PATH" make setup-vcan
+      - run: sudo -E env "PATH=$PATH" make vcan-test

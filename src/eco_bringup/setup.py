@@ -25,6 +25,7 @@ setup(
     entry_points={
         'console_scripts': [
             'eco-run = eco_bringup.run_cli:main',
+            'eco-run-part = eco_bringup.part_cli:main',
             'eco-monitor = eco_bringup.monitor:main',
             'eco-campaign = eco_bringup.campaign:main',
             'eco-soak = eco_bringup.soak:main',

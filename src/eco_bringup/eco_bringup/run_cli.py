@@ -176,9 +176,13 @@ def outcome_from(monitor: dict, crash, interrupted: bool, monitor_code: int | No
 MONITOR_GRACE_S = 15.0
 
 
-def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
+def supervise(card: Card, run_dir: Path, interrupt: Interrupt,
+              remote_parts: tuple[str, ...] = ()) -> RunResult:
+    """Run the node set and follow the monitor to its verdict. The processes of
+    `remote_parts` are started by eco-run-part agents that share run_dir (parts.py)."""
     from eco_bringup.monitor import ENDING_MAX_S
     from eco_bringup.nodeset import MONITOR
+    from eco_bringup.parts import Lead
     from eco_bringup.progress import ProgressLine, progress_text
     from eco_bringup.supervisor import Supervisor
 
@@ -186,6 +190,12 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
     result = RunResult(Outcome(Exit.ERROR, 'not started'), run_dir)
     limits = card.run.limits
     sup = Supervisor(run_dir / 'logs')
+    lead = Lead(run_dir, remote_parts, specs) if remote_parts else None
+
+    def start(spec, **kwargs):
+        if lead is not None and lead.is_remote(spec):
+            return sup.start_remote(spec, run_dir)
+        return sup.start(spec, **kwargs)
     t_start = time.monotonic()
     crash = None
     told_at: float | None = None
@@ -196,7 +206,7 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
             first = [s for s in specs if s.start_stage == 0]
             later = [s for s in specs if s.start_stage > 0]
             for spec in first:
-                sup.start(spec, pipe_stdout=spec.name == MONITOR)
+                start(spec, pipe_stdout=spec.name == MONITOR)
             monitor = next(c for c in sup.children if c.spec.name == MONITOR)
             events = MonitorPipe(monitor.proc, monitor.log_path)
             ui.note(f'started {", ".join(s.name for s in first)}; logs in {run_dir / "logs"}')
@@ -207,7 +217,7 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
                     kind = event['event']
                     if kind == 'ready' and stage == 'starting':
                         for spec in later:
-                            sup.start(spec)
+                            start(spec)
                         stage = 'engaging'
                         ui.note(f'{", ".join(s.name for s in first if s.name != MONITOR)} up '
                                 f'after {event.get("after_s", 0):.1f} s; started '
@@ -247,11 +257,15 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
                     sup.sample_cpu()  # a /proc scan: about once a second is plenty
             events.drain()
             verdict = events.verdict
+            if lead is not None and crash is None:
+                lead.await_heartbeats(time.time())
+                crash = sup.crashed()
             outcome = outcome_from(verdict, crash, interrupt.requested, monitor.proc.poll())
             result.timings.update(verdict.get('timings_s') or {})
             ui.note(('[green]' if outcome.code == Exit.PASS else '[red]') + outcome.cause)
-            sup.sample_cpu()
-            result.cpu_s = {k: round(v, 2) for k, v in sup.sample_cpu().items()}
+            remote_cpu = lead.remote_cpu() if lead is not None else None
+            sup.sample_cpu(remote_cpu)
+            result.cpu_s = {k: round(v, 2) for k, v in sup.sample_cpu(remote_cpu).items()}
             own = os.times()
             result.cpu_s['eco-run'] = round(own.user + own.system, 2)
             t_stop = time.monotonic()
@@ -262,6 +276,8 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
         for child in sup.children:  # anything the orderly stop did not reach
             if child.proc.poll() is None:
                 sup.stop_one(child, 2.0)
+        if lead is not None:
+            lead.finish()
         if events is not None:
             events.close()
     result.outcome = outcome
@@ -269,14 +285,19 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt) -> RunResult:
     return result
 
 
-def evaluate(card: Card, run_dir: Path, timeout_s: float = 600.0) -> tuple[Outcome | None, str]:
-    """Run eco-eval on the run directory; (failure or None, its output)."""
+def eco_eval_command(card: Card, run_dir: Path, *extra: str) -> list[str]:
+    """eco-eval's command line for a run of this card (its kind and weights)."""
     exe = shutil.which('eco-eval')
     if exe is None:
         from eco_bringup.nodeset import resolve_executable
         exe = resolve_executable('eco_eval', 'eco-eval')
-    argv = [exe, str(run_dir), '--kind', card.run.kind,
-            '--w1', str(card.evaluation.w1), '--w2', str(card.evaluation.w2)]
+    return [exe, str(run_dir), '--kind', card.run.kind,
+            '--w1', str(card.evaluation.w1), '--w2', str(card.evaluation.w2), *extra]
+
+
+def evaluate(card: Card, run_dir: Path, timeout_s: float = 600.0) -> tuple[Outcome | None, str]:
+    """Run eco-eval on the run directory; (failure or None, its output)."""
+    argv = eco_eval_command(card, run_dir)
     log = run_dir / 'logs' / 'eco-eval.log'
     try:
         proc = subprocess.run(argv, capture_output=True, text=True, timeout=timeout_s)
@@ -296,13 +317,10 @@ def evaluate(card: Card, run_dir: Path, timeout_s: float = 600.0) -> tuple[Outco
     return None, proc.stdout
 
 
-def write_summary(result: RunResult, card: Card) -> bool:
-    """eco-run.json, atomically; on stderr when the disk refuses it. True if written."""
-    from eco_common.files import atomic_write_text
-
-    from eco_bringup.outcome import RUN_SUMMARY
+def run_summary(result: RunResult, card: Card) -> dict:
+    """What eco-run.json holds (the launch file's and a split run's too)."""
     drive = result.drive or result.outcome
-    summary = {
+    return {
         'card': card.name, 'exit_code': int(result.outcome.code),
         'outcome': result.outcome.code.name, 'cause': result.outcome.cause,
         'drive_outcome': drive.code.name, 'drive_cause': drive.cause,
@@ -313,7 +331,14 @@ def write_summary(result: RunResult, card: Card) -> bool:
         'stop_exit_codes': result.stop_codes, 'envelope': result.envelope,
         'notes': result.notes,
     }
-    text = json.dumps(summary, indent=2, default=str)
+
+
+def write_summary(result: RunResult, card: Card) -> bool:
+    """eco-run.json, atomically; on stderr when the disk refuses it. True if written."""
+    from eco_common.files import atomic_write_text
+
+    from eco_bringup.outcome import RUN_SUMMARY
+    text = json.dumps(run_summary(result, card), indent=2, default=str)
     try:
         atomic_write_text(result.run_dir / RUN_SUMMARY, text)
         return True
@@ -477,6 +502,17 @@ def print_report(run_dir: Path, say=print) -> None:
         say('plots:\n' + '\n'.join(f'  {png}' for png in pngs))
 
 
+def missing_card(path: str, env) -> str:
+    """One line for a card path that names no file; inside the bench's image it says
+    that a host file has to be mounted to be seen."""
+    text = f'no test card at {path}'
+    if env.get('ECO_CONTAINER') == '1':
+        text += (' inside the container (the image has the cards of '
+                 'src/eco_bringup/config/cards; a card of your own must be mounted, e.g. '
+                 '`-v $PWD/my-cards:/cards` and eco-run /cards/NAME.yaml)')
+    return text
+
+
 def parse_args(args):
     parser = argparse.ArgumentParser(
         prog='eco-run', description='Run one test card through the full graph.',
@@ -495,6 +531,11 @@ def parse_args(args):
     parser.add_argument('--dry-run', action='store_true',
                         help='also print the command line of every process, start nothing')
     parser.add_argument('--schema', action='store_true', help='print the card schema')
+    parser.add_argument('--remote-parts', default='', metavar='PART,...',
+                        help='the parts of the node set that eco-run-part agents run, in '
+                             'other containers sharing the run directory (dbw, spat, '
+                             'planner, tracker, or all); eco-run keeps the recorder and '
+                             'the monitor')
     parser.add_argument('--skip-space-check', action='store_true',
                         help='start even when the free space is below what the card may need '
                              '(for full-disk fault tests)')
@@ -515,6 +556,15 @@ def main(args=None) -> int:
     if not opts.card:
         print('eco-run: a card is needed, e.g. eco-run src/eco_bringup/config/cards/default.yaml',
               file=sys.stderr)
+        return Exit.BAD_CARD
+    if not Path(opts.card).is_file():
+        print(f'eco-run: {missing_card(opts.card, os.environ)}', file=sys.stderr)
+        return Exit.BAD_CARD
+    from eco_bringup.parts import PartError, parse_parts
+    try:
+        remote_parts = parse_parts(opts.remote_parts)
+    except PartError as err:
+        print(f'eco-run: --remote-parts: {err}', file=sys.stderr)
         return Exit.BAD_CARD
     overrides = list(opts.overrides)
     if opts.output_dir:
@@ -567,7 +617,7 @@ def main(args=None) -> int:
     t_start = time.monotonic()
     try:
         try:
-            result = supervise(card, run_dir, interrupt)
+            result = supervise(card, run_dir, interrupt, remote_parts)
         except OSError as err:
             print(f'eco-run: {describe_os_error(err, IN_RUN_DIR)}', file=sys.stderr)
             return Exit.DISK_FULL if err.errno == errno.ENOSPC else Exit.ERROR

@@ -33,6 +33,7 @@ class Child:
     stopping: bool = False
     stop_signal: str = ''   # the signal that finally ended it
     cpu_s: float = 0.0      # last sampled user+system CPU time of the process group
+    remote: bool = False    # run by an eco-run-part agent (parts.py): proc is a RemoteProcess
 
 
 @dataclass(frozen=True)
@@ -115,6 +116,17 @@ class Supervisor:
         self.children.append(child)
         return child
 
+    def start_remote(self, spec: ProcessSpec, run_dir: Path) -> Child:
+        """Ask the agent of the spec's part to start it (parts.py); the agent writes its log
+        into the same logs/ directory, which the parts share."""
+        from eco_bringup.parts import RemoteProcess, part_of
+        proc = RemoteProcess(run_dir, spec.name, part_of(spec.name))
+        proc.start()
+        child = Child(spec, proc, self.log_dir / f'{spec.name}.log', time.monotonic(),
+                      remote=True)
+        self.children.append(child)
+        return child
+
     def crashed(self) -> Crash | None:
         """The first child that ended on its own (any exit while the run is live is a crash)."""
         for child in self.children:
@@ -122,12 +134,16 @@ class Supervisor:
                 continue
             code = child.proc.poll()
             if code is not None:
-                return Crash(child.spec.name, code, tail(child.log_path))
+                text = child.proc.log_tail() if child.remote else tail(child.log_path)
+                return Crash(child.spec.name, code, text)
         return None
 
-    def sample_cpu(self) -> dict[str, float]:
+    def sample_cpu(self, remote_cpu: dict[str, float] | None = None) -> dict[str, float]:
+        """CPU seconds per child: sampled here, or as the child's agent last reported."""
         for child in self.children:
-            if child.proc.poll() is None:
+            if child.remote:
+                child.cpu_s = (remote_cpu or {}).get(child.spec.name, child.cpu_s)
+            elif child.proc.poll() is None:
                 child.cpu_s = _group_cpu_seconds(child.proc.pid)
         return {c.spec.name: c.cpu_s for c in self.children}
 
@@ -137,7 +153,10 @@ class Supervisor:
 
     @staticmethod
     def _signal(child: Child, sig: int) -> None:
-        signal_group(child.proc.pid, sig)
+        if child.remote:
+            child.proc.send_signal(sig)
+        else:
+            signal_group(child.proc.pid, sig)
 
     def stop_one(self, child: Child, grace_s: float) -> int:
         """SIGINT, wait; SIGTERM, wait; SIGKILL. Returns the exit code."""
@@ -145,7 +164,12 @@ class Supervisor:
 
         def sent(sig: int) -> None:
             child.stop_signal = signal.Signals(sig).name
-        code = stop_group(child.proc, escalation(grace_s, max(2.0, grace_s / 2)), sent)
+        steps = escalation(grace_s, max(2.0, grace_s / 2))
+        if child.remote:
+            from eco_bringup.parts import stop_remote
+            code = stop_remote(child.proc, steps, sent)
+        else:
+            code = stop_group(child.proc, steps, sent)
         return code if code is not None else -9
 
     def stop_all(self, grace_s: float, on_stop=None) -> dict[str, int]:
