@@ -57,6 +57,26 @@ def optional_group(module: str, required_by: str, setup: str):
         pytest.skip(f'{module} is an optional group ({setup})')
 
 
+@pytest.fixture(scope='session')
+def etsi_asn1_dir():
+    """The ETSI ASN.1 of SPATEM (make setup-etsi-asn1); skipped without it, failed under
+    make test (ECO_REQUIRE_V2X_ASN1=1)."""
+    from v2x_bridge.testing import ASN1_DIR, REQUIRED_BY, asn1_problem
+    problem = asn1_problem()
+    if problem is not None:
+        if os.environ.get(REQUIRED_BY) == '1':
+            pytest.fail(f'{REQUIRED_BY}=1 but {problem}', pytrace=False)
+        pytest.skip(problem)
+    return ASN1_DIR
+
+
+@pytest.fixture(scope='session')
+def etsi_spatem(etsi_asn1_dir):
+    """asn1tools' SPATEM compiled from ETSI's ASN.1 source: the independent decoder."""
+    from v2x_bridge.testing import compile_etsi_spatem
+    return compile_etsi_spatem()
+
+
 @pytest.fixture
 def ros():
     """(context, executor, add): an rclpy graph of the test's own (eco_common.testing)."""

@@ -2,10 +2,9 @@
 on the SPATEMs encode_spatem makes of the lockstep's documents: asn1tools, from the ETSI
 ASN.1 source, decodes each field for field as pycrate does and encodes it back to the same
 bytes. It lives here because only eco_bringup may run the lockstep (docs/ARCHITECTURE.md,
-package DAG); the check, the fixture and the one normalising function are that file's."""
+package DAG); the check and the one normalising function are v2x_bridge.testing's."""
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
@@ -13,16 +12,11 @@ from eco_bringup.card import load_card
 from eco_bringup.launch_support import default_card
 from eco_bringup.sim.lockstep import LockstepConfig, run_lockstep
 from v2x_bridge.spatem import encode_spatem
+from v2x_bridge.testing import assert_decoders_agree
 
 pytestmark = pytest.mark.slow
 
 CARDS = Path(default_card()).parent
-_CHECK = Path(__file__).resolve().parents[2] / 'v2x_bridge' / 'test' / \
-    'test_independent_decoder.py'
-_spec = importlib.util.spec_from_file_location('v2x_independent_decoder', _CHECK)
-independent = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(independent)
-etsi_spatem = independent.etsi_spatem  # the fixture: required under make test
 # station ids across the whole range of StationID (0..2^32-1)
 STATIONS = (0, 42, 1001, 2 ** 31, 2 ** 32 - 1)
 
@@ -37,7 +31,7 @@ def test_lockstep_spatems_decode_alike_in_both_decoders(etsi_spatem, card):
     documents = lockstep_documents(card)
     assert len(documents) > 300
     for k, doc in enumerate(documents):
-        independent.assert_decoders_agree(etsi_spatem,
+        assert_decoders_agree(etsi_spatem,
                                           encode_spatem(doc, STATIONS[k % len(STATIONS)]))
 
 
@@ -46,4 +40,4 @@ def test_actuated_sumo_spatems_decode_alike_in_both_decoders(etsi_spatem, sumo):
     documents = lockstep_documents('sumo-actuated.yaml')
     assert any(e.min_end < e.max_end for d in documents for g in d.groups for e in g.events)
     for doc in documents:
-        independent.assert_decoders_agree(etsi_spatem, encode_spatem(doc, 7))
+        assert_decoders_agree(etsi_spatem, encode_spatem(doc, 7))

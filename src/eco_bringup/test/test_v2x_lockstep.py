@@ -55,17 +55,11 @@ def test_the_chain_carries_j2735_frames_as_it_carries_spatem(request):
 
 
 @pytest.fixture
-def j2735_asn1_files():
+def j2735_asn1_files(etsi_asn1_dir):
     """The stand-in J2735 frame module and the ETSI files it imports, joined by ':' as the
     card takes them (skipped, or failed under make test, without the ETSI files)."""
-    import importlib.util
     from pathlib import Path
-    check = Path(__file__).resolve().parents[2] / 'v2x_bridge' / 'test' / \
-        'test_independent_decoder.py'
-    spec = importlib.util.spec_from_file_location('v2x_independent_decoder_j2735', check)
-    independent = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(independent)
-    independent.require_asn1()
-    return ':'.join([str(check.with_name('j2735_stand_in.asn')),
-                     *(str(independent.ASN1_DIR / name)
+    stand_in = Path(__file__).resolve().parents[2] / 'v2x_bridge' / 'test' / 'j2735_stand_in.asn'
+    return ':'.join([str(stand_in),
+                     *(str(etsi_asn1_dir / name)
                        for name in ('dsrc_2_2_1.asn', 'cdd_2_2_1.asn'))])

@@ -190,6 +190,13 @@ def from_dict(obj) -> SpatDocument:
     )
 
 
+def validate(doc: SpatDocument) -> SpatDocument:
+    """A document built in code (a V2X decoder's), held to the same eco_spat/1 rules as one
+    parsed from JSON: through its dict form, so the rules stay in from_dict alone. Raises
+    SpatError."""
+    return from_dict(to_dict(doc))
+
+
 def _reject_constant(name: str):
     raise SpatError('document', f'{name} is not allowed in SPaT')
 

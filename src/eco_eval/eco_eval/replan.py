@@ -507,12 +507,13 @@ def compare(new_plans: list[Trajectory], new_status: list, recorded_plans: list[
 # ---- --redecode: the SPaT decoded again from the recorded datagrams ----------------------
 
 V2X_BRIDGE_NODE = 'v2x_bridge'
-_BRIDGE_KEYS = frozenset({'intersection_id', 'stop_line', 'clock_mode', 'offset_window'})
 
 
 def recorded_bridge_parameters(metadata: dict[str, dict[str, str]]) -> dict | None:
     """v2x_bridge_node's parameters stored with the run (metadata 'eco_parameters'): the
-    node named v2x_bridge, else the one node with the bridge's parameters; None if none."""
+    node named v2x_bridge, else a node that has every receiver parameter (a bridge run
+    under another name); None if none."""
+    from v2x_bridge.receiver import RECEIVER_PARAMETERS
     text = metadata.get('eco_parameters', {}).get('yaml')
     try:
         nodes = yaml.safe_load(text) if text else None
@@ -521,7 +522,7 @@ def recorded_bridge_parameters(metadata: dict[str, dict[str, str]]) -> dict | No
     found = []
     for name, values in nodes.items() if isinstance(nodes, dict) else []:
         values = values.get('ros__parameters', values) if isinstance(values, dict) else None
-        if isinstance(values, dict) and _BRIDGE_KEYS <= set(values):
+        if isinstance(values, dict) and set(RECEIVER_PARAMETERS) <= set(values):
             found.append((str(name).strip('/').rsplit('/', 1)[-1] != V2X_BRIDGE_NODE,
                           str(name), values))
     return dict(min(found)[2]) if found else None

@@ -25,6 +25,7 @@ from rclpy.exceptions import (
 from rclpy.node import Node
 from std_msgs.msg import String
 from trajectory_msgs.msg import JointTrajectory
+from v2x_bridge.j2735 import asn1_files_problem
 from v2x_bridge.rsu import V2X_TRANSPORTS, RsuConfig, RsuEmulator
 
 from eco_common import signal_truth
@@ -128,7 +129,8 @@ PARAMS = (
               'J2735 MessageFrame, encoded with rsu_j2735_asn1', read_only=True,
               choices=V2X_TRANSPORTS),
     ParamSpec('rsu_j2735_asn1', [''], 'v2x_transport j2735: the J2735 ASN.1 files (SAE '
-              'licenses them; the bench cannot ship them)', read_only=True),
+              'licenses them; the bench cannot ship them)', read_only=True,
+              check=asn1_files_problem),
     ParamSpec('rsu_address', _RSU.address, 'where the RSU emulator sends (the bridge)',
               read_only=True),
     ParamSpec('rsu_port', _RSU.port, "the bridge's UDP port", 1, 65535, read_only=True),

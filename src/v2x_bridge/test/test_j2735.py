@@ -5,7 +5,6 @@ is refused at start-up with one line. SAE's module cannot ship, so the ASN.1 her
 stand-in of J2735's frame around the ETSI DSRC SPAT (j2735_stand_in.asn says how close)."""
 from __future__ import annotations
 
-import importlib.util
 from dataclasses import replace
 from pathlib import Path
 
@@ -16,22 +15,15 @@ from v2x_bridge.j2735 import J2735Codec, J2735ConfigError
 from v2x_bridge.receiver import ReceiverConfig, V2xReceiver
 from v2x_bridge.spatem import max_time_error
 
-_spec = importlib.util.spec_from_file_location(
-    'v2x_independent_decoder', Path(__file__).with_name('test_independent_decoder.py'))
-independent = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(independent)
 STAND_IN = Path(__file__).with_name('j2735_stand_in.asn')
 T0 = 1_798_128_000.0
 
 
 @pytest.fixture(scope='module')
-def asn1_files(etsi_spatem):
+def asn1_files(etsi_asn1_dir):
     """The stand-in and the ETSI files it imports (the fixture gates on them)."""
-    return [str(STAND_IN), *(str(independent.ASN1_DIR / name)
+    return [str(STAND_IN), *(str(etsi_asn1_dir / name)
                              for name in ('dsrc_2_2_1.asn', 'cdd_2_2_1.asn'))]
-
-
-etsi_spatem = independent.etsi_spatem
 
 
 def document(stamp: float, revision: int = 2) -> SpatDocument:

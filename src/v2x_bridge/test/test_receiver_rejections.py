@@ -3,9 +3,7 @@ size, header, decoding, intersection, group, status, time, schedule and a second
 the node's log lines are rate-limited per reason."""
 from __future__ import annotations
 
-import importlib.util
 import random
-from pathlib import Path
 
 import pytest
 from eco_common.spat_trust import SOURCE_CHANGED, STAMP_BACK
@@ -33,10 +31,8 @@ from v2x_bridge.spatem import (
     encode_spatem,
 )
 
-_spec = importlib.util.spec_from_file_location(
-    'spatem_samples', Path(__file__).with_name('spatem_samples.py'))
-samples = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(samples)
+from v2x_bridge import testing as samples
+
 T0, SENDER, STOP_LINE = samples.T0, samples.SENDER, samples.STOP_LINE
 movement, raw_timing = samples.movement, samples.raw_timing
 

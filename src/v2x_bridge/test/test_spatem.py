@@ -2,9 +2,7 @@
 absent timing field becomes, the receiver clock's offset and the revision's wrap."""
 from __future__ import annotations
 
-import importlib.util
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 from eco_common.spat_codec import GO_STATES, STATES, SignalEvent, SignalGroup, SpatDocument
@@ -26,10 +24,8 @@ from v2x_bridge.spatem import (
 )
 from v2x_bridge.utc_time import INDEFINITE_S, TIME_MARK_INDEFINITE, TIME_MARK_UNKNOWN
 
-_spec = importlib.util.spec_from_file_location(
-    'spatem_samples', Path(__file__).with_name('spatem_samples.py'))
-samples = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(samples)
+from v2x_bridge import testing as samples
+
 T0, SENDER, STOP_LINE = samples.T0, samples.SENDER, samples.STOP_LINE
 event, movement, raw_timing = samples.event, samples.movement, samples.raw_timing
 

@@ -29,6 +29,12 @@ J2735_SPAT_MESSAGE_ID = 19
 FORMAT = 'j2735'
 
 
+def asn1_files_problem(value) -> str | None:
+    """The parameter check of a list of J2735 ASN.1 files (the bridge's j2735_asn1, the RSU
+    emulator's rsu_j2735_asn1): None when it is one."""
+    return None if all(isinstance(f, str) for f in value) else 'must be a list of paths'
+
+
 class J2735ConfigError(ValueError):
     """The ASN.1 files are missing or do not compile into a MessageFrame and a SPAT."""
 

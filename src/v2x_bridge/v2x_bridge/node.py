@@ -27,6 +27,7 @@ from std_msgs.msg import MultiArrayDimension, MultiArrayLayout, String, UInt8Mul
 
 from eco_common import spat_codec
 from v2x_bridge.formats import decoder_for
+from v2x_bridge.j2735 import asn1_files_problem
 from v2x_bridge.receiver import CLOCK_MODES, DEFAULT_PORT, V2xReceiver, receiver_config
 
 NODE_NAME = 'v2x_bridge'
@@ -39,10 +40,6 @@ def _group_ids(value) -> str | None:
     return None
 
 
-def _files(value) -> str | None:
-    return None if all(isinstance(f, str) for f in value) else 'must be a list of paths'
-
-
 PARAMS = (
     ParamSpec('listen_address', '127.0.0.1', 'address the UDP socket binds (the OBU '
               "forwarder's destination); 0.0.0.0: every interface", read_only=True),
@@ -52,7 +49,7 @@ PARAMS = (
               'j2735: SAE J2735 MessageFrame SPaT, compiled from j2735_asn1 (asn1tools)',
               read_only=True, choices=FORMATS),
     ParamSpec('j2735_asn1', [''], 'format j2735: the ASN.1 files of J2735 (SAE licenses '
-              'them; the bench cannot ship them)', read_only=True, check=_files),
+              'them; the bench cannot ship them)', read_only=True, check=asn1_files_problem),
     ParamSpec('j2735_frame_type', 'MessageFrame', 'format j2735: the frame type',
               read_only=True),
     ParamSpec('j2735_spat_type', 'SPAT', 'format j2735: the SPaT type of the frame value',
@@ -152,14 +149,15 @@ class V2xBridgeNode(Node):
             line = self.receiver.log_line(received, raw.receive_t)
         if received.document is not None:
             self.spat_publisher.publish(String(data=spat_codec.encode(received.document)))
-            self.published += 1
+            with self._lock:  # the status timer reads it from the executor's thread
+                self.published += 1
         elif line:
             self.get_logger().warning(line)
 
     def _publish_status(self) -> None:
         with self._lock:
             status = self.receiver.status(self._now())
-        status['published'] = self.published
+            status['published'] = self.published
         self.status_publisher.publish(String(data=json.dumps(status, sort_keys=True)))
 
     def close(self) -> None:

@@ -23,7 +23,7 @@ from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from eco_common.spat_codec import SpatDocument, SpatError, from_dict, to_dict
+from eco_common.spat_codec import SpatDocument, SpatError, validate
 from eco_common.spat_trust import REVISION_BACK, SpatTrust
 
 from v2x_bridge.spatem import (
@@ -76,10 +76,11 @@ class ReceiverConfig:
             raise ValueError('max_datagram_bytes must be >= 8 and payload_offset >= 0')
 
 
-# ReceiverConfig's fields, each from the v2x_bridge_node parameter of the same name
-_PARAMETERS = ('intersection_id', 'stop_line', 'group_ids', 'max_datagram_bytes',
-               'payload_offset', 'clock_mode', 'max_clock_offset_s', 'max_delivery_s',
-               'offset_window', 'clear_after_s')
+# ReceiverConfig's fields, each from the v2x_bridge_node parameter of the same name; also
+# what marks the bridge's parameter set in a recorded run (eco_eval.replan)
+RECEIVER_PARAMETERS = ('intersection_id', 'stop_line', 'group_ids', 'max_datagram_bytes',
+                       'payload_offset', 'clock_mode', 'max_clock_offset_s', 'max_delivery_s',
+                       'offset_window', 'clear_after_s')
 
 
 def receiver_config(values: Mapping) -> ReceiverConfig:
@@ -92,7 +93,7 @@ def receiver_config(values: Mapping) -> ReceiverConfig:
     missing = [name for name in ('intersection_id', 'stop_line') if name not in values]
     if missing:
         raise ValueError(f'no {" and no ".join(missing)} among the parameters')
-    fields = {name: values[name] for name in _PARAMETERS if name in values}
+    fields = {name: values[name] for name in RECEIVER_PARAMETERS if name in values}
     if 'group_ids' in fields:
         fields['group_ids'] = tuple(fields['group_ids'])
     return ReceiverConfig(**fields)
@@ -215,7 +216,7 @@ class V2xReceiver:
                                     shift, source=f'{fmt}{station} from {host}',
                                     stamp=None if exact else receive_t)
         try:
-            return from_dict(to_dict(doc))  # eco_spat/1's own rules, as every consumer's
+            return validate(doc)  # eco_spat/1's own rules, as every consumer's
         except SpatError as err:
             raise RejectedDatagram(INVALID_SCHEDULE, str(err)) from None
 
