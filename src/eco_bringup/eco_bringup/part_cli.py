@@ -4,9 +4,9 @@ The agent of parts.py, for a node set split across containers that share the run
 directory: it waits for the lead's plan, starts each of its processes when the lead asks,
 forwards the lead's signals, reports each exit and beats its heartbeat. It stops what it
 runs, in stop order, when the lead says the run is done, when the lead falls silent, and
-on SIGINT/SIGTERM (a second one is not needed: the stop is bounded by the card's stop
-time). It writes nothing into the run directory before the lead's plan is there, because
-eco-run never starts in a run directory that is not empty.
+on SIGINT/SIGTERM (eco-run's Interrupt: later signals do not cut the ordered stop short).
+It writes nothing into the run directory before the lead's plan is there, because eco-run
+never starts in a run directory that is not empty.
 """
 from __future__ import annotations
 
@@ -28,6 +28,7 @@ from eco_bringup.parts import (
     read_json,
     write_json,
 )
+from eco_bringup.run_cli import Interrupt
 from eco_bringup.supervisor import Supervisor, tail
 
 POLL_S = 0.05
@@ -44,17 +45,7 @@ def parse_args(args):
     return parser.parse_args(args)
 
 
-class Stop:
-    """SIGINT/SIGTERM: stop in order; the stop itself is bounded, so later ones are noted."""
-
-    def __init__(self):
-        self.requested = False
-
-    def __call__(self, signum, frame):
-        self.requested = True
-
-
-def wait_for_plan(run_dir: Path, wait_s: float, stop: Stop) -> dict | None:
+def wait_for_plan(run_dir: Path, wait_s: float, stop: Interrupt) -> dict | None:
     deadline = time.monotonic() + wait_s
     path = parts_dir(run_dir) / 'plan.json'
     while not stop.requested and time.monotonic() < deadline:
@@ -125,7 +116,7 @@ class Agent:
         self.report_exits()
         self.heartbeat()
 
-    def run(self, stop: Stop) -> int:
+    def run(self, stop: Interrupt) -> int:
         while True:
             self.start_requested()
             self.forward_signals()
@@ -150,7 +141,7 @@ def main(args=None) -> int:
               file=sys.stderr)
         return 2
     run_dir = Path(opts.run_dir)
-    stop = Stop()
+    stop = Interrupt(f'eco-run-part {opts.part}')  # the first signal stops in order
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         print(f'eco-run-part {opts.part}: waiting for the lead in {run_dir}', flush=True)

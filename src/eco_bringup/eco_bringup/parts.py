@@ -26,6 +26,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import subprocess
 import threading
 import time
 from collections.abc import Iterable
@@ -89,13 +90,18 @@ def read_json(path: Path) -> dict | None:
         return None  # absent, or (never with atomic writes) half written
 
 
-def heartbeat_age(path: Path, now_wall: float | None = None) -> float | None:
-    """Seconds since `path` was last written, or None when it never was."""
+def last_written(path: Path) -> float | None:
+    """When `path` was last written (wall clock), or None when it never was."""
     try:
-        mtime = path.stat().st_mtime
+        return path.stat().st_mtime
     except OSError:
         return None
-    return (time.time() if now_wall is None else now_wall) - mtime
+
+
+def heartbeat_age(path: Path) -> float | None:
+    """Seconds since `path` was last written, or None when it never was."""
+    mtime = last_written(path)
+    return None if mtime is None else time.time() - mtime
 
 
 def beat(path: Path, data: dict) -> None:
@@ -159,7 +165,6 @@ class RemoteProcess:
         deadline = None if timeout is None else time.monotonic() + timeout
         while self.poll() is None:
             if deadline is not None and time.monotonic() > deadline:
-                import subprocess
                 raise subprocess.TimeoutExpired(self.name, timeout)
             time.sleep(0.05)
         return self.returncode
@@ -180,7 +185,7 @@ def stop_remote(proc: RemoteProcess, steps, on_signal=None) -> int | None:
             on_signal(sig)
         try:
             proc.wait(wait)
-        except Exception:  # noqa: BLE001 - subprocess.TimeoutExpired: the next step
+        except subprocess.TimeoutExpired:
             continue
     return proc.poll()
 
@@ -237,8 +242,8 @@ class Lead:
         SILENCE_S) then counts as lost, as a local child's exit is seen at once."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            ages = [heartbeat_age(self.dir / f'{part}.alive') for part in self.plan['parts']]
-            if all(age is not None and time.time() - age > since_wall for age in ages):
+            beats = [last_written(self.dir / f'{part}.alive') for part in self.plan['parts']]
+            if all(t is not None and t > since_wall for t in beats):
                 return
             time.sleep(0.1)
 

@@ -91,10 +91,10 @@ class RunResult:
 class Interrupt:
     """Ctrl-C/SIGTERM: the first stops in order, later ones are ignored (bounded)."""
 
-    def __init__(self):
+    def __init__(self, name: str = 'eco-run'):
         from eco_common.shutdown import ShutdownGuard
         # the bound: the monitor's end, the ordered stop of every process, eco-eval
-        self.guard = ShutdownGuard('eco-run', deadline_s=0, raise_first=False)
+        self.guard = ShutdownGuard(name, deadline_s=0, raise_first=False)
 
     def __call__(self, signum, frame):
         self.guard(signum, frame)
@@ -264,7 +264,6 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt,
             result.timings.update(verdict.get('timings_s') or {})
             ui.note(('[green]' if outcome.code == Exit.PASS else '[red]') + outcome.cause)
             remote_cpu = lead.remote_cpu() if lead is not None else None
-            sup.sample_cpu(remote_cpu)
             result.cpu_s = {k: round(v, 2) for k, v in sup.sample_cpu(remote_cpu).items()}
             own = os.times()
             result.cpu_s['eco-run'] = round(own.user + own.system, 2)

@@ -20,6 +20,7 @@ from pathlib import Path
 from eco_common.process_stop import escalation, signal_group, stop_group
 
 from eco_bringup.nodeset import ProcessSpec
+from eco_bringup.parts import RemoteProcess, part_of, stop_remote
 
 CLK_TCK = os.sysconf('SC_CLK_TCK') if hasattr(os, 'sysconf') else 100
 
@@ -33,7 +34,11 @@ class Child:
     stopping: bool = False
     stop_signal: str = ''   # the signal that finally ended it
     cpu_s: float = 0.0      # last sampled user+system CPU time of the process group
-    remote: bool = False    # run by an eco-run-part agent (parts.py): proc is a RemoteProcess
+
+    @property
+    def remote(self) -> bool:
+        """Run by an eco-run-part agent (parts.py): proc is a RemoteProcess."""
+        return isinstance(self.proc, RemoteProcess)
 
 
 @dataclass(frozen=True)
@@ -119,11 +124,9 @@ class Supervisor:
     def start_remote(self, spec: ProcessSpec, run_dir: Path) -> Child:
         """Ask the agent of the spec's part to start it (parts.py); the agent writes its log
         into the same logs/ directory, which the parts share."""
-        from eco_bringup.parts import RemoteProcess, part_of
         proc = RemoteProcess(run_dir, spec.name, part_of(spec.name))
         proc.start()
-        child = Child(spec, proc, self.log_dir / f'{spec.name}.log', time.monotonic(),
-                      remote=True)
+        child = Child(spec, proc, self.log_dir / f'{spec.name}.log', time.monotonic())
         self.children.append(child)
         return child
 
@@ -166,7 +169,6 @@ class Supervisor:
             child.stop_signal = signal.Signals(sig).name
         steps = escalation(grace_s, max(2.0, grace_s / 2))
         if child.remote:
-            from eco_bringup.parts import stop_remote
             code = stop_remote(child.proc, steps, sent)
         else:
             code = stop_group(child.proc, steps, sent)

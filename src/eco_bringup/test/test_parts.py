@@ -91,7 +91,7 @@ def test_a_split_run_passes_and_leaves_what_one_eco_run_leaves(isolated_net, tmp
         for name in names:
             record = json.loads((parts_dir(run_dir) / f'{name}.exit').read_text())
             assert record['code'] == 0, (part, record)
-    assert 'the run is done' in outputs['tracker'] or 'runs tracker' in outputs['tracker']
+    assert 'eco-run-part tracker: runs tracker for card default' in outputs['tracker'], outputs
 
 
 def _children_of(pid: int) -> list[int]:
