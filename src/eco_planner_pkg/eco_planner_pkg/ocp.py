@@ -43,6 +43,7 @@ row is inactive. The QP backend leaves the rows out altogether when there is no 
 """
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from dataclasses import dataclass
@@ -65,6 +66,7 @@ LEAD_SLACK_M = 0.05    # m the relaxed following bound leaves above full braking
 # values (s0 - 1 was tried) stalled HPIPM from some shifted warm starts (50 iterations
 # and more where the problem without the rows took 8); far below, it takes the same 8.
 LEAD_ROW_FLOOR = 1e4
+STANDSTILL_MARGIN = 0.05   # m/s the release of a start deceleration keeps above rest
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,8 @@ class OcpSettings:
     iter_max: int = 50
     mu0: float = 0.0            # HPIPM initial barrier parameter (0: HPIPM's default)
     w_arrival_speed: float = 0.1  # per m/s: reward of the speed at the arrival step
+    fine_steps: int = 360       # stages of dt at the start of the horizon (grid_steps)
+    coarse_steps: int = 1       # the stages after them, in steps of dt (1: uniform)
 
 
 @dataclass(frozen=True)
@@ -129,12 +133,26 @@ class OcpSolution:
 class ArrivalProblem:
     """Layout, fixed matrices, and per-call bounds and weights of the problem."""
 
-    def __init__(self, limits: PlannerLimits, fuel: FuelModel, settings: OcpSettings):
+    def __init__(self, limits: PlannerLimits, fuel: FuelModel, settings: OcpSettings,
+                 phase: int | None = None):
         self.limits = limits
         self.fuel = fuel
         self.settings = settings
-        n = settings.horizon_steps
+        self.steps = settings.horizon_steps       # the horizon, in steps of dt
+        self.uniform = is_uniform(settings)
+        self.phase = 1 if self.uniform else (settings.coarse_steps if phase is None else phase)
+        self.node_steps = grid_steps(settings, self.phase)
+        self._node_list = self.node_steps.tolist()
+        self.dts = np.diff(self.node_steps) * limits.dt    # stage lengths, s
+        # the speed term's weight per node: its stage's length (the last node: dt)
+        self.node_dt = np.append(self.dts, limits.dt)
+        n = len(self.dts)
         self.N = n
+        # the dt grid a plan is published on: per step its node (at or before) and the time
+        # since it (0 at a node, so a uniform grid's plan is its solution unchanged)
+        out = np.arange(self.steps + 1)
+        self._out_node = np.searchsorted(self.node_steps, out, side='right') - 1
+        self._out_tau = (out - self.node_steps[self._out_node]) * limits.dt
         self.nv = n * STAGE + NX
         stage = np.arange(n + 1) * STAGE
         self.i_s = stage
@@ -145,7 +163,7 @@ class ArrivalProblem:
         self.dyn_rows, self.lead_rows = constraint_rows(n)
         self.na = n * NX + (n + 1) * NG
         self.A_lead = self._constraints(self.dyn_rows, self.lead_rows)
-        dt, f = limits.dt, fuel
+        dt, f = self.dts, fuel
         h = np.zeros(self.nv)
         g = np.zeros(self.nv)
         h[self.i_v[:-1]] = 2 * dt * f.gamma
@@ -160,9 +178,9 @@ class ArrivalProblem:
     def _constraints(self, dyn_rows: np.ndarray, lead_rows: np.ndarray | None) -> ca.DM:
         """The dynamics rows (= 0) and, with lead_rows, the following rule's rows
         (s_k + h v_k <= u_k), at the given row indices."""
-        dt = self.limits.dt
         rows, cols, vals = [], [], []
         for k in range(self.N):
+            dt = float(self.dts[k])
             r = int(dyn_rows[k * NX])
             xs, xn, ju = k * STAGE, (k + 1) * STAGE, k * STAGE + 3
             entries = [(r, xs, 1.0), (r, xs + 1, dt), (r, xs + 2, dt * dt / 2), (r, xn, -1.0),
@@ -183,45 +201,82 @@ class ArrivalProblem:
         order = np.lexsort((np.array(rows), np.array(cols)))
         return ca.DM(sp, np.array(vals)[order])
 
+    def node_at_or_after(self, k: int) -> int:
+        """The first node at step k or later (N + 1 past the horizon)."""
+        return bisect.bisect_left(self._node_list, k)
+
+    def node_at_or_before(self, k: int) -> int:
+        """The last node at step k or before."""
+        return bisect.bisect_right(self._node_list, k) - 1
+
+    def node_times(self, now: float) -> np.ndarray:
+        """The nodes' times for a call at `now`."""
+        return now + self.limits.dt * self.node_steps
+
+    def nodes(self, t: OcpTargets) -> tuple[int, int, int, int | None]:
+        """The targets' steps as node indices: (arrival, depart, track, clear).
+
+        On a uniform grid each is its step. On a coarse stage the rounding keeps the
+        target's side: the arrival, the end of the hold and the start of the tracking at
+        the first node at or after their step (never early), the clearing at the last
+        node at or before its step (never late), but after the arrival and the hold (a
+        stage that holds both is cleared at its end). arrival -1: none in the horizon;
+        clear None: no such bound.
+        """
+        h = self.steps
+        k_arr = -1
+        if t.k_arrival is not None and 0 < t.k_arrival <= h:
+            k_arr = self.node_at_or_after(t.k_arrival)
+        k_dep = self.node_at_or_after(min(max(t.k_depart, 0), h + 1))
+        k_track = self.node_at_or_after(t.track_from)
+        k_clear = None
+        if t.k_clear is not None and t.k_clear <= h:
+            k_clear = max(self.node_at_or_before(t.k_clear), 1, k_arr + 1, k_dep)
+        return k_arr, k_dep, k_track, k_clear
+
     def speed_weights(self, k_from: int) -> np.ndarray:
-        """Per-stage weight of the speed-tracking term (zero before step k_from)."""
-        w = np.zeros(self.N + 1)
-        w[min(max(k_from, 0), self.N + 1):] = self.settings.w_speed * self.limits.dt
+        """Per-node weight of the speed-tracking term (zero before node k_from)."""
+        w = self.settings.w_speed * self.node_dt
+        w[:min(max(k_from, 0), self.N + 1)] = 0.0
         return w
 
     def h_g(self, targets: OcpTargets) -> tuple[np.ndarray, np.ndarray]:
-        w = self.speed_weights(targets.track_from)
+        k_arr, _, k_track, _ = self.nodes(targets)
+        w = self.speed_weights(k_track)
         h = self.h_fuel.copy()
         g = self.g_fuel.copy()
         h[self.i_v] += 2 * w
         g[self.i_v] += -2 * w * self.limits.v_exp
-        if targets.k_arrival is not None and 0 < targets.k_arrival <= self.N:
-            g[self.i_v[targets.k_arrival]] -= self.settings.w_arrival_speed
+        if k_arr > 0:
+            g[self.i_v[k_arr]] -= self.settings.w_arrival_speed
         return h, g
+
+    def far(self, s0: float) -> float:
+        """A finite position bound no plan reaches (HPIPM boxes every variable)."""
+        lim = self.limits
+        return s0 + lim.v_max * (self.steps + 1) * lim.dt + 1.0
 
     def bounds(self, t: OcpTargets) -> tuple[np.ndarray, np.ndarray]:
         lim = self.limits
-        n = self.N
-        far = t.s0 + lim.v_max * (n + 1) * lim.dt + 1.0   # finite: HPIPM boxes every variable
+        k_arr, k_hold, _, k_clear = self.nodes(t)
         lb = np.empty(self.nv)
         ub = np.empty(self.nv)
         lb[self.i_s] = t.s0 - 1e-3
-        ub[self.i_s] = far
-        k_hold = min(max(t.k_depart, 0), n + 1)
+        ub[self.i_s] = self.far(t.s0)
         ub[self.i_s[:k_hold]] = np.maximum(lim.stop_line, t.s0)
-        if t.k_clear is not None and t.k_clear <= n:
-            lb[self.i_s[max(t.k_clear, 1):]] = lim.stop_line + CLEAR_MARGIN
+        if k_clear is not None:
+            lb[self.i_s[k_clear:]] = lim.stop_line + CLEAR_MARGIN
         lb[self.i_v] = 0.0
         ub[self.i_v] = lim.v_max
         lb[self.i_a] = lim.a_min
         ub[self.i_a] = lim.a_max
         lb[self.i_j] = lim.j_min
         ub[self.i_j] = lim.j_max
-        x0 = (t.s0, min(max(t.v0, 0.0), lim.v_max), min(max(t.a0, lim.a_min), lim.a_max))
+        x0 = (t.s0, *start_state(t.v0, t.a0, lim))
         lb[0:NX] = x0
         ub[0:NX] = x0
-        if t.k_arrival is not None and 0 < t.k_arrival <= n:
-            k = t.k_arrival
+        if k_arr > 0:
+            k = k_arr
             lb[self.i_s[k]] = ub[self.i_s[k]] = (lim.stop_line if t.s_arrival is None
                                                  else t.s_arrival)
             lb[self.i_v[k]] = max(t.v_arrival_lo, 0.0)
@@ -233,7 +288,7 @@ class ArrivalProblem:
         """lba, uba of the constraint rows: the dynamics = 0; the following rule between
         an inactive lower bound and min(lead_ub, far + h v_max) (far without a lead)."""
         lim = self.limits
-        far = t.s0 + lim.v_max * (self.N + 1) * lim.dt + 1.0
+        far = self.far(t.s0)
         lba = np.zeros(self.na)
         uba = np.zeros(self.na)
         lba[self.lead_rows] = t.s0 - LEAD_ROW_FLOOR
@@ -249,9 +304,13 @@ class ArrivalProblem:
         at j_max still ends with v >= 0 (`release_accel`), so the release is exact and
         the vehicle stops with v = 0 (to rounding), not creeping on. This is a trajectory
         of the QP's own dynamics and bounds (v >= 0, a and j limits), which is what makes
-        the relaxed following bound feasible.
+        the relaxed following bound feasible. It is computed on the dt grid and taken at
+        the nodes: on a coarse stage of T its positions are within j_max T³ / 12 (5 mm at
+        T = 0.5 s, below LEAD_SLACK_M) of the coarse model's own, which holds each stage's
+        mean acceleration.
         """
-        lim, n = self.limits, self.N
+        lim, n = self.limits, self.steps
+        v0, a0 = start_state(v0, a0, lim)   # the problem's own start
         dt = lim.dt
         down, up = lim.j_min * dt, lim.j_max * dt
         k = np.arange(n + 1)
@@ -266,15 +325,14 @@ class ArrivalProblem:
         v = v0 + dt * np.concatenate(([0.0], np.cumsum(a[:-1])))
         ds = v[:-1] * dt + a[:-1] * dt * dt / 2
         s = s0 + np.concatenate(([0.0], np.cumsum(np.maximum(ds, 0.0))))
+        if not self.uniform:
+            s, v = s[self.node_steps], v[self.node_steps]
         return s, np.maximum(v, 0.0)
 
     def lead_bounds(self, lead_s: np.ndarray, s0: float, v0: float, a0: float) -> np.ndarray:
         """u_k = max(lead_s_k - d0, full braking's s + h v + LEAD_SLACK_M), k = 0..N, from
         the lead's rear at the stages and the start state: the following rule, relaxed
         where the start state cannot keep it (module doc)."""
-        lim = self.limits
-        v0 = min(max(v0, 0.0), lim.v_max)
-        a0 = min(max(a0, lim.a_min), lim.a_max)
         s_b, v_b = self.braking(s0, v0, a0)
         return np.maximum(np.asarray(lead_s, dtype=float) - FOLLOW_MIN_GAP_M,
                           s_b + FOLLOW_TIME_GAP_S * v_b + LEAD_SLACK_M)
@@ -283,15 +341,30 @@ class ArrivalProblem:
         return x[self.i_s], x[self.i_v], x[self.i_a], x[self.i_j]
 
     def fuel_of(self, x: np.ndarray) -> float:
-        """Fuel dt Σ e(v_k, a_k) over the horizon, in the original (indefinite) form."""
+        """Fuel Σ dt_k e(v_k, a_k) over the horizon, in the original (indefinite) form, on
+        the problem's nodes (`planned_fuel` judges a plan on the dt grid)."""
         _, v, a, _ = self.split(x)
+        return float(np.sum(self.dts * self.fuel.rate(v[:-1], a[:-1])))
+
+    def planned_fuel(self, v: np.ndarray, a: np.ndarray) -> float:
+        """Fuel dt Σ e(v_m, a_m) of a plan sampled on the dt grid over the horizon (a
+        uniform grid's solution gives fuel_of)."""
         return float(self.limits.dt * np.sum(self.fuel.rate(v[:-1], a[:-1])))
+
+    def on_dt_grid(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """s, v, a of a solution on the dt grid over the horizon: within a stage the model's
+        own motion (its acceleration held), at the nodes the solution itself."""
+        s, v, a, _ = self.split(x)
+        k, tau = self._out_node, self._out_tau
+        if self.uniform:
+            return s.copy(), v.copy(), a.copy()
+        return s[k] + v[k] * tau + a[k] * tau * tau / 2, v[k] + a[k] * tau, a[k]
 
     def violation(self, x: np.ndarray, lb: np.ndarray, ub: np.ndarray,
                   lead_ub: np.ndarray | None = None) -> float:
         """Largest bound, dynamics or following-rule violation of a candidate solution."""
         s, v, a, j = self.split(x)
-        dt = self.limits.dt
+        dt = self.dts
         gaps = (np.abs(s[1:] - s[:-1] - v[:-1] * dt - a[:-1] * dt * dt / 2),
                 np.abs(v[1:] - v[:-1] - a[:-1] * dt), np.abs(a[1:] - a[:-1] - j * dt))
         lead = 0.0 if lead_ub is None else float(np.max(s + FOLLOW_TIME_GAP_S * v - lead_ub))
@@ -299,28 +372,98 @@ class ArrivalProblem:
                          0.0))
 
     def guess_from(self, s, v, a) -> np.ndarray:
-        """A full variable vector from sampled s, v, a (jerk by differences)."""
-        n = self.N + 1
+        """A full variable vector from s, v, a sampled on the dt grid (jerk by differences)."""
+        n = self.steps + 1
         s, v, a = (np.asarray(arr, dtype=float)[:n] for arr in (s, v, a))
         if len(s) < n:  # a plan cut at exit_s: continue at its last speed
             extra = np.arange(1, n - len(s) + 1) * self.limits.dt
             s = np.concatenate([s, s[-1] + v[-1] * extra])
             v = np.concatenate([v, np.full(len(extra), v[-1])])
             a = np.concatenate([a, np.zeros(len(extra))])
+        if not self.uniform:
+            s, v, a = s[self.node_steps], v[self.node_steps], a[self.node_steps]
         x = np.zeros(self.nv)
         x[self.i_s], x[self.i_v], x[self.i_a] = s, v, a
-        x[self.i_j] = np.clip(np.diff(a) / self.limits.dt, self.limits.j_min, self.limits.j_max)
+        # a stage of zero length (grid_steps) holds the state: its jerk is 0
+        jerk = np.divide(np.diff(a), self.dts, out=np.zeros(self.N), where=self.dts > 0)
+        x[self.i_j] = np.clip(jerk, self.limits.j_min, self.limits.j_max)
         return x
 
-    def shift(self, x: np.ndarray, steps: int) -> np.ndarray:
-        """Warm start for a call `steps` grid steps later: drop the first stages, repeat the last."""
-        if steps <= 0:
+    def shift_source(self, steps: int, old: ArrivalProblem | None = None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Where each node of this grid lies in a solution on `old`'s grid (default this
+        one) of a call `steps` dt steps before: the old node at or before it and the time
+        since that node (past the horizon: the last node, 0)."""
+        old = self if old is None else old
+        q = self.node_steps + steps
+        beyond = q >= old.steps
+        k = np.where(beyond, old.N, np.searchsorted(old.node_steps, q, side='right') - 1)
+        tau = np.where(beyond, 0.0, (q - old.node_steps[np.minimum(k, old.N)])
+                       * self.limits.dt)
+        return k, tau
+
+    def shift(self, x: np.ndarray, steps: int, old: ArrivalProblem | None = None
+              ) -> np.ndarray:
+        """Warm start for a call `steps` dt steps after the one that solved x (on `old`'s
+        grid, default this one): each node takes the old solution at its time (within a
+        stage the model's motion, at a node the node; past the horizon the last node, jerk
+        0). On a uniform grid: drop the first stages, repeat the last."""
+        old = self if old is None else old
+        if steps <= 0 and old is self:
             return x
-        steps = min(steps, self.N)
-        body = x[: self.N * STAGE].reshape(self.N, STAGE)
-        last = np.concatenate([x[self.N * STAGE:], [0.0]])
-        shifted = np.vstack([body[steps:], np.tile(last, (steps, 1))])
-        return np.concatenate([shifted.ravel(), x[self.N * STAGE:]])
+        k, tau = self.shift_source(min(max(steps, 0), self.steps), old)
+        s, v, a, j = old.split(x)
+        out = np.empty(self.nv)
+        out[self.i_s] = s[k] + v[k] * tau + a[k] * tau * tau / 2
+        out[self.i_v] = v[k] + a[k] * tau
+        out[self.i_a] = a[k]
+        kj = k[:-1]
+        out[self.i_j] = np.where(kj < old.N, j[np.minimum(kj, old.N - 1)], 0.0)
+        return out
+
+    def phase_for(self, targets: OcpTargets, now: float) -> int:
+        """The grid phase (grid_steps) that puts a node on the targets' step that matters:
+        the arrival, else the last step of the hold (a free arrival's first step at or
+        after the green start: held at a node, the plan cannot cross between two nodes
+        before it); without either in the coarse part, the coarse nodes on multiples of
+        coarse_steps of the clock (so they stay put from call to call). 1 on a uniform
+        grid."""
+        st = self.settings
+        if self.uniform:
+            return 1
+        f, c = st.fine_steps, st.coarse_steps
+        k = None
+        if targets.k_arrival is not None and f < targets.k_arrival <= self.steps:
+            k = targets.k_arrival
+        elif f < targets.k_depart - 1 <= self.steps:
+            k = targets.k_depart - 1
+        if k is None:
+            k = -int(round(now / self.limits.dt))
+        return (k - f - 1) % c + 1
+
+
+def is_uniform(settings: OcpSettings) -> bool:
+    return settings.coarse_steps <= 1 or settings.fine_steps >= settings.horizon_steps
+
+
+def grid_steps(settings: OcpSettings, phase: int) -> np.ndarray:
+    """The nodes of the problem, in steps of dt from now.
+
+    Uniform (coarse_steps 1, or fine_steps >= the horizon): every step. Otherwise every
+    step up to fine_steps F, then a stage of `phase` steps (1..c, c = coarse_steps), then
+    stages of c steps, M = (H - F) // c of them after F in all, and a last stage to the
+    horizon H (0 to c - 1 steps; 0 is a stage of zero length, the state held). The number
+    of stages is the same for every phase, so one solver serves them all; the phase puts a
+    node on the step that matters (`phase_for`: the arrival), and as that step comes one
+    step nearer per call, the phase falls by one and the coarse nodes stay where they were
+    in time (a shifted warm start lands on them).
+    """
+    h, f, c = settings.horizon_steps, settings.fine_steps, settings.coarse_steps
+    if is_uniform(settings):
+        return np.arange(h + 1)
+    m = (h - f) // c
+    coarse = f + phase + c * np.arange(m)
+    return np.concatenate([np.arange(f + 1), coarse, [h]]).astype(int)
 
 
 def constraint_rows(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -349,6 +492,29 @@ def release_accel(v: float, up: float, dt: float) -> float:
     q = 2 * v / (up * dt)
     m = max(math.ceil((-1 + math.sqrt(1 + 4 * q)) / 2 - 1e-12), 1)
     return -(v / (m * dt) + up * (m - 1) / 2)
+
+
+def start_state(v: float, a: float, limits: PlannerLimits) -> tuple[float, float]:
+    """The start speed and acceleration of the problem: clamped to the limits, and a
+    deceleration too strong to be released at j_max in the discrete model before the speed
+    falls to STANDSTILL_MARGIN raised to the one that just can (release_accel).
+
+    Near standstill the jerk bound yields to v >= 0: a vehicle braking to a stop (the
+    tracker's own stop after the plan's end, a brake held at rest) decelerates harder than
+    any jerk-limited release from its speed allows, and the problem with its measured
+    deceleration has no solution (HPIPM stops on its minimum step, solver_failed(2)). A
+    real vehicle's deceleration jumps to zero as it comes to rest; the plan does the same,
+    at its first step. arrival.physical_start caps by the continuous-time bound
+    -sqrt(2 j v), which the discrete model's release (it loses up to |a| dt / 2 more)
+    does not meet; STANDSTILL_MARGIN keeps the release off v = 0 exactly (a bound active
+    at every feasible point, what an interior-point method cannot handle).
+    """
+    v0 = min(max(v, 0.0), limits.v_max)
+    a0 = min(max(a, limits.a_min), limits.a_max)
+    if a0 < 0:
+        dt = limits.dt
+        a0 = max(a0, release_accel(max(v0 - STANDSTILL_MARGIN, 0.0), limits.j_max * dt, dt))
+    return v0, a0
 
 
 class QpBackend:
@@ -406,13 +572,12 @@ class QpBackend:
         robust_first: the robust solver first and the fast one as the retry (the
         caller's guess that the fast one would stall); retry=False: no retry."""
         p = self.p
-        lim = p.limits
         if warm is None:
             warm = ca.DM.zeros(p.nv)
         elif not isinstance(warm, ca.DM):
             warm = ca.DM(np.asarray(warm, dtype=float))
         t0 = time.perf_counter()
-        tv = _target_vector(targets, lim)
+        tv = _target_vector(targets, p)
         rows = ''
         if lead_ub is None or not rows_first:
             H, g, lbx, ubx, x0 = self._inputs(tv, warm)
@@ -461,8 +626,22 @@ class QpBackend:
         return sol
 
 
+# The grid phases of a problem share the sparsity of H and A (their values are call
+# inputs), so they share the solvers: one per (settings, rows, mode), built once.
+_CONICS: dict[tuple, ca.Function] = {}
+
+
 def _conic(problem: ArrivalProblem, A: ca.DM, ng: int, name: str,
            mode: str = 'speed_abs') -> ca.Function:
+    key = (problem.settings, ng, mode, name)
+    solver = _CONICS.get(key)
+    if solver is None:
+        solver = _CONICS[key] = _build_conic(problem, A, ng, name, mode)
+    return solver
+
+
+def _build_conic(problem: ArrivalProblem, A: ca.DM, ng: int, name: str,
+                 mode: str) -> ca.Function:
     st = problem.settings
     opts: dict = {'error_on_fail': False}
     if st.qp_solver == 'hpipm':
@@ -491,19 +670,21 @@ _QP_BACKENDS: dict[tuple, QpBackend] = {}
 
 def qp_backend(problem: ArrivalProblem) -> QpBackend:
     """The QpBackend of this problem, built once per process."""
-    key = (problem.limits, problem.fuel, problem.settings)
+    key = (problem.limits, problem.fuel, problem.settings, problem.phase)
     backend = _QP_BACKENDS.get(key)
     if backend is None:
         backend = _QP_BACKENDS[key] = QpBackend(problem)
     return backend
 
 
-def _target_vector(t: OcpTargets, lim: PlannerLimits) -> list[float]:
-    k_arr = t.k_arrival if t.k_arrival is not None else -1
-    return [t.s0, min(max(t.v0, 0.0), lim.v_max), min(max(t.a0, lim.a_min), lim.a_max),
+def _target_vector(t: OcpTargets, p: ArrivalProblem) -> list[float]:
+    """The ten numbers of a call, with its steps as node indices (ArrivalProblem.nodes)."""
+    lim = p.limits
+    k_arr, k_dep, k_track, k_clear = p.nodes(t)
+    return [t.s0, *start_state(t.v0, t.a0, lim),
             float(k_arr), max(t.v_arrival_lo, 0.0), min(t.v_arrival_hi, lim.v_max),
-            float(t.k_depart), float(t.track_from),
-            float(t.k_clear) if t.k_clear is not None else 1e9,
+            float(k_dep), float(k_track),
+            float(k_clear) if k_clear is not None else 1e9,
             lim.stop_line if t.s_arrival is None else float(t.s_arrival)]
 
 
@@ -534,12 +715,13 @@ def _input_expressions(p: ArrivalProblem):
     lead = ca.MX.sym('lead_ub', p.N + 1)
     (s0, v0, a0, k_arr, v_lo, v_hi, k_dep, k_track, k_clear,
      s_arr) = (par[i] for i in range(N_TARGETS))
-    w = lim.dt * st.w_speed * (stage >= k_track) * is_v
+    node_dt = ca.DM(p.node_dt[idx // STAGE])
+    w = node_dt * st.w_speed * (stage >= k_track) * is_v
     at_arrival = (stage == k_arr) * (k_arr > 0)
     h = (ca.DM(p.h_fuel) + 2 * w) * st.cost_scale
     g = (ca.DM(p.g_fuel) - 2 * w * lim.v_exp
          - st.w_arrival_speed * at_arrival * is_v) * st.cost_scale
-    far = s0 + lim.v_max * (p.N + 1) * lim.dt + 1.0
+    far = p.far(s0)
     k_hold = ca.fmin(ca.fmax(k_dep, 0), p.N + 1)
     ub_s = ca.if_else(stage < k_hold, ca.fmax(lim.stop_line, s0), far)
     lb_s = ca.if_else(stage >= ca.fmax(k_clear, 1), lim.stop_line + CLEAR_MARGIN, s0 - 1e-3)
@@ -567,12 +749,25 @@ def _input_expressions(p: ArrivalProblem):
 
 
 def _shift_function(p: ArrivalProblem) -> ca.Function:
-    """Warm start one step later: drop stage 0, repeat the last stage (jerk 0)."""
+    """Warm start one step later (ArrivalProblem.shift), as one sparse product."""
+    k, tau = p.shift_source(1)
+    rows, cols, vals = [], [], []
+    for i, (kk, tt) in enumerate(zip(k.tolist(), tau.tolist(), strict=True)):
+        r, c = i * STAGE, kk * STAGE
+        entries = [(r, c, 1.0), (r, c + 1, tt), (r, c + 2, tt * tt / 2), (r + 1, c + 1, 1.0),
+                   (r + 1, c + 2, tt), (r + 2, c + 2, 1.0)]
+        if i < p.N and kk < p.N:
+            entries.append((r + 3, c + 3, 1.0))
+        for rr, cc, vv in entries:
+            if vv != 0.0:
+                rows.append(rr)
+                cols.append(cc)
+                vals.append(vv)
+    sp = ca.Sparsity.triplet(p.nv, p.nv, rows, cols)
+    order = np.lexsort((np.array(rows), np.array(cols)))
+    m = ca.DM(sp, np.array(vals)[order])
     x = ca.MX.sym('x', p.nv)
-    body = x[STAGE: p.N * STAGE]
-    last = x[p.N * STAGE:]
-    shifted = ca.vertcat(body, last, ca.MX.zeros(1), last)
-    return ca.Function('eco_arrival_shift', [x], [shifted]).expand()
+    return ca.Function('eco_arrival_shift', [x], [ca.mtimes(m, x)]).expand()
 
 
 class IpoptBackend:
@@ -593,8 +788,8 @@ class IpoptBackend:
         a = x[problem.i_a.tolist()]
         j = x[problem.i_j.tolist()]
         vk, ak = v[:-1], a[:-1]
-        fuel = lim.dt * ca.sum1(f.alpha + f.beta * vk + f.gamma * vk ** 2
-                                + f.theta * vk * ak + f.eta * ak ** 2)
+        fuel = ca.dot(ca.DM(problem.dts), f.alpha + f.beta * vk + f.gamma * vk ** 2
+                      + f.theta * vk * ak + f.eta * ak ** 2)
         track = ca.sum1(w * (v - lim.v_exp) ** 2)
         reward = st.w_arrival_speed * ca.dot(sel, v)
         cost = st.cost_scale * (fuel + track + st.w_jerk * ca.sumsqr(j) - reward)
@@ -620,9 +815,10 @@ class IpoptBackend:
             solver = self.solver_lead
             lbg, ubg = p.row_bounds(targets, lead_ub)
         sel = np.zeros(p.N + 1)
-        if targets.k_arrival is not None and 0 < targets.k_arrival <= p.N:
-            sel[targets.k_arrival] = 1.0
-        args = dict(p=np.concatenate([p.speed_weights(targets.track_from), sel]),
+        k_arr = p.nodes(targets)[0]
+        if k_arr > 0:
+            sel[k_arr] = 1.0
+        args = dict(p=np.concatenate([p.speed_weights(p.nodes(targets)[2]), sel]),
                     lbx=lb, ubx=ub, lbg=lbg, ubg=ubg,
                     x0=np.clip(warm, lb, ub) if warm is not None else (lb + ub) / 2)
         t0 = time.perf_counter()

@@ -285,7 +285,7 @@ def test_without_a_lead_the_qp_is_todays(planner):
         guess = planner._analytical(ego, VIEW, now, n * LIM.dt)
         warm = p.guess_from(guess.s, guess.v, guess.a)
         sol = planner.backend.solve(tg, warm)
-        H_, g, lbx, ubx, x0 = planner.backend._inputs(_target_vector(tg, LIM), ca.DM(warm))
+        H_, g, lbx, ubx, x0 = planner.backend._inputs(_target_vector(tg, planner.problem), ca.DM(warm))
         ref = today(h=H_, g=g, a=p.A, lbx=lbx, ubx=ubx, lba=0.0, uba=0.0, x0=x0)
         assert np.array_equal(sol.raw, np.asarray(ref['x']).ravel())
     for plugin in (planner, load_planner('analytical', {})):

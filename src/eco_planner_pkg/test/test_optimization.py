@@ -63,7 +63,7 @@ def test_casadi_inputs_equal_the_numpy_bounds(planner):
     for tg in (targets_of(planner, arr.plan_arrival(e, SignalView(d), LIM, n,
                                                     with_critical_time=False), e, n)
                for n, e, d in STATES):
-        H, g, lb, ub, _ = fn(_target_vector(tg, LIM), np.zeros(p.nv))
+        H, g, lb, ub, _ = fn(_target_vector(tg, p), np.zeros(p.nv))
         lb_np, ub_np = p.bounds(tg)
         h_np, g_np = p.h_g(tg)
         np.testing.assert_allclose(lb.full().ravel(), lb_np)
@@ -151,3 +151,22 @@ def test_a_waiting_vehicle_is_never_planned_backwards():
                                 SignalView(doc, None, False, stale), now)
             assert np.all(np.diff(plan.s) >= 0.0), (stale, k, np.min(np.diff(plan.s)))
             now += 0.1
+
+
+@pytest.mark.parametrize('v0,a0', [(2.11, -1.45), (1.0, -1.5), (0.4, -2.0), (0.1, LIM.a_min),
+                                   (0.02, -0.5)])
+def test_braking_to_a_stop_past_the_exit_is_planned_not_a_solver_failure(planner, v0, a0):
+    # The soak (a card that does not end on the exit) let the tracker brake the vehicle to
+    # its stop past the exit point: HPIPM found no plan with v >= 0 from a deceleration the
+    # jerk bound cannot release in time (33 solver_failed(2) in 600 s; the first of the
+    # lockstep's 25 at v 2.11 m/s, a -1.45 m/s²). The jerk bound yields near standstill.
+    doc = reference_spat(t0=-60.0)
+    planner.reset()
+    now = 60.0
+    ego = EgoState(LIM.exit_s + 3.0, v0, a0, now)
+    for k in range(5):
+        plan = planner.plan(ego, SignalView(doc), now)
+        assert not plan.meta['fallback'], (k, plan.meta['status'])
+        assert np.all(plan.v >= 0.0) and plan.s[0] == ego.s
+        now = round(now + LIM.dt, 9)
+        ego = plan.sample(now)

@@ -32,6 +32,7 @@ from eco_planner_pkg.ocp import (
     QpBackend,
     arrival_step,
     qp_backend,
+    start_state,
 )
 from eco_planner_pkg.plugin_api import (
     META_CASE,
@@ -63,7 +64,7 @@ def targets_for(plan: arr.ArrivalPlan, ego: EgoState, now: float, problem: Arriv
     horizon's end) becomes a stop behind the lead: short of the lowest bound of the last
     HOLD_SETTLE_S (a lead that has only just started to move) by _moving_margin.
     """
-    dt, n = problem.limits.dt, problem.N
+    dt, n = problem.limits.dt, problem.steps
     line = problem.limits.stop_line
     v0, a0 = arr.physical_start(ego.v, ego.a, problem.limits)
 
@@ -71,13 +72,14 @@ def targets_for(plan: arr.ArrivalPlan, ego: EgoState, now: float, problem: Arriv
         if lead_ub is None or plan.lead is None:
             return None
         settle = max(k - int(round(HOLD_SETTLE_S / dt)), 0)
-        x = (float(np.min(lead_ub[settle:k + 1])) - LEAD_SLACK_M
+        node = problem.node_at_or_after(k)   # where the stop is constrained (ocp nodes)
+        x = (float(np.min(lead_ub[problem.node_at_or_after(settle):node + 1])) - LEAD_SLACK_M
              - _moving_margin(plan.lead, now + k * dt, problem.limits))
         if x >= line:
             return None
         # never short of where full braking stops (no plan could stop before it)
         s_b, _ = problem.braking(ego.s, v0, a0)
-        return max(x, float(s_b[k]) + LEAD_SLACK_M / 2)
+        return max(x, float(s_b[node]) + LEAD_SLACK_M / 2)
 
     if plan.case == arr.PASSED:
         return OcpTargets(ego.s, v0, a0, None, 0.0, 0.0, 0)
@@ -118,7 +120,7 @@ def follow_targets(plan: arr.ArrivalPlan, ego: EgoState, now: float,
     planned; the next call tries the arrival again). Feasible whenever full braking stops
     before the line (which the relaxed rows allow), or the ego has passed it.
     """
-    dt, n = problem.limits.dt, problem.N
+    dt, n = problem.limits.dt, problem.steps
     v0, a0 = arr.physical_start(ego.v, ego.a, problem.limits)
     if plan.case == arr.PASSED:
         return OcpTargets(ego.s, v0, a0, None, 0.0, 0.0, 0, k_track=0)
@@ -155,6 +157,14 @@ class OptimizationPlanner(PlannerPlugin):
         # 360 steps of dt = 36 s: the reference arrival from t0 (34.8 s + green_start_margin) fits
         ParamSpec('horizon_steps', 360, 'fixed horizon N (steps of dt); the solver is built '
                   'once for it', 20, 2000, read_only=True),
+        # the time grid (ocp.grid_steps): uniform by default; a coarse one is opt-in until it
+        # meets issue 26's tolerances (docs/packages/eco_planner_pkg.md)
+        ParamSpec('fine_steps', 360, 'the first stages of the horizon are steps of dt, this '
+                  'many of them (the plan that is executed); horizon_steps or more: a uniform '
+                  'grid', 1, 2000, read_only=True),
+        ParamSpec('coarse_steps', 1, 'after the fine ones, the stages are this many steps of '
+                  'dt long, one of them shortened so that a node is on the arrival (1: a '
+                  'uniform grid)', 1, 10, read_only=True),
         ParamSpec('qp_solver', 'hpipm', 'solver: hpipm (structure-exploiting IPM, default), '
                   'osqp, or ipopt (built-once NLP, for comparison)', read_only=True,
                   choices=SOLVERS),
@@ -193,28 +203,39 @@ class OptimizationPlanner(PlannerPlugin):
         self._apply_params(params)
         p = self.params
         self.fuel = FuelModel(*(float(p[k]) for k in ('alpha', 'beta', 'gamma', 'theta', 'eta')))
-        if self.fuel.eta - self.fuel.theta * self.limits.dt / 2 <= 0 or self.fuel.gamma <= 0:
+        longest = self.limits.dt * max(int(p['coarse_steps']), 1)
+        if self.fuel.eta - self.fuel.theta * longest / 2 <= 0 or self.fuel.gamma <= 0:
             raise ValueError('fuel coefficients make the problem non-convex along the dynamics '
-                             '(need gamma > 0 and eta > theta dt / 2)')
+                             '(need gamma > 0 and eta > theta T / 2 for the longest stage T)')
         solver = str(p['qp_solver'])
         self.settings = OcpSettings(int(p['horizon_steps']), float(p['w_speed']),
                                     float(p['w_jerk']), float(p['cost_scale']),
                                     solver if solver != 'ipopt' else 'hpipm',
                                     float(p['tol']), int(p['iter_max']), float(p['mu0']),
-                                    float(p['w_arrival_speed']))
+                                    float(p['w_arrival_speed']), int(p['fine_steps']),
+                                    int(p['coarse_steps']))
+        # one problem per grid phase (ocp.grid_steps; a uniform grid has one), all built
+        # here: a phase built on its first use would cost a replan its deadline
         self.problem = ArrivalProblem(self.limits, self.fuel, self.settings)
+        phases = sorted({self.problem.phase} | (set() if self.problem.uniform else
+                                                set(range(1, self.settings.coarse_steps + 1))))
+        self.problems = {k: (self.problem if k == self.problem.phase else
+                             ArrivalProblem(self.limits, self.fuel, self.settings, k))
+                         for k in phases}
         if solver == 'ipopt':
-            self.backend = IpoptBackend(self.problem, tol=float(p['tol']),
-                                        max_iter=int(p['iter_max']))
+            self.backends = {k: IpoptBackend(pr, tol=float(p['tol']), max_iter=int(p['iter_max']))
+                             for k, pr in self.problems.items()}
         else:
-            self.backend = qp_backend(self.problem)
+            self.backends = {k: qp_backend(pr) for k, pr in self.problems.items()}
+        self.backend = self.backends[self.problem.phase]
         self.reset()
 
     def reset(self):
         self._previous: tuple | None = None
         self._rows_close = False   # the last plan behind a lead came close to the rule
 
-    def _warm_start(self, now: float, targets: OcpTargets, with_lead: bool):
+    def _warm_start(self, now: float, targets: OcpTargets, with_lead: bool,
+                    problem: ArrivalProblem):
         """The previous solution shifted to `now`, or None when it does not fit any more.
 
         After a change of the arrival (a red extension, a new case) the shifted previous
@@ -223,55 +244,62 @@ class OptimizationPlanner(PlannerPlugin):
         """
         if self._previous is None:
             return None
-        prev_now, prev_x, prev_dm, prev_targets, prev_lead = self._previous
+        prev_now, prev_x, prev_dm, prev_targets, prev_lead, prev_problem = self._previous
         steps = int(round((now - prev_now) / self.limits.dt))
-        n = self.problem.N
+        n = problem.steps
         if prev_lead != with_lead:   # a lead appeared or went: start from the new plan
             return None
         before, now_key = _arrival_key(prev_targets, steps, n), _arrival_key(targets, 0, n)
         if before != now_key and not (with_lead and _drifted(before, now_key)):
             return None
-        if steps == 1 and prev_dm is not None and hasattr(self.backend, 'shift_one'):
-            return self.backend.shift_one(prev_dm)
-        if 0 <= steps < self.problem.N:
-            return self.problem.shift(prev_x, steps)
+        backend = self.backends[problem.phase]
+        if (steps == 1 and prev_dm is not None and prev_problem is problem and problem.uniform
+                and hasattr(backend, 'shift_one')):
+            return backend.shift_one(prev_dm)
+        if 0 <= steps < n:
+            return problem.shift(prev_x, steps, prev_problem)
         return None
 
     def plan(self, ego, signal, now, lead=None):
         started = time.perf_counter()
         lim = self.limits
-        horizon = self.problem.N * lim.dt
+        problem = self.problem
+        horizon = problem.steps * lim.dt
         plan = arr.plan_arrival(ego, signal, lim, now, float(self.params['window_margin']),
                                 with_critical_time=False, lead=lead)
-        t_grid = now + lim.dt * np.arange(self.problem.N + 1)
+        t_grid = now + lim.dt * np.arange(problem.steps + 1)   # the plan's (contract.py)
         lead_ub = None
+        speed_tolerance = float(self.params['arrival_speed_tolerance'])
+        free_margin = float(self.params['free_arrival_margin'])
+        targets = targets_for(plan, ego, now, problem, speed_tolerance, free_margin)
+        problem = self.problems[problem.phase_for(targets, now)]
+        backend = self.backends[problem.phase]
         if plan.lead is not None:
-            lead_s = plan.lead.positions(t_grid)
-            lead_ub = self.problem.lead_bounds(lead_s, ego.s,
-                                               *arr.physical_start(ego.v, ego.a, lim))
-        targets = targets_for(plan, ego, now, self.problem,
-                              float(self.params['arrival_speed_tolerance']),
-                              float(self.params['free_arrival_margin']), lead_ub)
-        warm = self._warm_start(now, targets, lead_ub is not None)
+            lead_s = plan.lead.positions(problem.node_times(now))
+            lead_ub = problem.lead_bounds(lead_s, ego.s, *arr.physical_start(ego.v, ego.a, lim))
+            # the stop behind the lead (targets_for's stop_at) reads the bounds
+            targets = targets_for(plan, ego, now, problem, speed_tolerance, free_margin,
+                                  lead_ub)
+        warm = self._warm_start(now, targets, lead_ub is not None, problem)
         warm_kind = 'shifted'
         if warm is None:
             warm_kind = 'analytical'
             # an interior-point warm start needs a sensible primal point: the analytical plan
             guess = self._analytical(ego, signal, now, horizon, lead)
-            warm = self.problem.guess_from(guess.s, guess.v, guess.a)
+            warm = problem.guess_from(guess.s, guess.v, guess.a)
         relaxed = 0
         if lead_ub is not None:
             # stages where full braking could not keep the rule (the bound is relaxed)
             relaxed = int(np.count_nonzero(lead_ub > lead_s - FOLLOW_MIN_GAP_M + 1e-9))
         lead_targets = 'arrival'
         if lead_ub is None:
-            sol = self.backend.solve(targets, warm)
+            sol = backend.solve(targets, warm)
         else:
-            sol = self._solve_behind(targets, warm, lead_ub, relaxed, warm_kind)
+            sol = self._solve_behind(backend, targets, warm, lead_ub, relaxed, warm_kind)
             if not sol.success:
                 # the arrival the lead allows is one the ego cannot make: follow instead
-                follow = follow_targets(plan, ego, now, self.problem)
-                again = self._solve_behind(follow, warm, lead_ub, relaxed, warm_kind,
+                follow = follow_targets(plan, ego, now, problem)
+                again = self._solve_behind(backend, follow, warm, lead_ub, relaxed, warm_kind,
                                            retry=True)
                 again.status = f'{sol.status}=>follow:{again.status}'
                 again.iterations += sol.iterations
@@ -290,10 +318,12 @@ class OptimizationPlanner(PlannerPlugin):
                          'solve_ms': total_ms, 'iterations': sol.iterations,
                          'fallback_case': fb.meta.get(META_CASE)})
             return Trajectory(fb.t, fb.s, fb.v, fb.a, now, self.name, meta)
-        self._previous = (now, sol.raw, sol.dm, targets, lead_ub is not None)
-        s, v, a = sol.s.copy(), np.maximum(sol.v, 0.0), sol.a.copy()
+        self._previous = (now, sol.raw, sol.dm, targets, lead_ub is not None, problem)
+        s, v, a = problem.on_dt_grid(sol.raw)
+        fuel = problem.planned_fuel(v, a)
+        np.maximum(v, 0.0, out=v)
         # the interior-point solution meets the fixed initial state only to its tolerance
-        s[0], v[0], a[0] = targets.s0, *arr.physical_start(ego.v, ego.a, lim)
+        s[0], v[0], a[0] = targets.s0, *start_state(ego.v, ego.a, lim)
         # v >= 0 holds only to the solver's tolerance: a vehicle waiting at standstill would
         # otherwise be planned micrometres backwards
         np.maximum.accumulate(s, out=s)
@@ -310,7 +340,7 @@ class OptimizationPlanner(PlannerPlugin):
                 'solver_status': sol.status, 'solve_ms': total_ms, 'qp_ms': sol.solve_ms,
                 'iterations': sol.iterations, 't_e': plan.t_e, 't_p': plan.t_p,
                 't_c': plan.t_c, 'v_p': plan.v_p,
-                'fuel': self.problem.fuel_of(sol.raw)}
+                'fuel': fuel}
         if lead_ub is not None:
             meta.update(t_lead=plan.t_lead, lead_relaxed_steps=relaxed,
                         lead_targets=lead_targets,
@@ -318,16 +348,16 @@ class OptimizationPlanner(PlannerPlugin):
         traj = Trajectory.from_arrays(t_grid, s, v, a, now, self.name, **meta)
         return cut_at_exit(traj, lim)
 
-    def _solve_behind(self, targets, warm, lead_ub, relaxed: int, warm_kind: str,
+    def _solve_behind(self, backend, targets, warm, lead_ub, relaxed: int, warm_kind: str,
                       retry: bool | None = None):
         """One QP solve with the following rows (QpBackend: the solver choices below)."""
-        if not isinstance(self.backend, QpBackend):
-            return self.backend.solve(targets, warm, lead_ub)
+        if not isinstance(backend, QpBackend):
+            return backend.solve(targets, warm, lead_ub)
         # the rows first when the start breaks the rule or the last plan ran close to them;
         # else first without them (their solution, if it keeps them, is exact). The robust
         # mode as the retry only where the fast one is known to stall (a start inside the
         # rule): elsewhere a failure is an infeasible arrival, which the follow targets fix
-        sol = self.backend.solve(targets, warm, lead_ub,
+        sol = backend.solve(targets, warm, lead_ub,
                                  robust_first=bool(relaxed) and warm_kind == 'analytical',
                                  rows_first=bool(relaxed) or self._rows_close,
                                  retry=bool(relaxed) if retry is None else retry)
