@@ -48,10 +48,10 @@ class Trajectory:
         n = len(self.t)
         if n < 1 or not (len(self.s) == len(self.v) == len(self.a) == n):
             raise ValueError('trajectory arrays must be non-empty and of equal length')
-        if n > 1 and np.any(np.diff(self.t) <= 0):
+        if n > 1 and (np.diff(self.t) <= 0).any():
             raise ValueError('trajectory times must be strictly increasing')
-        for name in ('t', 's', 'v', 'a'):
-            if not np.all(np.isfinite(getattr(self, name))):
+        for name in ('t', 's', 'v', 'a'):   # the array methods: a third of np.all's time
+            if not np.isfinite(getattr(self, name)).all():
                 raise ValueError(f'trajectory {name} contains NaN or inf')
 
     @classmethod

@@ -90,10 +90,10 @@ eco_planner_node:
       horizon_steps: 360
       # the first stages of the horizon are steps of dt, this many of them (the plan that is
       #   executed); horizon_steps or more: a uniform grid; [1, 2000]; read-only
-      fine_steps: 360
+      fine_steps: 10
       # after the fine ones, the stages are this many steps of dt long, one of them shortened so
       #   that a node is on the arrival (1: a uniform grid); [1, 10]; read-only
-      coarse_steps: 1
+      coarse_steps: 5
       # solver: hpipm (structure-exploiting IPM, default), osqp, or ipopt (built-once NLP, for
       #   comparison); one of: hpipm, osqp, ipopt; read-only
       qp_solver: hpipm

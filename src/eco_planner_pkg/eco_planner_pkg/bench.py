@@ -76,6 +76,7 @@ class Timing:
     min_gap: float = float('nan')      # m, behind a lead: the closest gap (true lead)
     rule_excess: float = float('nan')  # m, the largest s + h v - (lead - d0) (> 0: closer)
     causes: Counter = field(default_factory=Counter)   # fallback statuses, counted
+    reports: list = field(default_factory=list)   # the lead report of each call (or None)
 
     def add(self, wall_s: float, cpu_s: float):
         self.ms.append(wall_s * 1e3)
@@ -220,6 +221,7 @@ def closed_loop(plugin_name: str, params: dict, view: SignalView, limits: Planne
                 timing.rule_excess = np.nanmax([timing.rule_excess, excess])
             if tell:
                 extra = {'lead': report}
+        timing.reports.append(extra.get('lead'))
         t0, c0 = time.perf_counter(), time.thread_time()
         traj = planner.plan(ego, view, now, **extra)
         timing.add(time.perf_counter() - t0, time.thread_time() - c0)
@@ -230,6 +232,62 @@ def closed_loop(plugin_name: str, params: dict, view: SignalView, limits: Planne
         if ego.s >= limits.exit_s:
             break
     return timing, states, planner
+
+
+# Today's problem (before issue 26): the uniform grid of 360 steps of dt. Its row is timed
+# in the same run, and the default's plans are compared with its plans state by state.
+TODAY = {'qp_solver': 'hpipm', 'fine_steps': 360, 'coarse_steps': 1}
+TODAY_LABEL = "optimization, today's QP (uniform N = 360)"
+
+
+@dataclass
+class Agreement:
+    """How the default optimization plans agree with today's on the same states."""
+    label: str
+    calls: int = 0
+    fuel_rel: list[float] = field(default_factory=list)    # |fuel - today's| / today's
+    arrival_s: list[float] = field(default_factory=list)   # |t_arrival - today's|
+    lost: int = 0        # calls today's solves and the default does not (a fallback)
+    arrival_lost: int = 0  # a planned crossing today's has and the default has not
+
+    @property
+    def worst_fuel(self) -> float:
+        return max(self.fuel_rel, default=0.0)
+
+    @property
+    def worst_arrival(self) -> float:
+        return max(self.arrival_s, default=0.0)
+
+
+def agreement(label: str, params: dict, states, reports, view) -> Agreement:
+    """Replay the replanning states (and lead reports) of a closed loop into today's
+    planner and the default one, each with its own warm starts, and compare their plans
+    call by call: the planned fuel over the horizon (meta fuel), the planned crossing."""
+    today = load_planner('optimization', dict(params, **TODAY))
+    new = load_planner('optimization', params)
+    out = Agreement(label)
+    for (now, ego), report in zip(states, reports, strict=True):
+        extra = {} if report is None else {'lead': report}
+        a = today.plan(ego, view, now, **extra).meta
+        b = new.plan(ego, view, now, **extra).meta
+        out.calls += 1
+        if a.get('fallback'):
+            continue
+        if b.get('fallback'):
+            out.lost += 1
+            continue
+        out.fuel_rel.append(abs(b['fuel'] - a['fuel']) / abs(a['fuel']))
+        if a.get('t_arrival') is not None:
+            if b.get('t_arrival') is None:
+                out.arrival_lost += 1
+            else:
+                out.arrival_s.append(abs(b['t_arrival'] - a['t_arrival']))
+    return out
+
+
+def crossing_time_of(states, limits) -> float | None:
+    """When a closed loop's vehicle first stood at or past the stop line."""
+    return next((now for now, ego in states if ego.s >= limits.stop_line), None)
 
 
 def time_seed(seed, states, view, limits, every: int) -> Timing:
@@ -277,7 +335,8 @@ def run_planner_bench(args) -> list[Headline]:
     rows: list[Timing] = []
     opt_states = None
     opt_planner = None
-    variants = [('stop_and_go', {}), ('analytical', {}), ('optimization', {'qp_solver': 'hpipm'})]
+    variants = [('stop_and_go', {}), ('analytical', {}), ('optimization', {'qp_solver': 'hpipm'}),
+                ('optimization', TODAY)]
     if not args.no_ipopt:
         variants.append(('optimization', {'qp_solver': 'ipopt', 'tol': 1e-6, 'iter_max': 3000,
                                           'deadline_ms': 1e4}))
@@ -285,7 +344,10 @@ def run_planner_bench(args) -> list[Headline]:
         timing, states, planner = closed_loop(name, params, view, limits)
         if name == 'optimization' and params['qp_solver'] == 'ipopt':
             timing.label = 'optimization, built-once IPOPT (tol 1e-6)'
-        if name == 'optimization' and params['qp_solver'] == 'hpipm':
+        if params is TODAY:
+            timing.label = TODAY_LABEL
+            today_states = states
+        elif name == 'optimization' and params['qp_solver'] == 'hpipm':
             timing.label = 'optimization, QP (HPIPM), built once'
             opt_states, opt_planner = states, planner
         rows.append(timing)
@@ -297,12 +359,18 @@ def run_planner_bench(args) -> list[Headline]:
     except FileNotFoundError:
         print(f'seed-style baseline not found at {seed_path}', file=sys.stderr)
     worst, n_fuel = fuel_check(opt_planner, opt_states, view, limits, args.fuel_every)
+    today_row = rows[3]
+    agreements = [agreement('reference experiment', {'qp_solver': 'hpipm'}, today_states,
+                            today_row.reports, view)]
     lead_rows: list[tuple[BenchLead, Timing]] = []
     if not args.no_lead:
         for name, params, lead in LEAD_VARIANTS:
-            timing, _states, _planner = closed_loop(name, params, view, limits, lead=lead)
+            timing, lead_states, _planner = closed_loop(name, params, view, limits, lead=lead)
             timing.label = ('optimization, QP (HPIPM)' if name == 'optimization' else name)
             lead_rows.append((lead, timing))
+            if name == 'optimization':
+                agreements.append(agreement(lead.label(), params, lead_states, timing.reports,
+                                            view))
             print(f'  {timing.label}, {lead.label()}: {len(timing.ms)} replans', file=sys.stderr)
     opt = rows[2]
     print(f'\nPlanner replan time, reference experiment, horizon N = {opt_planner.problem.N} '
@@ -320,6 +388,35 @@ def run_planner_bench(args) -> list[Headline]:
               f'{r.cpu_median / opt.cpu_median:.1f}x |')
     print(f'\nQP fuel vs IPOPT tol 1e-8 on the same inputs ({n_fuel} states): '
           f'max relative difference {worst * 100:.4f} %')
+    grid = opt_planner.problem
+    print(f'\nThe default grid ({grid.N} stages: {opt_planner.settings.fine_steps} of '
+          f'{limits.dt} s, then {opt_planner.settings.coarse_steps * limits.dt:g} s) against '
+          f"today's (360 of {limits.dt} s), each replaying the same states with its own warm "
+          'starts:\n')
+    print('| states | calls | planned fuel, max rel. difference | planned arrival, max '
+          "difference s | calls today's solves and the default does not | arrivals lost |")
+    print('|---|---|---|---|---|---|')
+    for g in agreements:
+        print(f'| {g.label} | {g.calls} | {g.worst_fuel * 100:.4f} % | {g.worst_arrival:.3f} | '
+              f'{g.lost} | {g.arrival_lost} |')
+    t_new, t_today = crossing_time_of(opt_states, limits), crossing_time_of(today_states,
+                                                                             limits)
+    print(f'closed loop, reference experiment: at the stop line at {t_new} s (default), '
+          f"{t_today} s (today's)")
+    fuel_ok = all(g.worst_fuel <= 0.001 for g in agreements)
+    arrival_ok = (all(g.worst_arrival <= 0.1 and not g.arrival_lost for g in agreements)
+                  and t_new is not None and t_today is not None
+                  and abs(t_new - t_today) <= 0.1 + 1e-9)
+    lost = sum(g.lost for g in agreements)
+    print(f'acceptance (issue 26): replan p99 <= 1 ms: wall {"yes" if opt.p99 <= 1.0 else "NO"} '
+          f'({opt.p99:.2f} ms; today\'s {today_row.p99:.2f} ms, {today_row.p99 / opt.p99:.1f}x), '
+          f'CPU {"yes" if opt.cpu_p99 <= 1.0 else "NO"} ({opt.cpu_p99:.2f} ms; today\'s '
+          f'{today_row.cpu_p99:.2f} ms); planned fuel within 0.1 %: '
+          f'{"yes" if fuel_ok else "NO"} '
+          f'({max(g.worst_fuel for g in agreements) * 100:.4f} %); arrival within 0.1 s: '
+          f'{"yes" if arrival_ok else "NO"} '
+          f'({max(g.worst_arrival for g in agreements):.3f} s); no fallback where today\'s '
+          f'solves: {"yes" if lost == 0 else "NO"} ({lost})')
     lead_opt = None
     if lead_rows:
         print('\nBehind a vehicle ahead, same experiment and process (API 3 plugins are told '
@@ -370,6 +467,11 @@ def run_planner_bench(args) -> list[Headline]:
                  note=f'{cpu_ratio:.0f}× faster, medians' if seed_row else ''),
         Headline('planner', 'QP fuel vs IPOPT tol 1e-8, max rel. difference',
                  Stat.value(worst * 100, '%', n=n_fuel, n_of='states', digits=4)),
+        Headline('planner', "optimization (QP) replan beside today's grid, wall",
+                 Stat.median_p99(opt.ms, 'ms', n_of='replans'),
+                 Stat.median_p99(today_row.ms, 'ms', label="today's uniform N = 360",
+                                 n_of='replans'),
+                 note=f'p99 {today_row.p99 / opt.p99:.1f}× lower'),
     ] + ([Headline('planner', 'optimization (QP) replan behind a lead, wall',
                    Stat.median_p99(lead_opt.ms, 'ms', n_of='replans'),
                    Stat.median_p99(opt.ms, 'ms', label='no lead, same run', n_of='replans'),

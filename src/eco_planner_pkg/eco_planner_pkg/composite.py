@@ -100,12 +100,15 @@ def compose(now: float, pieces: list[Piece], limits: PlannerLimits, horizon: flo
     return cut_at_exit(Trajectory.from_arrays(times, s, v, a, now, planner, **meta), limits)
 
 
+def exit_length(s: np.ndarray, limits: PlannerLimits) -> int:
+    """How many samples of a plan with positions s cut_at_exit keeps."""
+    beyond = np.flatnonzero(s >= limits.exit_s)
+    return len(s) if len(beyond) == 0 else min(max(int(beyond[0]) + 1, 2), len(s))
+
+
 def cut_at_exit(traj: Trajectory, limits: PlannerLimits) -> Trajectory:
     """Drop the samples after the first one beyond exit_s (keep at least two samples)."""
-    beyond = np.nonzero(traj.s >= limits.exit_s)[0]
-    if len(beyond) == 0:
-        return traj
-    n = max(int(beyond[0]) + 1, 2)
+    n = exit_length(traj.s, limits)
     if n >= len(traj):
         return traj
     return Trajectory(traj.t[:n], traj.s[:n], traj.v[:n], traj.a[:n], traj.stamp,

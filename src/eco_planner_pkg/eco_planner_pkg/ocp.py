@@ -67,6 +67,7 @@ LEAD_SLACK_M = 0.05    # m the relaxed following bound leaves above full braking
 # and more where the problem without the rows took 8); far below, it takes the same 8.
 LEAD_ROW_FLOOR = 1e4
 STANDSTILL_MARGIN = 0.05   # m/s the release of a start deceleration keeps above rest
+HPIPM_MAX_ITER = '1'       # HPIPM's return status: stopped on its iteration cap
 
 
 @dataclass(frozen=True)
@@ -130,6 +131,23 @@ class OcpSolution:
     #                     'inactive' (solved without them, and it keeps them)
 
 
+def motion(tau, held) -> np.ndarray:
+    """(..., 3, 4): (s, v, a) at time tau into a stage from its node's (s, v, a, j), the one
+    definition of the model's motion within a stage. A stage that holds its jerk (held 1:
+    a coarse stage) moves a linearly; a stage of one step (held 0) holds a, and its jerk
+    acts at the next node only (the dynamics add j dt to a there)."""
+    tau = np.asarray(tau, dtype=float)
+    held = np.broadcast_to(np.asarray(held, dtype=float), tau.shape)
+    m = np.zeros(tau.shape + (NX, STAGE))
+    m[..., 0, 0] = m[..., 1, 1] = m[..., 2, 2] = 1.0
+    m[..., 0, 1] = m[..., 1, 2] = tau
+    m[..., 0, 2] = tau * tau / 2
+    m[..., 0, 3] = held * tau ** 3 / 6
+    m[..., 1, 3] = held * tau * tau / 2
+    m[..., 2, 3] = held * tau
+    return m
+
+
 class ArrivalProblem:
     """Layout, fixed matrices, and per-call bounds and weights of the problem."""
 
@@ -143,7 +161,17 @@ class ArrivalProblem:
         self.phase = 1 if self.uniform else (settings.coarse_steps if phase is None else phase)
         self.node_steps = grid_steps(settings, self.phase)
         self._node_list = self.node_steps.tolist()
+        self._shift_dms: dict[int, ca.Function] = {}
         self.dts = np.diff(self.node_steps) * limits.dt    # stage lengths, s
+        # A stage of several steps holds its jerk (constant jerk, a linear in time), so that
+        # the plan on the dt grid keeps the jerk bound; a stage of one step is today's
+        # model (its acceleration held for the step, which is the dt grid itself).
+        self.coarse = np.diff(self.node_steps) >= 2
+        t = self.dts
+        # x_{k+1} = F_k (s, v, a, j)_k per stage: the motion over the stage, and on a stage
+        # of one step the jerk's step of a at its end
+        self._step_matrices = motion(t, self.coarse)
+        self._step_matrices[:, 2, 3] = t
         # the speed term's weight per node: its stage's length (the last node: dt)
         self.node_dt = np.append(self.dts, limits.dt)
         n = len(self.dts)
@@ -153,6 +181,7 @@ class ArrivalProblem:
         out = np.arange(self.steps + 1)
         self._out_node = np.searchsorted(self.node_steps, out, side='right') - 1
         self._out_tau = (out - self.node_steps[self._out_node]) * limits.dt
+        self._out_motion = motion(self._out_tau, self._held(self._out_node))
         self.nv = n * STAGE + NX
         stage = np.arange(n + 1) * STAGE
         self.i_s = stage
@@ -160,8 +189,24 @@ class ArrivalProblem:
         self.i_a = stage + 2
         self.i_j = stage[:-1] + 3
         self.A = self._constraints(np.arange(n * NX), None)   # the dynamics alone
-        self.dyn_rows, self.lead_rows = constraint_rows(n)
-        self.na = n * NX + (n + 1) * NG
+        # the following rule at every step of the dt grid: stage k has a row per step it
+        # spans (its slots: the most steps stage k spans in any phase, the others inactive,
+        # so that every phase has one sparsity), node N one
+        self.row_slots = rule_slots(settings)
+        self.dyn_rows, self.lead_rows = constraint_rows(n, self.row_slots)
+        self.na = n * NX + len(self.lead_rows)
+        # per lead row: the dt step it judges (-1: an inactive slot) and its time since
+        # its stage's node
+        self.row_step = np.full(len(self.lead_rows), -1)
+        self.row_tau = np.zeros(len(self.lead_rows))
+        r = 0
+        for k in range(n + 1):
+            spans = 1 if k == n else int(self.node_steps[k + 1] - self.node_steps[k])
+            for m in range(int(self.row_slots[k])):
+                if m < spans:
+                    self.row_step[r] = self.node_steps[k] + m
+                    self.row_tau[r] = m * limits.dt
+                r += 1
         self.A_lead = self._constraints(self.dyn_rows, self.lead_rows)
         dt, f = self.dts, fuel
         h = np.zeros(self.nv)
@@ -171,30 +216,123 @@ class ArrivalProblem:
         h[self.i_a[:-1]] = 2 * dt * (f.eta - f.theta * dt / 2)
         h[self.i_j] = 2 * settings.w_jerk
         g[self.i_v[:-1]] = dt * f.beta
-        self.h_fuel = h
-        self.g_fuel = g
+        self.h_fuel, self.g_fuel = h, g
         self.H_sparsity = ca.Sparsity.diag(self.nv)
+        if not self.uniform:
+            self._coarse_objective()
+
+    def _stage_samples(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """L_v, L_a (c x 3): (v, a) at stage k's dt steps as linear maps of (v_k, a_k, j_k)."""
+        c = int(self.node_steps[k + 1] - self.node_steps[k])
+        m = motion(np.arange(c) * self.limits.dt, self.coarse[k])
+        return m[:, 1, 1:], m[:, 2, 1:]
+
+    def _coarse_objective(self) -> None:
+        """The objective on a grid with stages of several steps: the dt grid's own sums.
+
+        Per stage k, over its dt steps m (v_m, a_m linear in z_k = (v_k, a_k, j_k)):
+            fuel     dt Σ_m (α + β v_m + γ v_m² + (η − θ dt/2) a_m²), and θ/2 (v_N² − v_0²)
+            tracking dt Σ_m w (v_m − v_exp)², from the tracking's first node on
+        θ v a is taken by its integral along the motion (the boundary term) less θ dt/2
+        Σ dt a²: exact on a stage of one step (today's identity), the dt grid's sum to
+        within θ dt j² terms on a longer one; convex for η > θ dt / 2 as today. Each stage
+        is a 3 x 3 block of H (its v, a, j: HPIPM's Q, S, R), the same sparsity for every
+        phase (a stage of one step has zeros off the diagonal).
+        """
+        f, dt, n = self.fuel, self.limits.dt, self.N
+        h = np.zeros(self.nv)
+        g = np.zeros(self.nv)
+        h_track = np.zeros(self.nv)
+        g_track = np.zeros(self.nv)      # per unit v_exp
+        first = self.settings.fine_steps
+        pairs = [(1, 2), (1, 3), (2, 3)]   # (v, a), (v, j), (a, j) within a stage
+        off, off_track = [], []
+        for k in range(n):
+            l_v, l_a = self._stage_samples(k)
+            fv, fa, lv = dt * l_v.T @ l_v, dt * l_a.T @ l_a, dt * l_v.sum(axis=0)
+            block = 2 * (f.gamma * fv + (f.eta - f.theta * dt / 2) * fa)
+            track = 2 * self.settings.w_speed * fv
+            idx = k * STAGE + np.arange(1, STAGE)      # v_k, a_k, j_k
+            h[idx] += np.diag(block)
+            g[idx] += f.beta * lv
+            h_track[idx] += np.diag(track)
+            g_track[idx] += -2 * self.settings.w_speed * lv
+            if k >= first:
+                off += [block[i - 1, j - 1] for i, j in pairs]
+                off_track += [track[i - 1, j - 1] for i, j in pairs]
+        h[self.i_v[-1]] = f.theta               # the boundary term θ/2 v_N²
+        h[self.i_j] += 2 * self.settings.w_jerk
+        h_track[self.i_v[-1]] = 2 * self.settings.w_speed * dt   # the last node's, as today
+        g_track[self.i_v[-1]] = -2 * self.settings.w_speed * dt
+        self.h_fuel, self.g_fuel = h, g
+        self.h_track, self.g_track = h_track, g_track
+        # H's entries off the diagonal, per stage from fine_steps on, in the order `pairs`
+        self.off_fuel, self.off_track = np.array(off), np.array(off_track)
+        ks = np.arange(first, n)
+        self.off_stage = np.repeat(ks, len(pairs))
+        lower = [(k * STAGE + j, k * STAGE + i) for k in ks for i, j in pairs]
+        rows = [r for r, _ in lower] + [c for _, c in lower]
+        cols = [c for _, c in lower] + [r for r, _ in lower]
+        self._off_sparsity = ca.Sparsity.triplet(self.nv, self.nv, rows, cols)
+        # the off-diagonal values in that sparsity's (column-major) order: entry e of the
+        # list rows/cols is value e % len(lower)
+        order = np.lexsort((np.array(rows), np.array(cols)))
+        self._off_order = np.array(order) % len(lower)
+        self.H_sparsity = ca.Sparsity.diag(self.nv) + self._off_sparsity
+
+    def sample_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        """(M_v, M_a): v and a on the dt grid's steps 0..H-1 as M x."""
+        m_v = np.zeros((self.steps, self.nv))
+        m_a = np.zeros((self.steps, self.nv))
+        row = 0
+        for k in range(self.N):
+            l_v, l_a = self._stage_samples(k)
+            idx = k * STAGE + np.arange(1, STAGE)
+            m_v[row:row + len(l_v), idx] = l_v
+            m_a[row:row + len(l_a), idx] = l_a
+            row += len(l_v)
+        return m_v, m_a
 
     def _constraints(self, dyn_rows: np.ndarray, lead_rows: np.ndarray | None) -> ca.DM:
         """The dynamics rows (= 0) and, with lead_rows, the following rule's rows
         (s_k + h v_k <= u_k), at the given row indices."""
         rows, cols, vals = [], [], []
+        # the entries of F_k a stage can have: today's on a stage of one step; the jerk's in
+        # s and v too on one that can be coarse (structural zeros on a stage of one step,
+        # so that every phase has one sparsity)
+        today = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2), (2, 3)]
         for k in range(self.N):
-            dt = float(self.dts[k])
             r = int(dyn_rows[k * NX])
-            xs, xn, ju = k * STAGE, (k + 1) * STAGE, k * STAGE + 3
-            entries = [(r, xs, 1.0), (r, xs + 1, dt), (r, xs + 2, dt * dt / 2), (r, xn, -1.0),
-                       (r + 1, xs + 1, 1.0), (r + 1, xs + 2, dt), (r + 1, xn + 1, -1.0),
-                       (r + 2, xs + 2, 1.0), (r + 2, ju, dt), (r + 2, xn + 2, -1.0)]
+            xs, xn = k * STAGE, (k + 1) * STAGE
+            pattern = today + ([(0, 3), (1, 3)] if not self.uniform
+                               and k >= self.settings.fine_steps else [])
+            f = self._step_matrices[k]
+            entries = [(r + i, xs + j, float(f[i, j])) for i, j in pattern]
+            entries += [(r + i, xn + i, -1.0) for i in range(NX)]
             for rr, cc, vv in entries:
                 rows.append(rr)
                 cols.append(cc)
                 vals.append(vv)
+        h = FOLLOW_TIME_GAP_S
+        first = 0
         for k in range(self.N + 1 if lead_rows is not None else 0):
-            r = int(lead_rows[k])
-            rows += [r, r]
-            cols += [int(self.i_s[k]), int(self.i_v[k])]
-            vals += [1.0, FOLLOW_TIME_GAP_S]
+            slots = int(self.row_slots[k])
+            for e in range(first, first + slots):
+                r = int(lead_rows[e])
+                rows += [r, r]
+                cols += [int(self.i_s[k]), int(self.i_v[k])]
+                if self.uniform:
+                    vals += [1.0, h]
+                    continue
+                # s + h v at tau into the stage (its own motion; 0 on an inactive slot)
+                m = motion(self.row_tau[e], self._held(k))
+                coef = float(self.row_step[e] >= 0) * (m[0] + h * m[1])
+                vals += [float(coef[0]), float(coef[1])]
+                if k < self.N:
+                    rows += [r, r]
+                    cols += [int(self.i_a[k]), int(self.i_j[k])]
+                    vals += [float(coef[2]), float(coef[3])]
+            first += slots
         n_rows = len(dyn_rows) + (0 if lead_rows is None else len(lead_rows))
         sp = ca.Sparsity.triplet(n_rows, self.nv, rows, cols)
         # triplet() sorts entries column-major; place the values to match
@@ -241,15 +379,27 @@ class ArrivalProblem:
         return w
 
     def h_g(self, targets: OcpTargets) -> tuple[np.ndarray, np.ndarray]:
+        """H (dense) and g of a call, unscaled: the numpy form of the CasADi graph."""
         k_arr, _, k_track, _ = self.nodes(targets)
-        w = self.speed_weights(k_track)
-        h = self.h_fuel.copy()
-        g = self.g_fuel.copy()
-        h[self.i_v] += 2 * w
-        g[self.i_v] += -2 * w * self.limits.v_exp
+        if self.uniform:
+            w = self.speed_weights(k_track)
+            h = self.h_fuel.copy()
+            g = self.g_fuel.copy()
+            h[self.i_v] += 2 * w
+            g[self.i_v] += -2 * w * self.limits.v_exp
+            hessian = np.diag(h)
+        else:
+            on = (np.arange(self.nv) // STAGE) >= k_track   # stages from the tracking's node
+            h = self.h_fuel + on * self.h_track
+            g = self.g_fuel + on * self.g_track * self.limits.v_exp
+            hessian = np.diag(h)
+            off = self.off_fuel + (self.off_stage >= k_track) * self.off_track
+            lower = self._off_sparsity.get_triplet()
+            for e, (r, c) in enumerate(zip(*lower, strict=True)):
+                hessian[r, c] = off[self._off_order[e]]
         if k_arr > 0:
             g[self.i_v[k_arr]] -= self.settings.w_arrival_speed
-        return h, g
+        return hessian, g
 
     def far(self, s0: float) -> float:
         """A finite position bound no plan reaches (HPIPM boxes every variable)."""
@@ -293,7 +443,11 @@ class ArrivalProblem:
         uba = np.zeros(self.na)
         lba[self.lead_rows] = t.s0 - LEAD_ROW_FLOOR
         free = far + FOLLOW_TIME_GAP_S * lim.v_max
-        uba[self.lead_rows] = free if lead_ub is None else np.minimum(lead_ub, free)
+        bound = np.full(len(self.lead_rows), free)
+        if lead_ub is not None:
+            active = self.row_step >= 0
+            bound[active] = np.minimum(np.asarray(lead_ub)[self.row_step[active]], free)
+        uba[self.lead_rows] = bound
         return lba, uba
 
     def braking(self, s0: float, v0: float, a0: float) -> tuple[np.ndarray, np.ndarray]:
@@ -304,10 +458,8 @@ class ArrivalProblem:
         at j_max still ends with v >= 0 (`release_accel`), so the release is exact and
         the vehicle stops with v = 0 (to rounding), not creeping on. This is a trajectory
         of the QP's own dynamics and bounds (v >= 0, a and j limits), which is what makes
-        the relaxed following bound feasible. It is computed on the dt grid and taken at
-        the nodes: on a coarse stage of T its positions are within j_max T³ / 12 (5 mm at
-        T = 0.5 s, below LEAD_SLACK_M) of the coarse model's own, which holds each stage's
-        mean acceleration.
+        the relaxed following bound feasible. On the dt grid, as the rule's rows: a coarse
+        stage's constant jerk follows it to within a few mm (below LEAD_SLACK_M).
         """
         lim, n = self.limits, self.steps
         v0, a0 = start_state(v0, a0, lim)   # the problem's own start
@@ -325,14 +477,12 @@ class ArrivalProblem:
         v = v0 + dt * np.concatenate(([0.0], np.cumsum(a[:-1])))
         ds = v[:-1] * dt + a[:-1] * dt * dt / 2
         s = s0 + np.concatenate(([0.0], np.cumsum(np.maximum(ds, 0.0))))
-        if not self.uniform:
-            s, v = s[self.node_steps], v[self.node_steps]
         return s, np.maximum(v, 0.0)
 
     def lead_bounds(self, lead_s: np.ndarray, s0: float, v0: float, a0: float) -> np.ndarray:
-        """u_k = max(lead_s_k - d0, full braking's s + h v + LEAD_SLACK_M), k = 0..N, from
-        the lead's rear at the stages and the start state: the following rule, relaxed
-        where the start state cannot keep it (module doc)."""
+        """u_m = max(lead_s_m - d0, full braking's s + h v + LEAD_SLACK_M) at every step m of
+        the dt grid (0..H), from the lead's rear there and the start state: the following
+        rule, relaxed where the start state cannot keep it (module doc)."""
         s_b, v_b = self.braking(s0, v0, a0)
         return np.maximum(np.asarray(lead_s, dtype=float) - FOLLOW_MIN_GAP_M,
                           s_b + FOLLOW_TIME_GAP_S * v_b + LEAD_SLACK_M)
@@ -341,10 +491,12 @@ class ArrivalProblem:
         return x[self.i_s], x[self.i_v], x[self.i_a], x[self.i_j]
 
     def fuel_of(self, x: np.ndarray) -> float:
-        """Fuel Σ dt_k e(v_k, a_k) over the horizon, in the original (indefinite) form, on
-        the problem's nodes (`planned_fuel` judges a plan on the dt grid)."""
+        """Fuel dt Σ e(v, a) of a solution over the horizon on the dt grid, in the original
+        (indefinite) form (on a uniform grid: over its nodes)."""
         _, v, a, _ = self.split(x)
-        return float(np.sum(self.dts * self.fuel.rate(v[:-1], a[:-1])))
+        if self.uniform:
+            return float(self.limits.dt * np.sum(self.fuel.rate(v[:-1], a[:-1])))
+        return self.planned_fuel(*self.on_dt_grid(x)[1:])
 
     def planned_fuel(self, v: np.ndarray, a: np.ndarray) -> float:
         """Fuel dt Σ e(v_m, a_m) of a plan sampled on the dt grid over the horizon (a
@@ -354,22 +506,38 @@ class ArrivalProblem:
     def on_dt_grid(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """s, v, a of a solution on the dt grid over the horizon: within a stage the model's
         own motion (its acceleration held), at the nodes the solution itself."""
-        s, v, a, _ = self.split(x)
-        k, tau = self._out_node, self._out_tau
         if self.uniform:
+            s, v, a, _ = self.split(x)
             return s.copy(), v.copy(), a.copy()
-        return s[k] + v[k] * tau + a[k] * tau * tau / 2, v[k] + a[k] * tau, a[k]
+        out = np.einsum('mij,mj->mi', self._out_motion, self.stages(x)[self._out_node])
+        return out[:, 0], out[:, 1], out[:, 2]
+
+    def stages(self, x: np.ndarray) -> np.ndarray:
+        """(N + 1, 4): each node's (s, v, a, j), node N's jerk 0."""
+        return np.append(x, 0.0).reshape(self.N + 1, STAGE)
+
+    def _held(self, k) -> np.ndarray:
+        """1 where node k's stage holds its jerk (a coarse stage), else 0 (node N too)."""
+        k = np.asarray(k)
+        return np.where(k < self.N, self.coarse[np.minimum(k, self.N - 1)], False)
 
     def violation(self, x: np.ndarray, lb: np.ndarray, ub: np.ndarray,
                   lead_ub: np.ndarray | None = None) -> float:
         """Largest bound, dynamics or following-rule violation of a candidate solution."""
-        s, v, a, j = self.split(x)
-        dt = self.dts
-        gaps = (np.abs(s[1:] - s[:-1] - v[:-1] * dt - a[:-1] * dt * dt / 2),
-                np.abs(v[1:] - v[:-1] - a[:-1] * dt), np.abs(a[1:] - a[:-1] - j * dt))
-        lead = 0.0 if lead_ub is None else float(np.max(s + FOLLOW_TIME_GAP_S * v - lead_ub))
-        return float(max(np.max(lb - x), np.max(x - ub), *(np.max(g) for g in gaps), lead,
-                         0.0))
+        n = self.N
+        stages = x[:n * STAGE].reshape(n, STAGE)
+        after = x[STAGE:].reshape(-1)
+        after = np.append(after, 0.0).reshape(n, STAGE)[:, :NX]   # x_{k+1}, per stage
+        gaps = np.abs(after - np.einsum('kij,kj->ki', self._step_matrices, stages))
+        worst = max(float(np.max(np.maximum(lb - x, x - ub))), float(np.max(gaps)), 0.0)
+        if lead_ub is not None:
+            worst = max(worst, self.rule_excess(x, lead_ub))
+        return worst
+
+    def rule_excess(self, x: np.ndarray, lead_ub: np.ndarray) -> float:
+        """The largest s + h v - u of a solution over the dt grid (> 0: it breaks the rule)."""
+        s, v, _ = self.on_dt_grid(x)
+        return float(np.max(s + FOLLOW_TIME_GAP_S * v - lead_ub))
 
     def guess_from(self, s, v, a) -> np.ndarray:
         """A full variable vector from s, v, a sampled on the dt grid (jerk by differences)."""
@@ -412,14 +580,27 @@ class ArrivalProblem:
         if steps <= 0 and old is self:
             return x
         k, tau = self.shift_source(min(max(steps, 0), self.steps), old)
-        s, v, a, j = old.split(x)
-        out = np.empty(self.nv)
-        out[self.i_s] = s[k] + v[k] * tau + a[k] * tau * tau / 2
-        out[self.i_v] = v[k] + a[k] * tau
-        out[self.i_a] = a[k]
-        kj = k[:-1]
-        out[self.i_j] = np.where(kj < old.N, j[np.minimum(kj, old.N - 1)], 0.0)
-        return out
+        src = old.stages(x)[k]
+        state = np.einsum('mij,mj->mi', motion(tau, old._held(k)), src)
+        return np.concatenate([state, src[:, 3:]], axis=1).ravel()[:self.nv]
+
+    def shifted_dm(self, x: ca.DM, old: ArrivalProblem) -> ca.DM:
+        """shift(x, 1, old) of a solution kept as a DM, without converting it (a sparse
+        product, built by `prepare_shifts` for the usual old phases); None from another
+        phase (an arrival that moved: the caller shifts the numpy solution, since building
+        the product there would cost the call more than the conversion)."""
+        fn = self._shift_dms.get(old.phase)
+        return None if fn is None else fn(x)
+
+    def prepare_shifts(self, olds) -> None:
+        """Build the one-step shift matrices from those of `olds` a call one step later
+        usually comes from: the same phase and the next one (the arrival, or the clock,
+        one step nearer: phase_for)."""
+        c = self.settings.coarse_steps
+        usual = ({self.phase, min(self.phase + 1, phase_count(self.settings))}
+                 | ({1} if self.phase == c else set()))
+        self._shift_dms.update({old.phase: _shift_function(self, old) for old in olds
+                                if old.phase in usual})
 
     def phase_for(self, targets: OcpTargets, now: float) -> int:
         """The grid phase (grid_steps) that puts a node on the targets' step that matters:
@@ -431,15 +612,21 @@ class ArrivalProblem:
         st = self.settings
         if self.uniform:
             return 1
-        f, c = st.fine_steps, st.coarse_steps
+        f, c, h = st.fine_steps, st.coarse_steps, self.steps
         k = None
-        if targets.k_arrival is not None and f < targets.k_arrival <= self.steps:
+        if targets.k_arrival is not None and f < targets.k_arrival <= h:
             k = targets.k_arrival
-        elif f < targets.k_depart - 1 <= self.steps:
+        elif f < targets.k_depart - 1 <= h:
             k = targets.k_depart - 1
         if k is None:
-            k = -int(round(now / self.limits.dt))
-        return (k - f - 1) % c + 1
+            return (-int(round(now / self.limits.dt)) - f - 1) % c + 1
+        phase = (k - f - 1) % c + 1
+        last = f + c * ((h - f) // c - 2)      # the last coarse node, less the phase
+        if last + phase < k < h and k - last <= phase_count(st):
+            # past the comb, in the last stage: a longer first coarse stage (up to 2c - 1
+            # steps) moves the comb's last node onto it
+            phase = k - last
+        return phase
 
 
 def is_uniform(settings: OcpSettings) -> bool:
@@ -450,32 +637,56 @@ def grid_steps(settings: OcpSettings, phase: int) -> np.ndarray:
     """The nodes of the problem, in steps of dt from now.
 
     Uniform (coarse_steps 1, or fine_steps >= the horizon): every step. Otherwise every
-    step up to fine_steps F, then a stage of `phase` steps (1..c, c = coarse_steps), then
-    stages of c steps, M = (H - F) // c of them after F in all, and a last stage to the
-    horizon H (0 to c - 1 steps; 0 is a stage of zero length, the state held). The number
-    of stages is the same for every phase, so one solver serves them all; the phase puts a
-    node on the step that matters (`phase_for`: the arrival), and as that step comes one
-    step nearer per call, the phase falls by one and the coarse nodes stay where they were
-    in time (a shifted warm start lands on them).
+    step up to fine_steps F, then a stage of `phase` steps (1..2c - 1, c = coarse_steps),
+    then stages of c steps, and a last stage to the horizon H (2c - phase steps when
+    c divides H - F). The number of stages, F + (H - F) // c, is the same for every phase,
+    so one solver serves them all;
+    the phase puts a node on the step that matters (`phase_for`: the arrival), and as that
+    step comes one step nearer per call, the phase falls by one and the coarse nodes stay
+    where they were in time (a shifted warm start lands on them). (A last stage of 0 to
+    c - 1 steps was tried first: its stage of zero length, a duplicated node with its
+    following row twice, stalled HPIPM behind a lead, 50 iterations in 4 of 437 calls.)
     """
     h, f, c = settings.horizon_steps, settings.fine_steps, settings.coarse_steps
     if is_uniform(settings):
         return np.arange(h + 1)
     m = (h - f) // c
-    coarse = f + phase + c * np.arange(m)
+    coarse = f + phase + c * np.arange(m - 1)
     return np.concatenate([np.arange(f + 1), coarse, [h]]).astype(int)
 
 
-def constraint_rows(n: int) -> tuple[np.ndarray, np.ndarray]:
+def phase_count(settings: OcpSettings) -> int:
+    """How many phases a grid has (grid_steps): 1 when uniform, else up to the one that
+    leaves the last stage one step (2c - 1 when c divides H - F)."""
+    if is_uniform(settings):
+        return 1
+    h, f, c = settings.horizon_steps, settings.fine_steps, settings.coarse_steps
+    return max(h - (f + c * ((h - f) // c - 2)) - 1, 1)
+
+
+def rule_slots(settings: OcpSettings) -> np.ndarray:
+    """The following rule's rows per stage, 0..N: the most dt steps the stage spans in any
+    phase (1 at node N; all 1 on a uniform grid)."""
+    phases = range(1, phase_count(settings) + 1)
+    spans = np.max([np.diff(grid_steps(settings, ph)) for ph in phases], axis=0)
+    return np.append(spans, 1).astype(int)
+
+
+def constraint_rows(n: int, slots: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Row indices of the dynamics and of the following rule, in the order CasADi's hpipm
     interface (its N/nx/nu/ng layout) requires: for stage k < N the NX rows of
-    x_{k+1} = f(x_k, u_k), then stage k's NG general rows (C x_k + D u_k); stage N's NG
+    x_{k+1} = f(x_k, u_k), then stage k's slots[k] general rows (C x_k + D u_k); stage N's
     rows last (hpipm_interface.cpp's A/B/C/D/I blocks; test_lead_following.py solves a
-    problem with active rows against IPOPT)."""
-    per = NX + NG
-    dyn = (np.arange(n)[:, None] * per + np.arange(NX)[None, :]).ravel()
-    lead = np.concatenate([np.arange(n) * per + NX, [n * per]])
-    return dyn, lead
+    problem with active rows against IPOPT). slots None: NG per stage."""
+    slots = np.full(n + 1, NG) if slots is None else np.asarray(slots)
+    dyn, lead, r = [], [], 0
+    for k in range(n + 1):
+        if k < n:
+            dyn += range(r, r + NX)
+            r += NX
+        lead += range(r, r + int(slots[k]))
+        r += int(slots[k])
+    return np.array(dyn), np.array(lead)
 
 
 def release_loss(a: np.ndarray, up: float, dt: float) -> np.ndarray:
@@ -544,6 +755,10 @@ class QpBackend:
     """
 
     def __init__(self, problem: ArrivalProblem):
+        # On a coarse grid (grid_steps) the robust mode goes first with the rows: measured on
+        # the benchmark's cut-in (631 calls), the fast mode took 13 iterations in the median
+        # and stopped on its cap in 9 calls (p99 4.4 ms), the robust one 8 and never (p99
+        # 2.0 ms); behind the queue (437 calls) 7 against 8, and 1 cap against 0.
         self.p = problem
         self.solver = _conic(problem, problem.A, 0, 'eco_arrival_qp')
         self.solver_lead = _conic(problem, problem.A_lead, NG, 'eco_arrival_qp_lead')
@@ -552,6 +767,8 @@ class QpBackend:
                                   if problem.settings.qp_solver == 'hpipm' else None)
         self._inputs = _input_function(problem)
         self._inputs_lead = _solver_input_function(problem)
+        self._check = _check_function(problem, problem.A)
+        self._check_lead = _check_function(problem, problem.A_lead)
         self._shift_one = _shift_function(problem)
 
     def shift_one(self, x: ca.DM) -> ca.DM:
@@ -588,18 +805,19 @@ class QpBackend:
             if lead_ub is not None:
                 x_dm = res['x']
                 x = x_dm.full().ravel()
-                if stats.get('success', False) and float(np.max(
-                        x[p.i_s] + FOLLOW_TIME_GAP_S * x[p.i_v] - lead_ub)) <= VIOLATION_TOL:
+                if stats.get('success', False) and p.rule_excess(x, lead_ub) <= VIOLATION_TOL:
                     rows = 'inactive'
                 else:
                     res = None
             if lead_ub is None or res is not None:
-                return self._package(res, stats, status, iters, t0, targets, lead_ub, rows)
+                return self._package(res, stats, status, iters, t0,
+                                     self._check(res['x'], lbx, ubx, 0.0, 0.0), rows)
             status, iters = f'{status}:rows_active->', iters
         else:
             status, iters = '', 0
         rows = 'active'
         first, second = self.solver_lead, self.solver_lead_retry
+        robust_first = robust_first or not p.uniform   # the coarse grid's rows: robust first
         if robust_first and second is not None:
             first, second = second, first
         H, g, lbx, ubx, x0, lba, uba = self._inputs_lead(tv, warm, ca.DM(lead_ub))
@@ -607,20 +825,25 @@ class QpBackend:
         stats = first.stats()
         status += str(stats.get('return_status', ''))
         iters += int(stats.get('iter_count', -1) or -1)
-        if not stats.get('success', False) and retry and second is not None:
+        # the other mode also when the first stopped on its iteration cap: a stall, not an
+        # infeasible arrival (measured on the coarse grid behind the benchmark's queue:
+        # the fast mode's cap in 1 of 437 calls, the robust one from the same start: 8)
+        stalled = str(stats.get('return_status', '')) == HPIPM_MAX_ITER
+        if not stats.get('success', False) and (retry or stalled) and second is not None:
             res = second(h=H, g=g, a=p.A_lead, lbx=lbx, ubx=ubx, lba=lba, uba=uba, x0=x0)
             stats = second.stats()
             kind = 'fast' if robust_first else 'robust'
             status = f'{status}->{kind}:{stats.get("return_status", "")}'
             iters += int(stats.get('iter_count', -1) or -1)
-        return self._package(res, stats, status, iters, t0, targets, lead_ub, rows)
+        return self._package(res, stats, status, iters, t0,
+                             self._check_lead(res['x'], lbx, ubx, lba, uba), rows)
 
-    def _package(self, res, stats, status, iters, t0, targets, lead_ub, rows) -> OcpSolution:
+    def _package(self, res, stats, status, iters, t0, violation, rows) -> OcpSolution:
         solve_ms = (time.perf_counter() - t0) * 1e3
         x_dm = res['x']
-        x = x_dm.full().ravel()
+        x = np.fromiter(x_dm.nonzeros(), float, self.p.nv)   # a third of .full()'s time
         sol = _solution(self.p, x, None, None, bool(stats.get('success', False)), status,
-                        solve_ms, iters, targets, lead_ub)
+                        solve_ms, iters, violation=float(violation))
         sol.dm = x_dm
         sol.rows = rows
         return sol
@@ -646,7 +869,8 @@ def _build_conic(problem: ArrivalProblem, A: ca.DM, ng: int, name: str,
     opts: dict = {'error_on_fail': False}
     if st.qp_solver == 'hpipm':
         n = problem.N
-        opts.update({'N': n, 'nx': [NX] * (n + 1), 'nu': [NU] * n + [0], 'ng': [ng] * (n + 1),
+        ng_list = problem.row_slots.tolist() if ng else [0] * (n + 1)
+        opts.update({'N': n, 'nx': [NX] * (n + 1), 'nu': [NU] * n + [0], 'ng': ng_list,
                      'hpipm': {'mode': mode, 'iter_max': st.iter_max,
                                'res_g_max': st.tol, 'res_b_max': st.tol,
                                'res_d_max': st.tol, 'res_m_max': st.tol,
@@ -666,6 +890,26 @@ def _build_conic(problem: ArrivalProblem, A: ca.DM, ng: int, name: str,
 # share one per (limits, fuel model, settings); test_sweep.py checks that a run's row does
 # not depend on the runs before it in the process.
 _QP_BACKENDS: dict[tuple, QpBackend] = {}
+
+
+_PROBLEMS: dict[tuple, dict[int, ArrivalProblem]] = {}
+
+
+def arrival_problems(limits: PlannerLimits, fuel: FuelModel, settings: OcpSettings
+                     ) -> dict[int, ArrivalProblem]:
+    """The problem of each grid phase, with their shifts prepared, built once per process
+    (as the solvers: a lockstep run configures its planner, and building the phases of a
+    coarse grid took 0.18 s of a 1.5 s run). A problem is read-only after this."""
+    key = (limits, fuel, settings)
+    problems = _PROBLEMS.get(key)
+    if problems is None:
+        problems = {k: ArrivalProblem(limits, fuel, settings, k)
+                    for k in range(1, phase_count(settings) + 1)}
+        if len(problems) > 1:
+            for problem in problems.values():
+                problem.prepare_shifts(problems.values())
+        _PROBLEMS[key] = problems
+    return problems
 
 
 def qp_backend(problem: ArrivalProblem) -> QpBackend:
@@ -712,15 +956,30 @@ def _input_expressions(p: ArrivalProblem):
     is_s, is_v, is_a, is_j = (ca.DM((comp == c).astype(float)) for c in range(STAGE))
     par = ca.MX.sym('targets', N_TARGETS)
     warm = ca.MX.sym('warm', p.nv)
-    lead = ca.MX.sym('lead_ub', p.N + 1)
+    lead = ca.MX.sym('lead_ub', p.steps + 1)   # the rule's bound on the dt grid
     (s0, v0, a0, k_arr, v_lo, v_hi, k_dep, k_track, k_clear,
      s_arr) = (par[i] for i in range(N_TARGETS))
     node_dt = ca.DM(p.node_dt[idx // STAGE])
-    w = node_dt * st.w_speed * (stage >= k_track) * is_v
+    tracking = stage >= k_track
+    w = node_dt * st.w_speed * tracking * is_v
     at_arrival = (stage == k_arr) * (k_arr > 0)
     h = (ca.DM(p.h_fuel) + 2 * w) * st.cost_scale
     g = (ca.DM(p.g_fuel) - 2 * w * lim.v_exp
          - st.w_arrival_speed * at_arrival * is_v) * st.cost_scale
+    if not p.uniform:
+        # the coarse grid's objective (ArrivalProblem._coarse_objective): the tracking's
+        # blocks from its first node on
+        h = (ca.DM(p.h_fuel) + tracking * ca.DM(p.h_track)) * st.cost_scale
+        g = (ca.DM(p.g_fuel) + tracking * ca.DM(p.g_track) * lim.v_exp
+             - st.w_arrival_speed * at_arrival * is_v) * st.cost_scale
+    hessian = ca.diag(h)
+    if not p.uniform:
+        off = (ca.DM(p.off_fuel) + (ca.DM(p.off_stage) >= k_track) * ca.DM(p.off_track)) \
+            * st.cost_scale
+        order = p._off_order
+        pick = ca.DM(ca.Sparsity.triplet(len(order), len(p.off_fuel), list(range(len(order))),
+                                         order.tolist()), 1.0)
+        hessian = hessian + ca.MX(p._off_sparsity, ca.mtimes(pick, off))
     far = p.far(s0)
     k_hold = ca.fmin(ca.fmax(k_dep, 0), p.N + 1)
     ub_s = ca.if_else(stage < k_hold, ca.fmax(lim.stop_line, s0), far)
@@ -739,35 +998,60 @@ def _input_expressions(p: ArrivalProblem):
     # [s0 - LEAD_ROW_FLOOR, min(lead, free)]
     rows = np.zeros(p.na)
     rows[p.lead_rows] = 1.0
-    pick = ca.DM(ca.Sparsity.triplet(p.na, p.N + 1, p.lead_rows.tolist(),
-                                     list(range(p.N + 1))), 1.0)
+    active = p.row_step >= 0
+    pick = ca.DM(ca.Sparsity.triplet(p.na, p.steps + 1, p.lead_rows[active].tolist(),
+                                     p.row_step[active].tolist()), 1.0)
+    inactive = np.zeros(p.na)
+    inactive[p.lead_rows[~active]] = 1.0
     free = far + FOLLOW_TIME_GAP_S * lim.v_max
-    uba = ca.mtimes(pick, ca.fmin(lead, free))
+    uba = ca.mtimes(pick, ca.fmin(lead, free)) + ca.DM(inactive) * free
     lba = ca.DM(rows) * (s0 - LEAD_ROW_FLOOR)
-    out = [ca.diag(h), g, lb, ub, ca.fmin(ca.fmax(warm, lb), ub), lba, uba]
+    out = [hessian, g, lb, ub, ca.fmin(ca.fmax(warm, lb), ub), lba, uba]
     return par, warm, lead, out
 
 
-def _shift_function(p: ArrivalProblem) -> ca.Function:
-    """Warm start one step later (ArrivalProblem.shift), as one sparse product."""
-    k, tau = p.shift_source(1)
+def _check_function(p: ArrivalProblem, A: ca.DM) -> ca.Function:
+    """(x, lbx, ubx, lba, uba) -> the largest bound or row violation of x (>= 0), the
+    check ArrivalProblem.violation makes, on the solver's own inputs and in CasADi: a
+    result is judged without converting the bounds to numpy (~25 µs each)."""
+    x, lbx, ubx = (ca.MX.sym(n, p.nv) for n in ('x', 'lbx', 'ubx'))
+    lba, uba = (ca.MX.sym(n, A.size1()) for n in ('lba', 'uba'))
+    ax = ca.mtimes(A, x)
+    worst = ca.fmax(ca.mmax(ca.fmax(lbx - x, x - ubx)), ca.mmax(ca.fmax(lba - ax, ax - uba)))
+    return ca.Function('eco_arrival_check', [x, lbx, ubx, lba, uba],
+                       [ca.fmax(worst, 0.0)]).expand()
+
+
+def _shift_function(p: ArrivalProblem, old: ArrivalProblem | None = None) -> ca.Function:
+    """Warm start one step later (ArrivalProblem.shift) from a solution on `old`'s grid
+    (default p's), as one sparse product: an expanded Function evaluates it on a DM in
+    a quarter of the time of a DM product."""
+    old = p if old is None else old
+    x = ca.MX.sym('x', old.nv)
+    return ca.Function('eco_arrival_shift', [x], [ca.mtimes(shift_matrix(p, old, 1), x)]
+                       ).expand()
+
+
+def shift_matrix(new: ArrivalProblem, old: ArrivalProblem, steps: int) -> ca.DM:
+    """ArrivalProblem.shift(x, steps, old) as a sparse matrix (its exact zeros left out, so
+    that on a uniform grid the product is the drop-and-repeat, bit for bit)."""
+    k, tau = new.shift_source(steps, old)
+    moves = motion(tau, old._held(k))
     rows, cols, vals = [], [], []
-    for i, (kk, tt) in enumerate(zip(k.tolist(), tau.tolist(), strict=True)):
+    for i, kk in enumerate(k.tolist()):
         r, c = i * STAGE, kk * STAGE
-        entries = [(r, c, 1.0), (r, c + 1, tt), (r, c + 2, tt * tt / 2), (r + 1, c + 1, 1.0),
-                   (r + 1, c + 2, tt), (r + 2, c + 2, 1.0)]
-        if i < p.N and kk < p.N:
-            entries.append((r + 3, c + 3, 1.0))
+        entries = [(r + a, c + b, float(moves[i, a, b])) for a in range(NX)
+                   for b in range(STAGE) if b < NX or kk < old.N]
+        if i < new.N and kk < old.N:
+            entries.append((r + 3, c + 3, 1.0))   # the jerk of the stage it lies in
         for rr, cc, vv in entries:
             if vv != 0.0:
                 rows.append(rr)
                 cols.append(cc)
                 vals.append(vv)
-    sp = ca.Sparsity.triplet(p.nv, p.nv, rows, cols)
+    sp = ca.Sparsity.triplet(new.nv, old.nv, rows, cols)
     order = np.lexsort((np.array(rows), np.array(cols)))
-    m = ca.DM(sp, np.array(vals)[order])
-    x = ca.MX.sym('x', p.nv)
-    return ca.Function('eco_arrival_shift', [x], [ca.mtimes(m, x)]).expand()
+    return ca.DM(sp, np.array(vals)[order])
 
 
 class IpoptBackend:
@@ -785,12 +1069,21 @@ class IpoptBackend:
         w = ca.MX.sym('w', problem.N + 1)      # speed-tracking weights per stage
         sel = ca.MX.sym('sel', problem.N + 1)  # 1 at the arrival step (speed reward)
         v = x[problem.i_v.tolist()]
-        a = x[problem.i_a.tolist()]
         j = x[problem.i_j.tolist()]
-        vk, ak = v[:-1], a[:-1]
-        fuel = ca.dot(ca.DM(problem.dts), f.alpha + f.beta * vk + f.gamma * vk ** 2
-                      + f.theta * vk * ak + f.eta * ak ** 2)
-        track = ca.sum1(w * (v - lim.v_exp) ** 2)
+        # the dt grid's v and a (on a uniform grid: the nodes'), the fuel in its original
+        # form; per node w = w_speed dt_k from the tracking's first node (speed_weights),
+        # on the dt grid the weight of each step's stage, and the last node's own term
+        m_v, m_a = problem.sample_maps()
+        v_dt = ca.mtimes(ca.DM(ca.sparsify(ca.DM(m_v))), x)
+        a_dt = ca.mtimes(ca.DM(ca.sparsify(ca.DM(m_a))), x)
+        fuel = lim.dt * ca.sum1(f.alpha + f.beta * v_dt + f.gamma * v_dt ** 2
+                                + f.theta * v_dt * a_dt + f.eta * a_dt ** 2)
+        stage_of_step = problem._out_node[:-1]
+        per_step = ca.DM(ca.Sparsity.triplet(problem.steps, problem.N,
+                                             list(range(problem.steps)),
+                                             stage_of_step.tolist()), 1.0)
+        w_dt = st.w_speed * lim.dt * ca.mtimes(per_step, w[:-1] > 0)
+        track = ca.sum1(w_dt * (v_dt - lim.v_exp) ** 2) + w[-1] * (v[-1] - lim.v_exp) ** 2
         reward = st.w_arrival_speed * ca.dot(sel, v)
         cost = st.cost_scale * (fuel + track + st.w_jerk * ca.sumsqr(j) - reward)
         opts = {'ipopt.print_level': 0, 'print_time': False, 'ipopt.sb': 'yes',
@@ -832,14 +1125,18 @@ class IpoptBackend:
 
 
 def _solution(p: ArrivalProblem, x, lb, ub, success, status, solve_ms, iters,
-              targets: OcpTargets | None = None,
-              lead_ub: np.ndarray | None = None) -> OcpSolution:
-    """Package a solver result; a non-finite or constraint-violating one is a failure."""
-    if lb is None:
-        lb, ub = p.bounds(targets)
+              targets: OcpTargets | None = None, lead_ub: np.ndarray | None = None,
+              violation: float | None = None) -> OcpSolution:
+    """Package a solver result; a non-finite or constraint-violating one is a failure.
+    `violation`: the result's, judged already (QpBackend: against what the solver was
+    given, _check_function); else judged here by ArrivalProblem.violation."""
+    if violation is None and success and np.all(np.isfinite(x)):
+        if lb is None:
+            lb, ub = p.bounds(targets)
+        violation = p.violation(x, lb, ub, lead_ub)
     if not np.all(np.isfinite(x)):
         success, status = False, status + ':non_finite'
-    elif success and p.violation(x, lb, ub, lead_ub) > VIOLATION_TOL:
+    elif success and violation > VIOLATION_TOL:
         success, status = False, status + ':constraint_violation'
     s, v, a, j = p.split(x)
     return OcpSolution(success, status, solve_ms, iters, s.copy(), v.copy(), a.copy(),

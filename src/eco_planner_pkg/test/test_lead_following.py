@@ -177,7 +177,7 @@ def test_a_cut_in_inside_the_rule_still_gets_a_plan(planner):
     p = planner.problem
     n = len(plan.t)
     ahead = arr.plan_arrival(ego, VIEW, LIM, now, lead=lead).lead
-    bound = p.lead_bounds(ahead.positions(now + LIM.dt * np.arange(p.N + 1)), ego.s,
+    bound = p.lead_bounds(ahead.positions(now + LIM.dt * np.arange(p.steps + 1)), ego.s,
                           ego.v, ego.a)[:n]
     assert float(np.max(plan.s + H * plan.v - bound)) <= 2e-3
     rule = ahead.positions(plan.t) - D0
@@ -196,10 +196,10 @@ def test_an_arrival_the_lead_does_not_leave_room_for_falls_back_on_following(pla
     lead = predict(ego.s + 67.75580967676268, 7.897455127091481, -1.0, DEFAULT_LENGTH_M, now)
     p = planner.problem
     plan = arr.plan_arrival(ego, GREEN, LIM, now, lead=lead, with_critical_time=False)
-    lead_ub = p.lead_bounds(plan.lead.positions(now + LIM.dt * np.arange(p.N + 1)), ego.s,
+    lead_ub = p.lead_bounds(plan.lead.positions(now + LIM.dt * np.arange(p.steps + 1)), ego.s,
                             ego.v, ego.a)
     tg = targets_for(plan, ego, now, p, 100.0, 1.0, lead_ub)
-    guess = planner._analytical(ego, GREEN, now, p.N * LIM.dt, lead)
+    guess = planner._analytical(ego, GREEN, now, p.steps * LIM.dt, lead)
     warm = p.guess_from(guess.s, guess.v, guess.a)
     assert not IpoptBackend(p, tol=1e-6).solve(tg, warm, lead_ub).success
     planner.reset()
@@ -239,25 +239,29 @@ def test_hpipm_rows_are_the_same_problem_as_ipopts(planner):
     """The stage-wise row order CasADi's hpipm interface wants (per stage the dynamics,
     then the general row; the last stage's row last), checked by solving: HPIPM and IPOPT
     (tight) agree on a problem whose rows are active."""
-    p = planner.problem
-    for k in (0, 7, p.N):
-        row = int(p.lead_rows[k])
-        cols = p.A_lead[row, :].sparsity().get_col()
-        assert cols == [int(p.i_s[k]), int(p.i_v[k])]
-        assert float(p.A_lead[row, p.i_v[k]]) == H
-    assert list(p.lead_rows[:2]) == [NX, 2 * NX + 1] and p.lead_rows[-1] == p.na - 1
+    u = load_planner('optimization', {'fine_steps': 360, 'coarse_steps': 1}).problem
+    for k in (0, 7, u.N):   # today's uniform grid: one row per stage
+        row = int(u.lead_rows[k])
+        cols = u.A_lead[row, :].sparsity().get_col()
+        assert cols == [int(u.i_s[k]), int(u.i_v[k])]
+        assert float(u.A_lead[row, u.i_v[k]]) == H
+    assert list(u.lead_rows[:2]) == [NX, 2 * NX + 1] and u.lead_rows[-1] == u.na - 1
+    p = planner.problem     # the default grid: a row per dt step, after each stage's dynamics
+    assert len(p.lead_rows) == int(np.sum(p.row_slots))
+    assert sorted(p.row_step[p.row_step >= 0].tolist()) == list(range(p.steps + 1))
     now, ego, lead = LEADS['queue standing at the line']
     plan = arr.plan_arrival(ego, VIEW, LIM, now, lead=lead, with_critical_time=False)
-    lead_ub = p.lead_bounds(plan.lead.positions(now + LIM.dt * np.arange(p.N + 1)), ego.s,
+    lead_ub = p.lead_bounds(plan.lead.positions(now + LIM.dt * np.arange(p.steps + 1)), ego.s,
                             ego.v, ego.a)
     tg = targets_for(plan, ego, now, p, 100.0, 1.0, lead_ub)
-    guess = planner._analytical(ego, VIEW, now, p.N * LIM.dt, lead)
+    guess = planner._analytical(ego, VIEW, now, p.steps * LIM.dt, lead)
     warm = p.guess_from(guess.s, guess.v, guess.a)
     qp = planner.backend.solve(tg, warm, lead_ub)
     ref = IpoptBackend(p, tol=1e-8).solve(tg, warm, lead_ub)
     assert qp.success, qp.status
     assert ref.success, ref.status
-    active = qp.s + H * qp.v > lead_ub - 1e-2
+    s_dt, v_dt, _ = p.on_dt_grid(qp.raw)
+    active = s_dt + H * v_dt > lead_ub - 1e-2
     assert active.sum() > 10
     f_qp, f_ref = p.fuel_of(qp.raw), p.fuel_of(ref.raw)
     assert abs(f_qp - f_ref) / f_ref <= 0.005

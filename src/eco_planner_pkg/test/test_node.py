@@ -110,7 +110,7 @@ def test_plugin_parameters_are_declared_under_its_prefix(context):
     node = planner_node(context, planner='optimization', **{'optimization.horizon_steps': 120})
     try:
         assert node.get_parameter('optimization.horizon_steps').value == 120
-        assert node.plugin.problem.N == 120
+        assert node.plugin.problem.steps == 120   # the horizon, in steps of dt
     finally:
         node.destroy_node()
 

@@ -68,13 +68,15 @@ def test_casadi_inputs_equal_the_numpy_bounds(planner):
         h_np, g_np = p.h_g(tg)
         np.testing.assert_allclose(lb.full().ravel(), lb_np)
         np.testing.assert_allclose(ub.full().ravel(), ub_np)
-        np.testing.assert_allclose(np.diag(H.full()), h_np * p.settings.cost_scale)
+        np.testing.assert_allclose(H.full(), h_np * p.settings.cost_scale)
         np.testing.assert_allclose(g.full().ravel(), g_np * p.settings.cost_scale)
 
 
 def test_convex_form_equals_the_original_fuel_along_the_dynamics(planner):
-    """dt Σ e(v, a) == dt Σ(α + βv + γv² + (η − θdt/2)a²) + θ/2 (v_N² − v_0²)."""
-    p = planner.problem
+    """dt Σ e(v, a) == dt Σ(α + βv + γv² + (η − θdt/2)a²) + θ/2 (v_N² − v_0²) on today's
+    uniform grid (test_ocp_grid.py: the coarse one)."""
+    from eco_planner_pkg.ocp import ArrivalProblem, OcpSettings
+    p = ArrivalProblem(LIM, planner.fuel, OcpSettings())
     rng = np.random.default_rng(1)
     j = rng.uniform(-0.5, 0.5, p.N)
     a = np.concatenate([[0.3], 0.3 + np.cumsum(j) * LIM.dt])

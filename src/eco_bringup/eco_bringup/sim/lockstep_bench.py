@@ -88,7 +88,7 @@ print(json.dumps({'source': eco_bringup.__file__, 'cold': cold, 'warm': warm}))
 '''
 
 PACKAGES = ('eco_common', 'spat_sim', 'dbw_can_bridge', 'eco_planner_pkg', 'eco_control_pkg',
-            'eco_bag', 'eval_recorder', 'eco_eval', 'eco_bringup')
+            'eco_bag', 'eval_recorder', 'eco_eval', 'v2x_bridge', 'eco_bringup')
 
 
 def _run_worker(tree: Path | None, planner: str, extension: float) -> dict:
@@ -96,6 +96,10 @@ def _run_worker(tree: Path | None, planner: str, extension: float) -> dict:
     if tree is not None:
         paths = [str(tree / 'src' / pkg) for pkg in PACKAGES if (tree / 'src' / pkg).is_dir()]
         env['PYTHONPATH'] = os.pathsep.join(paths + [env.get('PYTHONPATH', '')])
+        # its own config files too: without this tree's install on the ament index, each
+        # package finds its config/ in that tree's sources (node_params.config_path); with
+        # it, a baseline was given this tree's parameter files, and refused a new parameter
+        env['AMENT_PREFIX_PATH'] = str(tree)   # a prefix with no ament index in it
     done = subprocess.run([sys.executable, '-c', _WORKER, planner, str(extension)], env=env,
                           capture_output=True, text=True, timeout=600)
     if done.returncode != 0:

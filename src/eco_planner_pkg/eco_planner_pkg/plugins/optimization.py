@@ -22,7 +22,7 @@ from eco_common.params import ParamSpec
 from eco_common.trajectory import EgoState, Trajectory
 
 from eco_planner_pkg import arrival as arr
-from eco_planner_pkg.composite import cut_at_exit
+from eco_planner_pkg.composite import exit_length
 from eco_planner_pkg.ocp import (
     LEAD_SLACK_M,
     ArrivalProblem,
@@ -30,6 +30,7 @@ from eco_planner_pkg.ocp import (
     OcpSettings,
     OcpTargets,
     QpBackend,
+    arrival_problems,
     arrival_step,
     qp_backend,
     start_state,
@@ -72,14 +73,13 @@ def targets_for(plan: arr.ArrivalPlan, ego: EgoState, now: float, problem: Arriv
         if lead_ub is None or plan.lead is None:
             return None
         settle = max(k - int(round(HOLD_SETTLE_S / dt)), 0)
-        node = problem.node_at_or_after(k)   # where the stop is constrained (ocp nodes)
-        x = (float(np.min(lead_ub[problem.node_at_or_after(settle):node + 1])) - LEAD_SLACK_M
+        x = (float(np.min(lead_ub[settle:k + 1])) - LEAD_SLACK_M
              - _moving_margin(plan.lead, now + k * dt, problem.limits))
         if x >= line:
             return None
         # never short of where full braking stops (no plan could stop before it)
         s_b, _ = problem.braking(ego.s, v0, a0)
-        return max(x, float(s_b[node]) + LEAD_SLACK_M / 2)
+        return max(x, float(s_b[k]) + LEAD_SLACK_M / 2)
 
     if plan.case == arr.PASSED:
         return OcpTargets(ego.s, v0, a0, None, 0.0, 0.0, 0)
@@ -159,10 +159,10 @@ class OptimizationPlanner(PlannerPlugin):
                   'once for it', 20, 2000, read_only=True),
         # the time grid (ocp.grid_steps): uniform by default; a coarse one is opt-in until it
         # meets issue 26's tolerances (docs/packages/eco_planner_pkg.md)
-        ParamSpec('fine_steps', 360, 'the first stages of the horizon are steps of dt, this '
+        ParamSpec('fine_steps', 10, 'the first stages of the horizon are steps of dt, this '
                   'many of them (the plan that is executed); horizon_steps or more: a uniform '
                   'grid', 1, 2000, read_only=True),
-        ParamSpec('coarse_steps', 1, 'after the fine ones, the stages are this many steps of '
+        ParamSpec('coarse_steps', 5, 'after the fine ones, the stages are this many steps of '
                   'dt long, one of them shortened so that a node is on the arrival (1: a '
                   'uniform grid)', 1, 10, read_only=True),
         ParamSpec('qp_solver', 'hpipm', 'solver: hpipm (structure-exploiting IPM, default), '
@@ -203,10 +203,10 @@ class OptimizationPlanner(PlannerPlugin):
         self._apply_params(params)
         p = self.params
         self.fuel = FuelModel(*(float(p[k]) for k in ('alpha', 'beta', 'gamma', 'theta', 'eta')))
-        longest = self.limits.dt * max(int(p['coarse_steps']), 1)
-        if self.fuel.eta - self.fuel.theta * longest / 2 <= 0 or self.fuel.gamma <= 0:
+        # on every grid: the objective is the dt grid's sum (ocp.ArrivalProblem.stage_fuel)
+        if self.fuel.eta - self.fuel.theta * self.limits.dt / 2 <= 0 or self.fuel.gamma <= 0:
             raise ValueError('fuel coefficients make the problem non-convex along the dynamics '
-                             '(need gamma > 0 and eta > theta T / 2 for the longest stage T)')
+                             '(need gamma > 0 and eta > theta dt / 2)')
         solver = str(p['qp_solver'])
         self.settings = OcpSettings(int(p['horizon_steps']), float(p['w_speed']),
                                     float(p['w_jerk']), float(p['cost_scale']),
@@ -216,12 +216,9 @@ class OptimizationPlanner(PlannerPlugin):
                                     int(p['coarse_steps']))
         # one problem per grid phase (ocp.grid_steps; a uniform grid has one), all built
         # here: a phase built on its first use would cost a replan its deadline
-        self.problem = ArrivalProblem(self.limits, self.fuel, self.settings)
-        phases = sorted({self.problem.phase} | (set() if self.problem.uniform else
-                                                set(range(1, self.settings.coarse_steps + 1))))
-        self.problems = {k: (self.problem if k == self.problem.phase else
-                             ArrivalProblem(self.limits, self.fuel, self.settings, k))
-                         for k in phases}
+        self.problems = arrival_problems(self.limits, self.fuel, self.settings)
+        self.problem = self.problems[self.settings.coarse_steps if len(self.problems) > 1
+                                     else 1]
         if solver == 'ipopt':
             self.backends = {k: IpoptBackend(pr, tol=float(p['tol']), max_iter=int(p['iter_max']))
                              for k, pr in self.problems.items()}
@@ -253,9 +250,12 @@ class OptimizationPlanner(PlannerPlugin):
         if before != now_key and not (with_lead and _drifted(before, now_key)):
             return None
         backend = self.backends[problem.phase]
-        if (steps == 1 and prev_dm is not None and prev_problem is problem and problem.uniform
-                and hasattr(backend, 'shift_one')):
-            return backend.shift_one(prev_dm)
+        if steps == 1 and prev_dm is not None and isinstance(backend, QpBackend):
+            if problem.uniform:
+                return backend.shift_one(prev_dm)
+            shifted = problem.shifted_dm(prev_dm, prev_problem)   # no conversion of the DM
+            if shifted is not None:
+                return shifted
         if 0 <= steps < n:
             return problem.shift(prev_x, steps, prev_problem)
         return None
@@ -275,7 +275,7 @@ class OptimizationPlanner(PlannerPlugin):
         problem = self.problems[problem.phase_for(targets, now)]
         backend = self.backends[problem.phase]
         if plan.lead is not None:
-            lead_s = plan.lead.positions(problem.node_times(now))
+            lead_s = plan.lead.positions(t_grid)   # the rule's rows judge every step
             lead_ub = problem.lead_bounds(lead_s, ego.s, *arr.physical_start(ego.v, ego.a, lim))
             # the stop behind the lead (targets_for's stop_at) reads the bounds
             targets = targets_for(plan, ego, now, problem, speed_tolerance, free_margin,
@@ -320,7 +320,7 @@ class OptimizationPlanner(PlannerPlugin):
             return Trajectory(fb.t, fb.s, fb.v, fb.a, now, self.name, meta)
         self._previous = (now, sol.raw, sol.dm, targets, lead_ub is not None, problem)
         s, v, a = problem.on_dt_grid(sol.raw)
-        fuel = problem.planned_fuel(v, a)
+        fuel = problem.planned_fuel(v, a)   # on the dt grid (a uniform one's: fuel_of)
         np.maximum(v, 0.0, out=v)
         # the interior-point solution meets the fixed initial state only to its tolerance
         s[0], v[0], a[0] = targets.s0, *start_state(ego.v, ego.a, lim)
@@ -345,8 +345,8 @@ class OptimizationPlanner(PlannerPlugin):
             meta.update(t_lead=plan.t_lead, lead_relaxed_steps=relaxed,
                         lead_targets=lead_targets,
                         lead_rows=getattr(sol, 'rows', 'active'))
-        traj = Trajectory.from_arrays(t_grid, s, v, a, now, self.name, **meta)
-        return cut_at_exit(traj, lim)
+        n = exit_length(s, lim)   # cut_at_exit's cut, before the one Trajectory is built
+        return Trajectory.from_arrays(t_grid[:n], s[:n], v[:n], a[:n], now, self.name, **meta)
 
     def _solve_behind(self, backend, targets, warm, lead_ub, relaxed: int, warm_kind: str,
                       retry: bool | None = None):
@@ -361,8 +361,8 @@ class OptimizationPlanner(PlannerPlugin):
                                  robust_first=bool(relaxed) and warm_kind == 'analytical',
                                  rows_first=bool(relaxed) or self._rows_close,
                                  retry=bool(relaxed) if retry is None else retry)
-        self._rows_close = sol.rows == 'active' and float(np.min(
-            lead_ub - sol.s - FOLLOW_TIME_GAP_S * sol.v)) < LEAD_ROWS_CLOSE_M
+        self._rows_close = (sol.rows == 'active'
+                            and -backend.p.rule_excess(sol.raw, lead_ub) < LEAD_ROWS_CLOSE_M)
         return sol
 
     def _analytical(self, ego, signal, now, horizon, lead=None) -> Trajectory:
