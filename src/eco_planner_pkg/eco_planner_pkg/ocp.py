@@ -756,7 +756,7 @@ class QpBackend:
 
     def __init__(self, problem: ArrivalProblem):
         # On a coarse grid (grid_steps) the robust mode goes first with the rows: measured on
-        # the benchmark's cut-in (631 calls), the fast mode took 13 iterations in the median
+        # a 30 / 5 grid behind the benchmark's cut-in (631 calls), the fast mode took 13 iterations in the median
         # and stopped on its cap in 9 calls (p99 4.4 ms), the robust one 8 and never (p99
         # 2.0 ms); behind the queue (437 calls) 7 against 8, and 1 cap against 0.
         self.p = problem
@@ -826,7 +826,7 @@ class QpBackend:
         status += str(stats.get('return_status', ''))
         iters += int(stats.get('iter_count', -1) or -1)
         # the other mode also when the first stopped on its iteration cap: a stall, not an
-        # infeasible arrival (measured on the coarse grid behind the benchmark's queue:
+        # infeasible arrival (measured on a 30 / 5 grid behind the benchmark's queue:
         # the fast mode's cap in 1 of 437 calls, the robust one from the same start: 8)
         stalled = str(stats.get('return_status', '')) == HPIPM_MAX_ITER
         if not stats.get('success', False) and (retry or stalled) and second is not None:
