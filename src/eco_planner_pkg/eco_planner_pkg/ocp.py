@@ -161,7 +161,7 @@ class ArrivalProblem:
         self.phase = 1 if self.uniform else (settings.coarse_steps if phase is None else phase)
         self.node_steps = grid_steps(settings, self.phase)
         self._node_list = self.node_steps.tolist()
-        self._shift_dms: dict[int, ca.Function] = {}
+        self._shift_dms: dict[int, ca.Function] = {}   # old phase -> one-step shift
         self.dts = np.diff(self.node_steps) * limits.dt    # stage lengths, s
         # A stage of several steps holds its jerk (constant jerk, a linear in time), so that
         # the plan on the dt grid keeps the jerk bound; a stage of one step is today's
@@ -493,9 +493,6 @@ class ArrivalProblem:
     def fuel_of(self, x: np.ndarray) -> float:
         """Fuel dt Σ e(v, a) of a solution over the horizon on the dt grid, in the original
         (indefinite) form (on a uniform grid: over its nodes)."""
-        _, v, a, _ = self.split(x)
-        if self.uniform:
-            return float(self.limits.dt * np.sum(self.fuel.rate(v[:-1], a[:-1])))
         return self.planned_fuel(*self.on_dt_grid(x)[1:])
 
     def planned_fuel(self, v: np.ndarray, a: np.ndarray) -> float:
@@ -769,7 +766,9 @@ class QpBackend:
         self._inputs_lead = _solver_input_function(problem)
         self._check = _check_function(problem, problem.A)
         self._check_lead = _check_function(problem, problem.A_lead)
-        self._shift_one = _shift_function(problem)
+        # the one-step shift of a uniform grid (a coarse grid's are the problem's:
+        # ArrivalProblem.shifted_dm)
+        self._shift_one = _shift_function(problem) if problem.uniform else None
 
     def shift_one(self, x: ca.DM) -> ca.DM:
         return self._shift_one(x)

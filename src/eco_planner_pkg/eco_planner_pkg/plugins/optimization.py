@@ -157,8 +157,8 @@ class OptimizationPlanner(PlannerPlugin):
         # 360 steps of dt = 36 s: the reference arrival from t0 (34.8 s + green_start_margin) fits
         ParamSpec('horizon_steps', 360, 'fixed horizon N (steps of dt); the solver is built '
                   'once for it', 20, 2000, read_only=True),
-        # the time grid (ocp.grid_steps): uniform by default; a coarse one is opt-in until it
-        # meets issue 26's tolerances (docs/packages/eco_planner_pkg.md)
+        # the time grid (ocp.grid_steps; docs/packages/eco_planner_pkg.md, "The time grid"):
+        # 10 steps of dt, then 0.5 s stages; fine_steps 360 / coarse_steps 1 is today's grid
         ParamSpec('fine_steps', 10, 'the first stages of the horizon are steps of dt, this '
                   'many of them (the plan that is executed); horizon_steps or more: a uniform '
                   'grid', 1, 2000, read_only=True),
@@ -203,7 +203,8 @@ class OptimizationPlanner(PlannerPlugin):
         self._apply_params(params)
         p = self.params
         self.fuel = FuelModel(*(float(p[k]) for k in ('alpha', 'beta', 'gamma', 'theta', 'eta')))
-        # on every grid: the objective is the dt grid's sum (ocp.ArrivalProblem.stage_fuel)
+        # on every grid: the objective is the dt grid's sum (ArrivalProblem._coarse_objective),
+        # convex under the same condition
         if self.fuel.eta - self.fuel.theta * self.limits.dt / 2 <= 0 or self.fuel.gamma <= 0:
             raise ValueError('fuel coefficients make the problem non-convex along the dynamics '
                              '(need gamma > 0 and eta > theta dt / 2)')
