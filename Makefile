@@ -143,7 +143,7 @@ $(VENV)/.lint-stamp: requirements-lint.txt $(VENV)/.stamp
 # (docs/VCAN.md). The guest (Debian kernel, busybox initrd, bookworm rootfs) is cached in
 # VCAN_CACHE_DIR, keyed by its build script and pins; make setup-vcan installs the tools.
 .PHONY: setup-vcan vcan-test
-VCAN_CACHE_DIR ?= $(or $(ECO_CACHE_DIR),/var/cache/eco-bench)
+VCAN_CACHE_DIR ?= $(shell bash -c '. tools/eco_cache.sh && eco_cache_dir')
 VCAN_APT_PACKAGES := qemu-system-x86 busybox-static cpio debootstrap kmod e2fsprogs
 VCAN_QEMU ?= qemu-system-x86_64
 

@@ -10,9 +10,8 @@
 # registries. Its storage lives under the cache, apart from any other podman user's.
 # shellcheck shell=bash
 
-eco_cache_dir() {
-  printf '%s\n' "${ECO_CACHE_DIR:-/var/cache/eco-bench}"
-}
+# shellcheck source=tools/eco_cache.sh
+source "$(dirname "${BASH_SOURCE[0]}")/../eco_cache.sh"   # eco_cache_dir
 
 # One line naming the make target, then a non-zero return; the callers exit with it.
 eco_require() {  # eco_require COMMAND TARGET

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import bisect
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -279,6 +280,11 @@ def evaluate_run(run: RunData, options: EvalOptions | None = None) -> RunReport:
     else:
         indicators = [M.indicator(n, exec_metrics.utility, bench_metrics.utility,
                                   stitched.utility) for n in names]
+    planner_status = summarize_planner_status(run.planning_status)
+    flagged = M.fallback_plans(planner_status)
+    if flagged:
+        indicators = [dataclasses.replace(i, fallback_plans=flagged) if i.value is not None
+                      else i for i in indicators]
     consistency = M.plan_consistency(executed, run.plans, t0, _revision_lookup(run.spat))
     if math.isnan(stitched.delta_median):
         notes.append('δ unknown (fewer than two plans)')
@@ -286,7 +292,7 @@ def evaluate_run(run: RunData, options: EvalOptions | None = None) -> RunReport:
                      exec_metrics, bench_metrics,
                      source, stitched, tracking, indicators,
                      spat_revisions(run.spat, t0, t_end), len(run.plans), notes,
-                     planner_status=summarize_planner_status(run.planning_status),
+                     planner_status=planner_status,
                      consistency=consistency,
                      executed_traj=executed, benchmark_traj=bench_traj, plans=run.plans,
                      spat=run.spat, signal_truth=list(run.signal_truth),

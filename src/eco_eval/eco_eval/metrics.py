@@ -28,6 +28,10 @@ PROMISE_MIN = 1e-9
 # Conditioning rule of METHOD.md: a single run's indicator is ill-conditioned when its
 # denominator |Σ U(J*) − U(J^B)| is below this share of |U(J^B)| ...
 CONDITION_SHARE = 0.02
+# ... and is not the planner's alone when more than this share of the planner's cycles
+# published a fallback plan (the bench's, or one the plugin flagged itself): then the
+# indicator measures those plans as much as the planner (METHOD.md, "Whose plans").
+FALLBACK_SHARE = 0.10
 # ... and a cell of repeats when the mean denominator is below this many repeat standard
 # deviations of U(J).
 CONDITION_STD_FACTOR = 5.0
@@ -114,14 +118,17 @@ class Indicator:
     value: float | None
     reason: str = ''          # why the value is undefined
     ill_conditioned: str = ''  # why the value is not to be trusted (METHOD.md), else ''
+    fallback_plans: str = ''   # why the value is not the planner's alone (METHOD.md), else ''
 
     def text(self, digits: int = 4) -> str:
         """The indicator as every report shows it: never a bare number when flagged."""
         if self.value is None:
             return f'{self.name} undefined'
+        flags = [f'{label}: {why}' for label, why in (('ill-conditioned', self.ill_conditioned),
+                                                      ('fallback plans', self.fallback_plans))
+                 if why]
         shown = f'{self.name} = {self.value:.{digits}f}'
-        return f'{shown} (ill-conditioned: {self.ill_conditioned})' if self.ill_conditioned \
-            else shown
+        return f'{shown} ({"; ".join(flags)})' if flags else shown
 
 
 @dataclass(frozen=True)
@@ -276,6 +283,21 @@ def conditioning(u_benchmark: float, u_stitched: float) -> str:
     return (f'denominator |Σ U(J*) − U(J^B)| = {denominator:.3g} is {100 * share:.2g} % of '
             f'|U(J^B)|, below {100 * CONDITION_SHARE:g} %: a 0.1 % jitter of U moves the '
             f'indicator by {0.001 / share if share else math.inf:.2g}')
+
+
+def fallback_plans(planner_status: dict) -> str:
+    """The rule of METHOD.md "Whose plans": '' when at most FALLBACK_SHARE of the planner's
+    cycles published a fallback plan, else how many did and why (summarize_planner_status's
+    counts)."""
+    cycles, fallbacks = planner_status.get('messages', 0), planner_status.get('fallbacks', 0)
+    if not cycles or fallbacks <= FALLBACK_SHARE * cycles:
+        return ''
+    causes = ', '.join(f'{cause} {n}' for cause, n in
+                       planner_status.get('fallback_causes', {}).items())
+    planner = ', '.join(planner_status.get('plugins', [])) or 'the planner'
+    return (f'{fallbacks} of {cycles} planner cycles ({100 * fallbacks / cycles:.0f} %) '
+            f'were fallback plans ({causes}), not {planner}\'s: above '
+            f'{100 * FALLBACK_SHARE:g} % the indicator measures them as much as {planner}')
 
 
 def indicator(name: str, u_executed: float, u_benchmark: float, u_stitched: float) -> Indicator:

@@ -14,7 +14,7 @@ from eco_eval.metrics import DIRECTION
 
 COLUMNS = ('run', 'kind', 'convention', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'R', 'G',
            'ill_conditioned', 'RMSE_v', 'E', 'E^B', 'T_pass', 'T_pass^B', 'stops', 'stops^B',
-           'w1', 'w2', 'window_m', 'delta_s', 'plan_p95_5s_m')
+           'w1', 'w2', 'window_m', 'delta_s', 'plan_p95_5s_m', 'fallback_plans')
 
 
 def _num(value):
@@ -32,7 +32,8 @@ def report_dict(r: RunReport) -> dict:
         'convention': r.convention,
         'direction': DIRECTION,
         'indicators': {i.name: {'value': _num(i.value), 'reason': i.reason,
-                                'ill_conditioned': i.ill_conditioned}
+                                'ill_conditioned': i.ill_conditioned,
+                                'fallback_plans': i.fallback_plans}
                        for i in r.indicators},
         'utility': {'executed': r.executed.utility, 'benchmark': r.benchmark.utility,
                     'stitched_plan': r.stitched.utility},
@@ -68,6 +69,8 @@ def table_row(r: RunReport) -> dict:
     ind = {i.name: _num(i.value) for i in r.indicators}
     flagged = '; '.join(f'{i.name}: {i.ill_conditioned}' for i in r.indicators
                         if i.ill_conditioned)
+    not_alone = '; '.join(f'{i.name}: {i.fallback_plans}' for i in r.indicators
+                          if i.fallback_plans)
     return {
         'run': r.run, 'kind': r.kind, 'convention': r.convention, 'U(J)': r.executed.utility,
         'U(J^B)': r.benchmark.utility,
@@ -80,6 +83,7 @@ def table_row(r: RunReport) -> dict:
         'w2': r.config.weights.w_fuel, 'window_m': f'{r.config.s_start:g}-{r.config.s_end:g}',
         'delta_s': _num(r.stitched.delta_median),
         'plan_p95_5s_m': _num(r.consistency.p95_m) if r.consistency else None,
+        'fallback_plans': not_alone,
     }
 
 
@@ -156,6 +160,9 @@ def markdown_report(r: RunReport) -> str:
         elif i.ill_conditioned:
             lines.append(f'{i.name} is ill-conditioned (METHOD.md, "Conditioning"): '
                          f'{i.ill_conditioned}.')
+        if i.value is not None and i.fallback_plans:
+            lines.append(f'{i.name} is not the planner\'s alone (METHOD.md, "Whose plans"): '
+                         f'{i.fallback_plans}.')
     if r.notes:
         lines += ['## Notes', ''] + [f'- {n}' for n in r.notes]
     return '\n'.join(lines) + '\n'

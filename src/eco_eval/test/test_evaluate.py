@@ -121,3 +121,29 @@ def test_a_run_that_stops_short_of_the_end_point_gets_no_indicator(tmp_path):
     assert report['indicators']['R']['value'] is None
     assert 'executed trajectory does not reach the end point 190.0 m' in \
         report['indicators']['R']['reason']
+
+
+@pytest.mark.parametrize('every, flagged', [(4, True), (10, False), (20, False)])
+def test_an_indicator_made_mostly_of_fallback_plans_says_so(tmp_path, capsys, every, flagged):
+    """METHOD.md "Whose plans": above 10 % of cycles with a fallback plan the indicator is
+    shown with that share (report.md, report.json, report.csv, the console); at or below
+    10 % it is the planner's."""
+    run = write_synthetic_run(tmp_path / 'run', duration=28.0, reference=cruise(8.0),
+                              card=CARD_R, fallback_every=every)
+    assert evaluate_cli.main([str(run), '--no-plots']) == 0
+    report = json.loads((run / 'report.json').read_text())
+    assert report['planner_status']['fallbacks'] == -(-280 // every)
+    why = report['indicators']['R']['fallback_plans']
+    row = next(csv.DictReader((run / 'report.csv').open()))
+    md = (run / 'report.md').read_text()
+    out = capsys.readouterr().out
+    if not flagged:
+        assert why == '' and row['fallback_plans'] == '' and 'fallback plans' not in md
+        assert 'R = 1.0000' in out and 'fallback plans' not in out
+        return
+    assert why == ('70 of 280 planner cycles (25 %) were fallback plans (contract 70), not '
+                   "synthetic's: above 10 % the indicator measures them as much as synthetic")
+    assert row['fallback_plans'] == f'R: {why}'
+    assert f'R = 1.0000 (fallback plans: {why})' in md
+    assert f'R = 1.0000 (fallback plans: {why})' in out
+    assert f'R is not the planner\'s alone (METHOD.md, "Whose plans"): {why}.' in md

@@ -1,6 +1,7 @@
 """Planner replan-time benchmark (`eco-bench planner`, eco_bringup's front door).
 
-    eco-bench planner [--seed-every 10] [--fuel-every 25] [--no-ipopt]
+    eco-bench planner [--seed-every 10] [--fuel-every 25] [--no-ipopt] [--paced-states 300]
+                      [--paced-period-ms 100]
                       [--seed-path ../shared/anchors/seed_style_planner.py]
     python -m eco_planner_pkg.bench planner [the same options]
 
@@ -18,6 +19,10 @@ API 3 plugins get it): a lead 30 m ahead at the approach speed that stops at the
 and leaves after the green, and a cut-in 5 m ahead (closer than the following rule), and
 prints the optimization QP's replan time with the lead beside the one without (the
 acceptance: p99 within 1.5x), the closest gap and the worst excess over the rule.
+
+Paced: the reference states replayed into the default planner and today's at the node's
+pace (one call per replan period, sleeping between): on this host that alone makes a
+replan ~3x slower than back to back (cold caches), which is most of the node's figure.
 """
 from __future__ import annotations
 
@@ -34,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from eco_common.bench_figures import Headline, Stat
+from eco_common.crossing import crossing_time
 from eco_common.lead import (
     DEFAULT_LENGTH_M,
     FOLLOW_MIN_GAP_M,
@@ -285,9 +291,33 @@ def agreement(label: str, params: dict, states, reports, view) -> Agreement:
     return out
 
 
+def time_paced(label: str, params: dict, states, view, period_s: float, count: int
+               ) -> Timing:
+    """Replay the first `count` replanning states of a closed loop into a fresh planner at
+    the node's pace: one call every period_s (the node's timer), sleeping between calls.
+    Back to back, a replan finds its code and data in the caches; at 10 Hz on this host
+    it does not (the node's case), and the same calls take ~3x longer
+    (docs/BENCHMARKS.md, "Paced like the node")."""
+    planner = load_planner('optimization', params)
+    timing = Timing(label, note=f'{count} states, one call every {period_s * 1e3:g} ms')
+    due = time.perf_counter()
+    for now, ego in states[:count]:
+        due += period_s
+        time.sleep(max(due - time.perf_counter(), 0.0))
+        t0, c0 = time.perf_counter(), time.thread_time()
+        traj = planner.plan(ego, view, now)
+        timing.add(time.perf_counter() - t0, time.thread_time() - c0)
+        if traj.meta.get('fallback'):
+            timing.fallbacks += 1
+            timing.causes[str(traj.meta.get('status', ''))] += 1
+    return timing
+
+
 def crossing_time_of(states, limits) -> float | None:
-    """When a closed loop's vehicle first stood at or past the stop line."""
-    return next((now for now, ego in states if ego.s >= limits.stop_line), None)
+    """When a closed loop's vehicle crossed the stop line (eco_common.crossing, the one
+    definition), None when it never does."""
+    return crossing_time([now for now, _ in states], [ego.s for _, ego in states],
+                         limits.stop_line, [ego.v for _, ego in states])
 
 
 def time_seed(seed, states, view, limits, every: int) -> Timing:
@@ -362,6 +392,13 @@ def run_planner_bench(args) -> list[Headline]:
     today_row = rows[3]
     agreements = [agreement('reference experiment', {'qp_solver': 'hpipm'}, today_states,
                             today_row.reports, view)]
+    paced = []
+    if args.paced_states > 0:
+        for label, params in (('optimization, QP (HPIPM), built once', {'qp_solver': 'hpipm'}),
+                              (TODAY_LABEL, TODAY)):
+            paced.append(time_paced(label, params, opt_states, view,
+                                    args.paced_period_ms * 1e-3, args.paced_states))
+            print(f'  {label}, paced: {len(paced[-1].ms)} replans', file=sys.stderr)
     lead_rows: list[tuple[BenchLead, Timing]] = []
     if not args.no_lead:
         for name, params, lead in LEAD_VARIANTS:
@@ -401,8 +438,10 @@ def run_planner_bench(args) -> list[Headline]:
               f'{g.lost} | {g.arrival_lost} |')
     t_new, t_today = crossing_time_of(opt_states, limits), crossing_time_of(today_states,
                                                                              limits)
-    print(f'closed loop, reference experiment: at the stop line at {t_new} s (default), '
-          f"{t_today} s (today's)")
+    def at(t):
+        return 'never' if t is None else f'{t:.3f} s'
+    print(f'closed loop, reference experiment: crossed the stop line at {at(t_new)} '
+          f"(default), {at(t_today)} (today's)")
     fuel_ok = all(g.worst_fuel <= 0.001 for g in agreements)
     arrival_ok = (all(g.worst_arrival <= 0.1 and not g.arrival_lost for g in agreements)
                   and t_new is not None and t_today is not None
@@ -417,6 +456,16 @@ def run_planner_bench(args) -> list[Headline]:
           f'{"yes" if arrival_ok else "NO"} '
           f'({max(g.worst_arrival for g in agreements):.3f} s); no fallback where today\'s '
           f'solves: {"yes" if lost == 0 else "NO"} ({lost})')
+    if paced:
+        print(f'\nPaced like the node: the reference states replayed at one call every '
+              f'{args.paced_period_ms:g} ms (the same planners, fresh; back to back above):\n')
+        print('| planner | calls | wall median ms | wall p99 ms | CPU median ms | CPU p99 ms | '
+              'fallbacks | wall p99 / back to back |')
+        print('|---|---|---|---|---|---|---|---|')
+        for r, hot in zip(paced, (opt, today_row), strict=True):
+            print(f'| {r.label} ({r.note}) | {len(r.ms)} | {r.median:.2f} | {r.p99:.2f} | '
+                  f'{r.cpu_median:.2f} | {r.cpu_p99:.2f} | {r.fallbacks} | '
+                  f'{r.p99 / hot.p99:.1f}x |')
     lead_opt = None
     if lead_rows:
         print('\nBehind a vehicle ahead, same experiment and process (API 3 plugins are told '
@@ -455,7 +504,7 @@ def run_planner_bench(args) -> list[Headline]:
               f'{lead_opt.fallbacks} fallbacks')
     seed_stat = (Stat.median_p99(seed_row.ms, 'ms', label='seed-style, rebuilt per call',
                                  n_of='calls') if seed_row else None)
-    return [
+    headlines = [
         Headline('planner', 'optimization (QP) replan, wall',
                  Stat.median_p99(opt.ms, 'ms', n_of='replans'), seed_stat,
                  note=(f'{ratio:.0f}× faster, medians' if seed_row
@@ -472,11 +521,22 @@ def run_planner_bench(args) -> list[Headline]:
                  Stat.median_p99(today_row.ms, 'ms', label="today's uniform N = 360",
                                  n_of='replans'),
                  note=f'p99 {today_row.p99 / opt.p99:.1f}× lower'),
-    ] + ([Headline('planner', 'optimization (QP) replan behind a lead, wall',
-                   Stat.median_p99(lead_opt.ms, 'ms', n_of='replans'),
-                   Stat.median_p99(opt.ms, 'ms', label='no lead, same run', n_of='replans'),
-                   note=f'p99 {lead_ratio:.2f}× the one without')]
-         if lead_opt is not None else [])
+    ]
+    if paced:
+        headlines.append(Headline(
+            'planner', f'optimization (QP) replan paced, one call every '
+                       f'{args.paced_period_ms:g} ms, wall',
+            Stat.median_p99(paced[0].ms, 'ms', n_of='replans'),
+            Stat.median_p99(paced[1].ms, 'ms', label="today's uniform N = 360, paced",
+                            n_of='replans'),
+            note=f'p99 {paced[1].p99 / paced[0].p99:.1f}× lower'))
+    if lead_opt is not None:
+        headlines.append(Headline(
+            'planner', 'optimization (QP) replan behind a lead, wall',
+            Stat.median_p99(lead_opt.ms, 'ms', n_of='replans'),
+            Stat.median_p99(opt.ms, 'ms', label='no lead, same run', n_of='replans'),
+            note=f'p99 {lead_ratio:.2f}× the one without'))
+    return headlines
 
 
 def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -492,6 +552,12 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         'run time; the quick size)')
     p.add_argument('--no-lead', action='store_true',
                    help='leave out the runs behind a vehicle ahead')
+    p.add_argument('--paced-states', type=int, default=300,
+                   help="replay this many reference states at the node's pace (one call "
+                        'every --paced-period-ms: 30 s for 300), the default grid and '
+                        "today's; 0: none")
+    p.add_argument('--paced-period-ms', type=float, default=100.0,
+                   help="the pace: one call every this many ms (the node's replan_period)")
     return p
 
 

@@ -41,7 +41,13 @@ from eco_planner_pkg.plugin_api import (
 )
 from eco_planner_pkg.registry import planner_class
 from eco_planner_pkg.replan_start import ContinuityConfig, replan_start
-from eco_planner_pkg.status import FALLBACK_BROKE, PlannerReport
+from eco_planner_pkg.status import (
+    CAUSE_CONTRACT,
+    CAUSE_DEADLINE,
+    CAUSE_EXCEPTION,
+    FALLBACK_BROKE,
+    PlannerReport,
+)
 
 OK, WARN, ERROR = 0, 1, 2
 
@@ -243,7 +249,7 @@ class PlannerCycle:
         now, view, spat_age_ms = call.now, call.view, call.spat_age_ms
         lead = call.lead.lead
         if exception:
-            return self._bench_fallback(call.state, view, now, solve_ms, 'planner_exception',
+            return self._bench_fallback(call.state, view, now, solve_ms, CAUSE_EXCEPTION,
                                         spat_age_ms, exception, lead)
         if solve_ms > self.settings.plan_deadline_ms:
             return self._bench_fallback(call.state, view, now, solve_ms,
@@ -254,7 +260,7 @@ class PlannerCycle:
                                        lead if takes_lead(self.plugin) else None)
         if broken:
             return self._bench_fallback(call.state, view, now, solve_ms,
-                                        f'contract:{broken}', spat_age_ms, lead=lead)
+                                        f'{CAUSE_CONTRACT}:{broken}', spat_age_ms, lead=lead)
         self.last_plan = traj
         meta = traj.meta
         fallback = bool(meta.get(META_FALLBACK, False))
@@ -313,7 +319,7 @@ def deadline_cause(ms: float, busy: bool = False) -> str:
     """The cause of a deadline fallback: the call outlived plan_deadline_ms (`ms`, what was
     waited), or an earlier call still runs (`busy`, running for `ms`). The node and the
     lockstep's latency models give the same causes."""
-    return f'deadline(busy {ms:.0f}ms)' if busy else f'deadline({ms:.0f}ms)'
+    return f'{CAUSE_DEADLINE}(busy {ms:.0f}ms)' if busy else f'{CAUSE_DEADLINE}({ms:.0f}ms)'
 
 
 def make_fallback(limits: PlannerLimits) -> PlannerPlugin:

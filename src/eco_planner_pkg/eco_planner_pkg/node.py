@@ -23,6 +23,7 @@ solve_ms stays wall time.
 """
 from __future__ import annotations
 
+import gc
 import threading
 import time
 
@@ -95,6 +96,12 @@ class EcoPlannerNode(Node):
                 topics.qos_for(topics.EXTERNAL_TRAJECTORY))
         self.calls = PluginCalls(self.cycle)
         self.timer = self.create_timer(float(self.cfg['replan_period']), self.replan)
+        # Each plan message makes and drops ~5,000 objects, so the collector runs every cycle
+        # and a full collection now and then; one started inside a replan traverses every
+        # start-up object (rclpy, CasADi, numpy, the plugin's problems) on the replan's time.
+        # Frozen, they are skipped (as in the tracker and the bridge).
+        gc.collect()
+        gc.freeze()
 
     def close(self):
         self.calls.close()

@@ -958,21 +958,22 @@ def _input_expressions(p: ArrivalProblem):
     lead = ca.MX.sym('lead_ub', p.steps + 1)   # the rule's bound on the dt grid
     (s0, v0, a0, k_arr, v_lo, v_hi, k_dep, k_track, k_clear,
      s_arr) = (par[i] for i in range(N_TARGETS))
-    node_dt = ca.DM(p.node_dt[idx // STAGE])
     tracking = stage >= k_track
-    w = node_dt * st.w_speed * tracking * is_v
     at_arrival = (stage == k_arr) * (k_arr > 0)
-    h = (ca.DM(p.h_fuel) + 2 * w) * st.cost_scale
-    g = (ca.DM(p.g_fuel) - 2 * w * lim.v_exp
-         - st.w_arrival_speed * at_arrival * is_v) * st.cost_scale
-    if not p.uniform:
+    if p.uniform:
+        # one-step stages: the speed tracking is a diagonal term at each node
+        w = ca.DM(p.node_dt[idx // STAGE]) * st.w_speed * tracking * is_v
+        h = (ca.DM(p.h_fuel) + 2 * w) * st.cost_scale
+        g = (ca.DM(p.g_fuel) - 2 * w * lim.v_exp
+             - st.w_arrival_speed * at_arrival * is_v) * st.cost_scale
+        hessian = ca.diag(h)
+    else:
         # the coarse grid's objective (ArrivalProblem._coarse_objective): the tracking's
         # blocks from its first node on
         h = (ca.DM(p.h_fuel) + tracking * ca.DM(p.h_track)) * st.cost_scale
         g = (ca.DM(p.g_fuel) + tracking * ca.DM(p.g_track) * lim.v_exp
              - st.w_arrival_speed * at_arrival * is_v) * st.cost_scale
-    hessian = ca.diag(h)
-    if not p.uniform:
+        hessian = ca.diag(h)
         off = (ca.DM(p.off_fuel) + (ca.DM(p.off_stage) >= k_track) * ca.DM(p.off_track)) \
             * st.cost_scale
         order = p._off_order

@@ -27,6 +27,12 @@ class PlannerReport:
     message: str = ''
 
 
+# The causes of a plan the bench makes instead of the plugin's (PlannerCycle): the plugin
+# raised, outlived plan_deadline_ms, or returned a plan that broke the contract.
+CAUSE_EXCEPTION = 'planner_exception'
+CAUSE_DEADLINE = 'deadline'
+CAUSE_CONTRACT = 'contract'
+
 # Marks a status whose bench fallback itself broke the plan contract (cycle.PlannerCycle):
 # 'fallback:<cause>;fallback_broke:<rule>'.
 FALLBACK_BROKE = 'fallback_broke:'

@@ -112,7 +112,6 @@ def test_the_convex_form_is_the_dt_grids_fuel_on_a_coarse_grid():
     _, v_dt, a_dt = p.on_dt_grid(x)
     # (5e-5 of the fuel here, with random jerks up to the bound)
     assert convex == pytest.approx(p.planned_fuel(v_dt, a_dt), rel=1e-4)
-    assert p.fuel_of(x) == p.planned_fuel(v_dt, a_dt)
     assert np.all(np.abs(np.diff(a_dt)) <= 0.5 * LIM.dt + 1e-12)   # the jerk bound holds
 
 

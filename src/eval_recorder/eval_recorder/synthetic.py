@@ -106,10 +106,12 @@ def spat_document(timing: SignalTiming, base: float, revision: int, stamp: float
     return SpatDocument(1, revision, stamp, stop_line, (SignalGroup(1, tuple(events)),))
 
 
-def _planner_status(stamp: float) -> DiagnosticArray:
+def _planner_status(stamp: float, fallback: bool = False) -> DiagnosticArray:
     arr = DiagnosticArray()
     arr.header.stamp = to_time_msg(stamp)
     values = {'plugin': 'synthetic', 'solve_ms': '2.5', 'status': 'ok', 'fallback': 'false'}
+    if fallback:   # as the planner cycle reports a plan the bench replaced
+        values.update(status='fallback:contract:crosses_on_stop(synthetic)', fallback='true')
     arr.status = [DiagnosticStatus(name='planner', values=[
         KeyValue(key=k, value=v) for k, v in values.items()])]
     return arr
@@ -125,8 +127,9 @@ def write_synthetic_run(directory: str | Path, *, duration: float = 40.0, base: 
                         plan_period: float = 0.1, horizon: float = 20.0, plan_dt: float = 0.1,
                         spat_rate: float = 10.0, timing: SignalTiming | None = None,
                         stop_line: float = 160.0, card: dict | None = None,
-                        options: BagOptions | None = None) -> Path:
-    """Write a run directory; times are ROS seconds `base + t`. Returns the directory."""
+                        options: BagOptions | None = None, fallback_every: int = 0) -> Path:
+    """Write a run directory; times are ROS seconds `base + t`. Returns the directory.
+    fallback_every k > 0: every k-th planner cycle reports a contract fallback."""
     directory = Path(directory)
     reference = reference or cruise(8.0)
     executed = executed or reference
@@ -160,12 +163,14 @@ def write_synthetic_run(directory: str | Path, *, duration: float = 40.0, base: 
         acc.header.frame_id = T.APPROACH_FRAME
         acc.accel.linear.x = float(a[k])
         events.append((t, T.ACCEL, serialize_message(acc)))
-    for t in np.arange(0.0, duration, plan_period):
+    for cycle, t in enumerate(np.arange(0.0, duration, plan_period)):
         tp = t + np.arange(0.0, horizon + 1e-9, plan_dt)
         ps, pv, pa = reference(tp)
         plan = Trajectory.from_arrays(base + tp, ps, pv, pa, base + t, 'synthetic')
         events.append((t, T.TRAJECTORY, serialize_message(trajectory_to_msg(plan))))
-        events.append((t, T.PLANNING_STATUS, serialize_message(_planner_status(base + t))))
+        fallback = fallback_every > 0 and cycle % fallback_every == 0
+        events.append((t, T.PLANNING_STATUS,
+                       serialize_message(_planner_status(base + t, fallback))))
     for t in np.arange(0.0, duration, 1.0 / spat_rate):
         extended = timing.extension_at is not None and t >= timing.extension_at
         doc = spat_document(timing, base, 1 if extended else 0, base + t, stop_line, extended)

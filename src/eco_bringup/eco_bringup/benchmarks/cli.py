@@ -59,7 +59,8 @@ BENCHMARKS = (
     Benchmark('planner', 'planner replan time per plugin vs the seed-style baseline '
               '(../shared/anchors/seed_style_planner.py), QP fuel vs a tight IPOPT solve',
               'eco_planner_pkg.bench', 'add_arguments', 'run_planner_bench',
-              quick=('--seed-every', '40', '--fuel-every', '100', '--no-ipopt')),
+              quick=('--seed-every', '40', '--fuel-every', '100', '--no-ipopt',
+                     '--paced-states', '40')),
     Benchmark('recorder', 'eval_recorder_node at 5,000 Odometry msg/s vs a deserialize + '
               're-encode recorder (tools/netns-run)', RECORDER_EVALUATOR,
               'add_recorder_arguments', 'run_recorder',

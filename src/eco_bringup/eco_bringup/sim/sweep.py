@@ -24,7 +24,7 @@ import numpy as np
 from eco_common.formatting import format_value
 from eco_control_pkg.envelope import COUNT_KEYS
 from eco_eval.metrics import CONDITION_STD_FACTOR, DIRECTION
-from eco_planner_pkg.status import fallback_cause
+from eco_planner_pkg.status import CAUSE_DEADLINE, fallback_cause
 
 from eco_bringup.card import Card, select_planner
 from eco_bringup.schema import set_path
@@ -33,7 +33,8 @@ from eco_bringup.sim import stats
 ROW_COLUMNS = ('job', 'test', 'planner', 'parameter', 'value', 'seed', 'kind', 'R', 'G',
                'ill_conditioned', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'RMSE_v', 'E',
                'T_pass', 'stops', 'plan_p95_5s_m', 'crossing_state', 'crossing_margin_s',
-               'end_reason', 'fallbacks', 'deadline_fallbacks', 'latency_model', 'v_peak',
+               'end_reason', 'fallbacks', 'deadline_fallbacks', 'fallback_plans',
+               'latency_model', 'v_peak',
                'v_over', *COUNT_KEYS, 'realised_extension_s', 'collisions', 'min_gap_m',
                'min_time_gap_s', 'cut_ins', 'floor_violations', 'unrestored_cut_ins',
                'longest_restore_s', 'lead_reports', 'sim_time_s', 'error')
@@ -105,7 +106,7 @@ def run_job(job: SweepJob) -> tuple[int, dict]:
                sim_time_s=round(result.sim_time_s, 3),
                fallbacks=sum(1 for _t, st in result.planner_status if st['fallback'] == 'true'),
                deadline_fallbacks=sum(1 for _t, st in result.planner_status
-                                      if fallback_cause(st['status']) == 'deadline'),
+                                      if fallback_cause(st['status']) == CAUSE_DEADLINE),
                latency_model=result.latency_model,
                realised_extension_s=_finite(result.realised_extension_s),
                v_peak=round(result.v_peak, 3), v_over=round(result.v_over, 3),
@@ -118,6 +119,9 @@ def run_job(job: SweepJob) -> tuple[int, dict]:
                    RMSE_s=_finite(rep.tracking.rmse_s), RMSE_v=_finite(rep.tracking.rmse_v),
                    ill_conditioned='; '.join(i.ill_conditioned for i in rep.indicators
                                              if i.ill_conditioned),
+                   # METHOD.md "Whose plans": the indicator is the fallback's as much
+                   fallback_plans='; '.join(i.fallback_plans for i in rep.indicators
+                                            if i.fallback_plans),
                    plan_p95_5s_m=_finite(rep.consistency.p95_m) if rep.consistency else None)
         row['U(J)'] = rep.executed.utility
         row['U(J^B)'] = rep.benchmark.utility
@@ -221,6 +225,7 @@ def aggregate(rows: list[dict], parameter: str) -> list[dict]:
         for col in SUMMARISED:
             cell.update(stats.summarize([r[col] for r in group]).columns(col))
         cell['conditioning'] = cell_conditioning(group)
+        cell['fallback_plan_runs'] = sum(1 for r in group if r.get('fallback_plans'))
         cell['on_green'] = sum(1 for r in every if r['crossing_state'] == 'green')
         cell['min_margin_s'] = min((r['crossing_margin_s'] for r in every
                                     if r['crossing_margin_s'] is not None), default=None)
@@ -313,6 +318,9 @@ def cell_table(cells: list[dict]) -> str:
             ind += f' ({undefined} of {c["n"]} runs undefined)'
         if c['conditioning']:
             ind += ' (ill-conditioned)'
+        if c.get('fallback_plan_runs'):
+            # METHOD.md "Whose plans"
+            ind += f" (fallback plans in {c['fallback_plan_runs']} of {c['n']} runs)"
         verdict = _verdict_words(c['verdict'], c['n_defined'], 'contains 1',
                                  'below 1' if (c['ind_mean'] or 1) < 1 else 'above 1')
         lines.append('| ' + ' | '.join(([c['test']] if tests else []) + [c['planner']] + (
