@@ -752,10 +752,14 @@ class QpBackend:
     """
 
     def __init__(self, problem: ArrivalProblem):
-        # On a coarse grid (grid_steps) the robust mode goes first with the rows: measured on
-        # a 30 / 5 grid behind the benchmark's cut-in (631 calls), the fast mode took 13 iterations in the median
-        # and stopped on its cap in 9 calls (p99 4.4 ms), the robust one 8 and never (p99
-        # 2.0 ms); behind the queue (437 calls) 7 against 8, and 1 cap against 0.
+        # The fast mode goes first with the rows on every grid (the robust one where the caller
+        # asks, and on a stall). On the default 10 / 5 grid behind the benchmark's leads the
+        # fast mode took 7 (queue) and 8 (cut-in) iterations in the median against the robust
+        # mode's 9 and 9, with one stall retried in each (3 alternating pairs of runs: median
+        # 0.86-1.10 / 0.90-1.32 ms against 1.22-1.38 / 1.17-1.29; p99 1.26-1.89 / 1.19-2.69
+        # against 1.73-2.39 / 1.52-1.99). Robust first had been chosen on a 30 / 5 grid before the
+        # constant jerk and the rows on every dt step, where the fast mode stalled in 9 of 631
+        # cut-in calls.
         self.p = problem
         self.solver = _conic(problem, problem.A, 0, 'eco_arrival_qp')
         self.solver_lead = _conic(problem, problem.A_lead, NG, 'eco_arrival_qp_lead')
@@ -816,7 +820,6 @@ class QpBackend:
             status, iters = '', 0
         rows = 'active'
         first, second = self.solver_lead, self.solver_lead_retry
-        robust_first = robust_first or not p.uniform   # the coarse grid's rows: robust first
         if robust_first and second is not None:
             first, second = second, first
         H, g, lbx, ubx, x0, lba, uba = self._inputs_lead(tv, warm, ca.DM(lead_ub))
