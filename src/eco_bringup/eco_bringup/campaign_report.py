@@ -70,10 +70,9 @@ def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
             failures.append(f'{run.id} (report has no {"/".join(ind_cols)})')
         rows.append({'run': run.id, 'test': run.test.label, 'planner': run.planner,
                      'seed': getattr(run, 'seed', defn.seed), 'status': status, **values,
-                     'kind': report.get('kind'), 'ill_conditioned': '; '.join(
-                         str(v.get('ill_conditioned') or '') for v in
-                         (report.get('indicators') or {}).values() if isinstance(v, dict)
-                         and v.get('ill_conditioned')),
+                     'kind': report.get('kind'),
+                     'ill_conditioned': _indicator_flags(report, 'ill_conditioned'),
+                     'fallback_plans': _indicator_flags(report, 'fallback_plans'),
                      'convention': report.get('convention', ''), 'run_dir': str(run_dir),
                      **_crossing(run_dir)})
     from eco_bringup.sim import sweep as S
@@ -109,7 +108,8 @@ def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
     (camp_dir / 'summary.md').write_text('\n'.join(lines) + '\n')
     with open(camp_dir / 'summary.csv', 'w', newline='') as fh:
         writer = csv.DictWriter(fh, fieldnames=['run', 'test', 'planner', 'seed', 'status',
-                                                *COLUMNS, 'ill_conditioned', 'run_dir'],
+                                                *COLUMNS, 'ill_conditioned', 'fallback_plans',
+                                                'run_dir'],
                                 extrasaction='ignore')
         writer.writeheader()
         writer.writerows(rows)
@@ -120,12 +120,20 @@ def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
     return failures
 
 
+def _indicator_flags(report: dict, key: str) -> str:
+    """A report.json's reasons under `key` ('ill_conditioned', 'fallback_plans': METHOD.md
+    "Conditioning", "Whose plans") over its indicators, joined."""
+    return '; '.join(str(v.get(key)) for v in (report.get('indicators') or {}).values()
+                     if isinstance(v, dict) and v.get(key))
+
+
 def _stat_row(row: dict) -> dict:
     """A campaign row in the sweep's row form (what S.aggregate reads)."""
     return {'test': row['test'], 'planner': row['planner'], 'value': None, 'seed': row['seed'],
             'kind': row['kind'] or '', 'R': row['R'], 'G': row['G'], 'U(J)': row['U(J)'],
             'U(J^B)': row['U(J^B)'], 'U(J*)': row['U(J*)'], 'RMSE_s': row['RMSE'],
             'ill_conditioned': row['ill_conditioned'],
+            'fallback_plans': row.get('fallback_plans'),
             'crossing_state': row.get('crossing_state'),
             'crossing_margin_s': row.get('crossing_margin_s'), 'plan_p95_5s_m': None,
             'stops': row.get('stops'), **{k: row.get(k) for k in ('v_over', *COUNT_KEYS)}}

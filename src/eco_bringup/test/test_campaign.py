@@ -6,6 +6,7 @@ writes what eco-run writes and exits with its codes); the full-graph campaigns a
 """
 from __future__ import annotations
 
+import csv
 import json
 import sys
 import textwrap
@@ -84,9 +85,13 @@ FAKE_RUN = textwrap.dedent('''
     code = int(open(sys.argv[4]).read()) if pathlib.Path(sys.argv[4]).exists() else 0
     ext = card.get('scenario', {}).get('red_extension', {}).get('seconds', 0.0)
     (run_dir / 'eco-run.json').write_text(json.dumps({'cause': f'fake {code}'}))
+    # the analytical planner's runs read as mostly fallback plans (METHOD.md "Whose plans")
+    mostly_fallbacks = card.get('planner', {}).get('plugin') == 'analytical'
     if code == 0:
         (run_dir / 'report.json').write_text(json.dumps({
-            'indicators': {'G': {'value': (10.0 - ext) / 11.0, 'reason': ''}},
+            'indicators': {'G': {'value': (10.0 - ext) / 11.0, 'reason': '',
+                                 'fallback_plans': '50 of 100 planner cycles (50 %) were '
+                                 'fallback plans' if mostly_fallbacks else ''}},
             'utility': {'executed': -40.0 - ext, 'benchmark': -50.0, 'stitched_plan': -39.0},
             'tracking': {'rmse_s': 0.1}}))
     with open(sys.argv[5], 'a') as fh:
@@ -138,6 +143,14 @@ def test_interrupted_campaign_resumes_and_skips_completed_runs(tmp_path):
     table = (camp / 'summary.md').read_text()
     assert '| test | planner | seed | U(J) | U(J^B) | U(J*) | RMSE | G | status |' in table
     assert table.count('| done |') == 8
+    # the cells of the runs made mostly of fallback plans say so; the others do not
+    cells = [line for line in table.splitlines()
+             if line.startswith('| Scenario') and ' | G = ' in line]
+    flagged = [line for line in cells if '(fallback plans in ' in line]
+    assert len(cells) == 8 and len(flagged) == 4
+    assert all('| analytical |' in line for line in flagged)
+    rows = list(csv.DictReader((camp / 'summary.csv').open()))
+    assert {r['planner'] for r in rows if r['fallback_plans']} == {'analytical'}
     assert (camp / 'compare_indicator.png').stat().st_size > 1000
     # A changed definition is refused, not mixed in.
     with pytest.raises(CardError, match='different definition'):
