@@ -50,6 +50,22 @@ def test_an_unknown_name_gives_one_line_listing_the_names(capsys):
     assert err[0].endswith('available: ' + ', '.join([*NAMES, 'all']) + ' (eco-bench --list)')
 
 
+@pytest.mark.parametrize('option, value', [('--paced-period-ms', '-5'), ('--paced-period-ms', 'inf'),
+                                           ('--paced-period-ms', 'nan'), ('--paced-states', 'x'),
+                                           ('--paced-states', '-1')])
+def test_a_bad_pace_is_one_line_before_anything_runs(capsys, option, value):
+    bench = cli.BY_NAME['planner']
+    with pytest.raises(SystemExit) as stop:
+        cli.parse_benchmark_args(bench, [option, value])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == (f"eco-bench planner: error: argument {option}: {value!r}: a finite "
+                       f"{'float' if option.endswith('ms') else 'int'} of at least "
+                       f"{0.0 if option.endswith('ms') else 0} is expected")
+    paced = cli.parse_benchmark_args(bench, ['--quick'])
+    assert (paced.paced_states, paced.paced_period_ms) == (40, 100.0)
+
+
 def test_quick_puts_the_quick_size_under_the_options_given():
     bench = cli.BY_NAME['eval']
     assert bench.quick == ('--seconds', '10', '--repeats', '1')

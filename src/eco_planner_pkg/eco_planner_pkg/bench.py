@@ -297,7 +297,7 @@ def time_paced(label: str, params: dict, states, view, period_s: float, count: i
     the node's pace: one call every period_s (the node's timer), sleeping between calls.
     Back to back, a replan finds its code and data in the caches; at 10 Hz on this host
     it does not (the node's case), and the same calls take ~3x longer
-    (docs/BENCHMARKS.md, "Paced like the node")."""
+    (docs/BENCHMARKS.md, "A faster planner (issue 26)")."""
     planner = load_planner('optimization', params)
     timing = Timing(label, note=f'{count} states, one call every {period_s * 1e3:g} ms')
     due = time.perf_counter()
@@ -539,6 +539,20 @@ def run_planner_bench(args) -> list[Headline]:
     return headlines
 
 
+def _at_least(low, kind):
+    """An argparse type: a finite number of `kind`, at least `low` (one line otherwise)."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        if value is None or not math.isfinite(value) or value < low:
+            raise argparse.ArgumentTypeError(f'{text!r}: a finite {kind.__name__} of at least '
+                                             f'{low} is expected')
+        return value
+    return parse
+
+
 def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument('--seed-path', default=os.environ.get('ECO_SEED_PLANNER',
                                                          str(default_seed_path())),
@@ -552,11 +566,11 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         'run time; the quick size)')
     p.add_argument('--no-lead', action='store_true',
                    help='leave out the runs behind a vehicle ahead')
-    p.add_argument('--paced-states', type=int, default=300,
+    p.add_argument('--paced-states', type=_at_least(0, int), default=300,
                    help="replay this many reference states at the node's pace (one call "
                         'every --paced-period-ms: 30 s for 300), the default grid and '
                         "today's; 0: none")
-    p.add_argument('--paced-period-ms', type=float, default=100.0,
+    p.add_argument('--paced-period-ms', type=_at_least(0.0, float), default=100.0,
                    help="the pace: one call every this many ms (the node's replan_period)")
     return p
 
