@@ -50,3 +50,31 @@ def test_a_tree_that_is_not_built_is_one_line(tmp_path, capsys):
     with pytest.raises(SystemExit):
         eco_full_graph.main(['control-gaps', '0'])
     assert 'at least one run' in capsys.readouterr().err
+
+
+def _fake_tree(tmp_path, netns_run: str):
+    """A built-looking checkout whose tools/netns-run is `netns_run` (a real process)."""
+    tree = tmp_path / 'tree'
+    (tree / 'tools').mkdir(parents=True)
+    (tree / 'install').mkdir()
+    (tree / 'tools' / 'eco_env.sh').write_text('# nothing to set up\n')
+    script = tree / 'tools' / 'netns-run'
+    script.write_text('#!/usr/bin/env bash\n' + netns_run)
+    script.chmod(0o755)
+    return tree
+
+
+def test_a_run_that_hangs_is_stopped_like_ctrl_c_and_reported(tmp_path, monkeypatch, capsys):
+    mark = tmp_path / 'mark'
+    tree = _fake_tree(tmp_path, 'trap \'echo "SIGINT $*" >> "$ECO_TEST_MARK"; exit 130\' INT\n'
+                                'echo "run directory: $ECO_TEST_MARK.run"\n'
+                                'echo "eco-run: still running"; echo last\n'
+                                'sleep 60 & wait\n')
+    monkeypatch.setenv('ECO_TEST_MARK', str(mark))
+    monkeypatch.setattr(eco_full_graph, 'RUN_TIMEOUT_S', 1)
+    assert eco_full_graph.main(['planner-node', '1', str(tree), '--set', 'x=1']) == 0
+    # the run got Ctrl-C's signal with the card and the options, and its line says so
+    card = eco_full_graph.CARD
+    assert mark.read_text() == f'SIGINT eco-run {card} --set x=1\n'
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out[0].startswith('run 1: run timed out after 1 s | no bag (log: ')

@@ -22,6 +22,7 @@ import argparse
 import os
 import re
 import shlex
+import signal
 import subprocess
 import sys
 import tempfile
@@ -35,6 +36,7 @@ from eco_planner_pkg.status import fallback_cause
 
 CARD = 'src/eco_bringup/config/cards/default.yaml'
 RUN_TIMEOUT_S = 300   # one run takes ~50 s; a hung one is ended and reported
+STOP_GRACE_S = 30     # what a stopped run gets to end its parts before they are killed
 # what the tracker logs for a control step more than 80 ms after the one before
 TRACKER_MISS = 'the process was not scheduled'
 # the environment a run keeps: the bench's own switches; the rest comes from TREE's eco_env.sh
@@ -45,7 +47,7 @@ KEPT = ('HOME', 'TERM', 'LANG', 'TMPDIR')
 class Run:
     index: int
     directory: Path | None
-    outcome: str      # eco-run's last line but one: 'eco-run: PASS ...', or why it ended
+    outcome: str      # eco-run's verdict line ('eco-run: PASS: ...'), or why the run ended
 
 
 def full_graph_runs(n: int, tree: Path, eco_run_args: list[str], work: Path):
@@ -58,16 +60,44 @@ def full_graph_runs(n: int, tree: Path, eco_run_args: list[str], work: Path):
     for i in range(1, n + 1):
         log = work / f'{i}.log'
         with log.open('w') as out:
+            # its own session: a timeout or a Ctrl-C here stops the whole run, not only bash
+            proc = subprocess.Popen(['bash', '-c', command], cwd=tree, env=env, stdout=out,
+                                    stderr=subprocess.STDOUT, start_new_session=True)
+            timed_out = ''
             try:
-                subprocess.run(['bash', '-c', command], cwd=tree, env=env, stdout=out,
-                               stderr=subprocess.STDOUT, timeout=RUN_TIMEOUT_S, check=False)
+                proc.wait(timeout=RUN_TIMEOUT_S)
             except subprocess.TimeoutExpired:
-                out.write(f'\nrun timed out after {RUN_TIMEOUT_S} s\n')
+                timed_out = f'run timed out after {RUN_TIMEOUT_S} s'
+                out.write(f'\n{timed_out}\n')
+                out.flush()
+                _stop(proc)
+            except KeyboardInterrupt:
+                _stop(proc)
+                raise
         text = log.read_text(errors='replace')
         found = re.findall(r'run directory: (\S+)', text)
-        lines = text.strip().splitlines()
-        outcome = lines[-2] if len(lines) >= 2 else (lines[-1] if lines else 'no output')
+        verdicts = re.findall(r'^eco-run: .*$', text, re.MULTILINE)
+        lines = [line for line in text.splitlines() if line.strip()]
+        outcome = timed_out or (verdicts[-1] if verdicts else lines[-1] if lines else
+                                'no output')
         yield Run(i, Path(found[-1]) if found else None, outcome)
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    """Stop a run as Ctrl-C would (eco-run ends its parts in order), then for good after
+    STOP_GRACE_S or a second Ctrl-C."""
+    try:
+        os.killpg(proc.pid, signal.SIGINT)
+        proc.wait(timeout=STOP_GRACE_S)
+    except (subprocess.TimeoutExpired, KeyboardInterrupt):
+        pass
+    except ProcessLookupError:
+        return
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
 
 
 def planner_status(run_dir: Path) -> tuple[list[float], Counter]:
@@ -162,7 +192,11 @@ def main(argv=None) -> int:
         ap.error(f'{tree}: not a built checkout (tools/eco_env.sh and install/ expected)')
     work = Path(tempfile.mkdtemp(prefix='eco-full-graph-'))
     run = planner_node if args.what == 'planner-node' else control_gaps
-    return run(args.n, tree, args.eco_run_args, work)
+    try:
+        return run(args.n, tree, args.eco_run_args, work)
+    except KeyboardInterrupt:
+        print(f'eco_full_graph.py: interrupted; the runs so far are in {work}', file=sys.stderr)
+        return 130
 
 
 if __name__ == '__main__':
