@@ -66,15 +66,15 @@ def _fake_tree(tmp_path, netns_run: str):
 
 def test_a_run_that_hangs_is_stopped_like_ctrl_c_and_reported(tmp_path, monkeypatch, capsys):
     mark = tmp_path / 'mark'
-    tree = _fake_tree(tmp_path, 'trap \'echo "SIGINT $*" >> "$ECO_TEST_MARK"; exit 130\' INT\n'
+    tree = _fake_tree(tmp_path, 'trap \'echo "SIGTERM $*" >> "$ECO_TEST_MARK"; exit 143\' TERM\n'
                                 'echo "run directory: $ECO_TEST_MARK.run"\n'
                                 'echo "eco-run: still running"; echo last\n'
                                 'sleep 60 & wait\n')
     monkeypatch.setenv('ECO_TEST_MARK', str(mark))
     monkeypatch.setattr(eco_full_graph, 'RUN_TIMEOUT_S', 1)
     assert eco_full_graph.main(['planner-node', '1', str(tree), '--set', 'x=1']) == 0
-    # the run got Ctrl-C's signal with the card and the options, and its line says so
+    # the run got eco-run's Ctrl-C signal with the card and the options, and its line says so
     card = eco_full_graph.CARD
-    assert mark.read_text() == f'SIGINT eco-run {card} --set x=1\n'
+    assert mark.read_text() == f'SIGTERM eco-run {card} --set x=1\n'
     out = capsys.readouterr().out.strip().splitlines()
     assert out[0].startswith('run 1: run timed out after 1 s | no bag (log: ')

@@ -84,10 +84,11 @@ def full_graph_runs(n: int, tree: Path, eco_run_args: list[str], work: Path):
 
 
 def _stop(proc: subprocess.Popen) -> None:
-    """Stop a run as Ctrl-C would (eco-run ends its parts in order), then for good after
-    STOP_GRACE_S or a second Ctrl-C."""
+    """Stop a run as Ctrl-C would: SIGTERM, which eco-run handles as Ctrl-C (its parts end
+    in order) and which, unlike SIGINT, a parent started in the background does not pass on
+    ignored; then for good after STOP_GRACE_S or a second Ctrl-C."""
     try:
-        os.killpg(proc.pid, signal.SIGINT)
+        os.killpg(proc.pid, signal.SIGTERM)
         proc.wait(timeout=STOP_GRACE_S)
     except (subprocess.TimeoutExpired, KeyboardInterrupt):
         pass
