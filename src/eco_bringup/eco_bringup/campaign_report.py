@@ -17,6 +17,7 @@ from pathlib import Path
 
 from eco_common.formatting import format_value
 from eco_control_pkg.envelope import COUNT_KEYS
+from eco_eval.metrics import joined_flags
 
 # Where eco-eval's report.json keeps each column (eco_eval owns the format).
 COLUMNS = {
@@ -122,9 +123,12 @@ def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
 
 def _indicator_flags(report: dict, key: str) -> str:
     """A report.json's reasons under `key` ('ill_conditioned', 'fallback_plans': METHOD.md
-    "Conditioning", "Whose plans") over its indicators, joined."""
-    return '; '.join(str(v.get(key)) for v in (report.get('indicators') or {}).values()
-                     if isinstance(v, dict) and v.get(key))
+    "Conditioning", "Whose plans") over its indicators, joined (eco_eval.metrics)."""
+    indicators = report.get('indicators')
+    if not isinstance(indicators, dict):
+        return ''
+    return joined_flags({k: v for k, v in indicators.items() if isinstance(v, dict)}, key,
+                        named=False)
 
 
 def _stat_row(row: dict) -> dict:

@@ -153,6 +153,7 @@ def summarize_planner_status(status: list[tuple[float, dict[str, str]]]) -> dict
     solve = []
     fallbacks = broke = 0
     causes: dict[str, int] = {}
+    by: dict[str, int] = {}
     for _t, values in status:
         try:
             solve.append(float(values.get('solve_ms', 'nan')))
@@ -163,6 +164,9 @@ def summarize_planner_status(status: list[tuple[float, dict[str, str]]]) -> dict
             cause = fallback_cause(str(values.get('status', ''))) or 'unnamed'
             causes[cause] = causes.get(cause, 0) + 1
             broke += fallback_broke(str(values.get('status', '')))
+            # whose fallback (status.FALLBACK_BY_*); bags from before the key: 'unrecorded'
+            whose = str(values.get('fallback_by', '')) or 'unrecorded'
+            by[whose] = by.get(whose, 0) + 1
     solve = [x for x in solve if math.isfinite(x)]
     plugins = sorted({v.get('plugin', '') for _t, v in status} - {''})
     # each cause counted: the bench's own (planner_exception, deadline, contract) and what
@@ -170,6 +174,7 @@ def summarize_planner_status(status: list[tuple[float, dict[str, str]]]) -> dict
     # bench's fallback plans broke the contract themselves (replaced by a bounded stop)
     summary = {'messages': len(status), 'fallbacks': fallbacks,
                'fallback_causes': dict(sorted(causes.items())),
+               'fallbacks_by': dict(sorted(by.items())),
                'fallback_broke_contract': broke, 'plugins': plugins}
     if solve:
         solve.sort()

@@ -131,6 +131,21 @@ class Indicator:
         return f'{shown} ({"; ".join(flags)})' if flags else shown
 
 
+def joined_flags(indicators, field: str, named: bool = True) -> str:
+    """The reasons under `field` ('ill_conditioned' or 'fallback_plans') over a run's
+    indicators, joined with '; ', each after its indicator's name unless named=False.
+    `indicators`: Indicator objects, or report.json's {name: {...}} mapping."""
+    pairs = (indicators.items() if isinstance(indicators, dict)
+             else ((i.name, i) for i in indicators))
+    reasons = []
+    for name, indicator in pairs:
+        why = (indicator.get(field) if isinstance(indicator, dict)
+               else getattr(indicator, field, ''))
+        if why:
+            reasons.append(f'{name}: {why}' if named else str(why))
+    return '; '.join(reasons)
+
+
 @dataclass(frozen=True)
 class PlanConsistency:
     """Plans made after t0, with no SPaT revision change until `horizon_s` later: the error
@@ -294,6 +309,11 @@ def fallback_plans(planner_status: dict) -> str:
         return ''
     causes = ', '.join(f'{cause} {n}' for cause, n in
                        planner_status.get('fallback_causes', {}).items())
+    # whose plans they were (eco_planner_pkg.status FALLBACK_BY_*: the bench's own, or
+    # flagged by the plugin itself); both count, the split says which to look at
+    whose = ', '.join(f'{by} {n}' for by, n in planner_status.get('fallbacks_by', {}).items())
+    if whose:
+        causes += f'; made by: {whose}'
     planner = ', '.join(planner_status.get('plugins', [])) or 'the planner'
     return (f'{fallbacks} of {cycles} planner cycles ({100 * fallbacks / cycles:.0f} %) '
             f'were fallback plans ({causes}), not {planner}\'s: above '

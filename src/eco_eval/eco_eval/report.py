@@ -10,7 +10,7 @@ from pathlib import Path
 from eco_common.formatting import format_value
 
 from eco_eval.evaluate import CONVENTIONS, RunReport
-from eco_eval.metrics import DIRECTION
+from eco_eval.metrics import DIRECTION, joined_flags
 
 COLUMNS = ('run', 'kind', 'convention', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'R', 'G',
            'ill_conditioned', 'RMSE_v', 'E', 'E^B', 'T_pass', 'T_pass^B', 'stops', 'stops^B',
@@ -67,10 +67,8 @@ def _consistency_dict(r: RunReport) -> dict | None:
 
 def table_row(r: RunReport) -> dict:
     ind = {i.name: _num(i.value) for i in r.indicators}
-    flagged = '; '.join(f'{i.name}: {i.ill_conditioned}' for i in r.indicators
-                        if i.ill_conditioned)
-    not_alone = '; '.join(f'{i.name}: {i.fallback_plans}' for i in r.indicators
-                          if i.fallback_plans)
+    flagged = joined_flags(r.indicators, 'ill_conditioned')
+    not_alone = joined_flags(r.indicators, 'fallback_plans')
     return {
         'run': r.run, 'kind': r.kind, 'convention': r.convention, 'U(J)': r.executed.utility,
         'U(J^B)': r.benchmark.utility,

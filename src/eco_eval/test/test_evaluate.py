@@ -36,7 +36,7 @@ def test_eco_eval_cruise_run_gives_r_one_and_exact_fuel(cruise_run, capsys):
     assert report['config']['weights'] == {'w1': 1.0, 'w2': 1.0}
     assert report['config']['window_s'] == [0.0, 190.0]
     assert report['planner_status'] == {'messages': 280, 'fallbacks': 0, 'fallback_causes': {},
-                                        'fallback_broke_contract': 0,
+                                        'fallbacks_by': {}, 'fallback_broke_contract': 0,
                                         'plugins': ['synthetic'], 'solve_ms_median': 2.5,
                                         'solve_ms_max': 2.5}
     md = (cruise_run / 'report.md').read_text()
@@ -141,7 +141,9 @@ def test_an_indicator_made_mostly_of_fallback_plans_says_so(tmp_path, capsys, ev
         assert why == '' and row['fallback_plans'] == '' and 'fallback plans' not in md
         assert 'R = 1.0000' in out and 'fallback plans' not in out
         return
-    assert why == ('70 of 280 planner cycles (25 %) were fallback plans (contract 70), not '
+    assert report['planner_status']['fallbacks_by'] == {'bench': 70}
+    assert why == ('70 of 280 planner cycles (25 %) were fallback plans (contract 70; made by: '
+                   'bench 70), not '
                    "synthetic's: above 10 % the indicator measures them as much as synthetic")
     assert row['fallback_plans'] == f'R: {why}'
     assert f'R = 1.0000 (fallback plans: {why})' in md

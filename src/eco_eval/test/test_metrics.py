@@ -136,3 +136,16 @@ def test_sensor_noise_at_a_standstill_is_not_counted_as_stops():
     assert M.count_stops(noisy, 0.1, 0.5) >= 3
     assert M.count_stops(noisy, 0.1, 0.5, smooth_samples=50) == 1
     assert M.count_stops(v, 0.1, 0.5, smooth_samples=50) == 1
+
+
+def test_joined_flags_reads_indicators_and_report_json_alike():
+    indicators = [M.Indicator('R', 0.9, ill_conditioned='small denominator'),
+                  M.Indicator('G', 1.1, fallback_plans='30 of 100 cycles'),
+                  M.Indicator('G2', 1.0)]
+    assert M.joined_flags(indicators, 'ill_conditioned') == 'R: small denominator'
+    assert M.joined_flags(indicators, 'fallback_plans', named=False) == '30 of 100 cycles'
+    as_json = {'R': {'value': 0.9, 'ill_conditioned': 'a'},
+               'G': {'value': 1.1, 'ill_conditioned': 'b', 'fallback_plans': ''}}
+    assert M.joined_flags(as_json, 'ill_conditioned') == 'R: a; G: b'
+    assert M.joined_flags(as_json, 'ill_conditioned', named=False) == 'a; b'
+    assert M.joined_flags(as_json, 'fallback_plans') == ''

@@ -46,6 +46,8 @@ from eco_planner_pkg.status import (
     CAUSE_DEADLINE,
     CAUSE_EXCEPTION,
     FALLBACK_BROKE,
+    FALLBACK_BY_BENCH,
+    FALLBACK_BY_PLUGIN,
     PlannerReport,
 )
 
@@ -276,7 +278,7 @@ class PlannerCycle:
         return CycleResult(traj, PlannerReport(
             self.plugin_name, solve_ms, status, fallback, meta.get(META_T_ARRIVAL),
             meta.get(META_V_ARRIVAL), str(meta.get(META_CASE, '')), view.revision,
-            spat_age_ms, level, message))
+            spat_age_ms, level, message, FALLBACK_BY_PLUGIN if fallback else ''))
 
     def _bench_fallback(self, state: EgoState, view: SignalView, now: float, solve_ms: float,
                         cause: str, spat_age_ms: float | None,
@@ -290,7 +292,8 @@ class PlannerCycle:
             return CycleResult(None, PlannerReport(
                 self.plugin_name, solve_ms, status + ';no_fallback_plan', True, None, None,
                 '', view.revision, spat_age_ms, ERROR,
-                f'{status}, and the bench fallback failed: {err}'), exception=exception)
+                f'{status}, and the bench fallback failed: {err}', FALLBACK_BY_BENCH),
+                exception=exception)
         source = f'the bench\'s {FALLBACK_PLANNER} plan'
         broken = self.contract.problem(plan, now, view, lead if extra else None)
         if broken:
@@ -312,7 +315,7 @@ class PlannerCycle:
         return CycleResult(plan, PlannerReport(
             self.plugin_name, solve_ms, status, True, meta.get(META_T_ARRIVAL),
             meta.get(META_V_ARRIVAL), str(meta.get(META_CASE, '')), view.revision,
-            spat_age_ms, WARN, message), exception=exception)
+            spat_age_ms, WARN, message, FALLBACK_BY_BENCH), exception=exception)
 
 
 def deadline_cause(ms: float, busy: bool = False) -> str:

@@ -9,7 +9,14 @@ from eco_common.time_util import to_time_msg
 
 STATUS_NAME = 'planner'
 KEYS = ('plugin', 'solve_ms', 'status', 'fallback', 't_arrival', 'v_arrival', 'case',
-        'spat_revision', 'spat_age_ms')
+        'spat_revision', 'spat_age_ms', 'fallback_by')
+
+# Whose fallback plan a cycle published ('fallback_by'; '' when none): the bench's own, made
+# instead of the plugin's result (PlannerCycle), or one the plugin flagged itself (the
+# optimization planner's analytical plan after a failed solve). The status text cannot tell
+# them apart: both read 'fallback:deadline(…)' when the deadline passed.
+FALLBACK_BY_BENCH = 'bench'
+FALLBACK_BY_PLUGIN = 'plugin'
 
 
 @dataclass(frozen=True)
@@ -25,6 +32,7 @@ class PlannerReport:
     spat_age_ms: float | None
     level: int = 0        # DiagnosticStatus.OK / WARN / ERROR
     message: str = ''
+    fallback_by: str = ''  # FALLBACK_BY_BENCH / FALLBACK_BY_PLUGIN when fallback, else ''
 
 
 # The causes of a plan the bench makes instead of the plugin's (PlannerCycle): the plugin
@@ -76,6 +84,7 @@ def report_values(report: PlannerReport) -> dict[str, str]:
         'case': report.case,
         'spat_revision': str(report.spat_revision),
         'spat_age_ms': _num(report.spat_age_ms, '.1f'),
+        'fallback_by': report.fallback_by,
     }
 
 

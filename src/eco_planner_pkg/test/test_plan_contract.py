@@ -12,7 +12,12 @@ from eco_common.trajectory import Trajectory
 from eco_planner_pkg.contract import PlanContract, crossing_time
 from eco_planner_pkg.cycle import make_planner_cycle
 from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
-from eco_planner_pkg.status import fallback_cause
+from eco_planner_pkg.status import (
+    FALLBACK_BY_BENCH,
+    FALLBACK_BY_PLUGIN,
+    fallback_cause,
+    report_values,
+)
 from eco_planner_pkg.testing import write_plugin_distribution
 
 NOW = 1000.0
@@ -32,7 +37,8 @@ CLOCK = [0.0]
 class Faulty(PlannerPlugin):
     name = "faulty"
     parameters = (ParamSpec("fault", "none", "which fault", read_only=True,
-                            choices=("none", "raise", "nan", "slow", "red", "short")),)
+                            choices=("none", "raise", "nan", "slow", "red", "short",
+                                     "flagged")),)
 
     def configure(self, params):
         self._apply_params(params)
@@ -49,7 +55,12 @@ class Faulty(PlannerPlugin):
         n = 2 if fault == "short" else 400
         t = now + self.limits.dt * np.arange(n)
         v = np.full(n, min(ego.v, self.limits.v_exp))  # cruise, whatever the light says
-        traj = Trajectory.from_arrays(t, ego.s + v * (t - now), v, np.zeros(n), now, self.name)
+        # "flagged": a plan the plugin itself marks as its fallback (as the optimization
+        # planner does after a late solve)
+        flags = ({"fallback": True, "status": "fallback:deadline(30.0ms)"}
+                 if fault == "flagged" else {})
+        traj = Trajectory.from_arrays(t, ego.s + v * (t - now), v, np.zeros(n), now, self.name,
+                                      **flags)
         if fault == "nan":
             traj.s[5] = float("nan")
         return traj
@@ -92,6 +103,7 @@ def test_each_fault_is_replaced_by_the_bench_fallback_that_stops_for_red(faulty,
     report, plan = result.report, result.plan
     assert report.fallback and fallback_cause(report.status) == cause, report.status
     assert report.plugin == 'faulty' and report.level == 1  # WARN: the run goes on
+    assert report.fallback_by == FALLBACK_BY_BENCH
     # the bench's own plan: the stop-and-go benchmark stops before the line under red
     assert plan is not None and plan.meta['fallback'] is True
     crossing = crossing_time(plan, LIMITS.stop_line)
@@ -107,6 +119,19 @@ def test_a_plugin_that_keeps_the_contract_is_published_as_it_is(faulty):
     cycle = _cycle('none', faulty, green)
     result = cycle.step(NOW)
     assert not result.report.fallback and result.plan.planner == 'faulty'
+    assert result.report.fallback_by == '' and report_values(result.report)['fallback_by'] == ''
+
+
+def test_a_fallback_the_plugin_flags_itself_is_told_apart_from_the_bench_s(faulty):
+    """Both read 'fallback:deadline(…)'; fallback_by says whose plan it was."""
+    green = _document(NOW, SignalEvent('green', NOW - 1.0, NOW + 60.0, NOW + 60.0,
+                                       NOW + 60.0))
+    own = _cycle('flagged', faulty, green).step(NOW).report
+    bench = _cycle('slow', faulty, green).step(NOW).report
+    assert own.fallback and bench.fallback
+    assert fallback_cause(own.status) == fallback_cause(bench.status) == 'deadline'
+    assert (own.fallback_by, bench.fallback_by) == (FALLBACK_BY_PLUGIN, FALLBACK_BY_BENCH)
+    assert report_values(own)['fallback_by'] == 'plugin'
 
 
 def _view(now: float) -> SignalView:

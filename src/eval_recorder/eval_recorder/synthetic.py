@@ -111,7 +111,8 @@ def _planner_status(stamp: float, fallback: bool = False) -> DiagnosticArray:
     arr.header.stamp = to_time_msg(stamp)
     values = {'plugin': 'synthetic', 'solve_ms': '2.5', 'status': 'ok', 'fallback': 'false'}
     if fallback:   # as the planner cycle reports a plan the bench replaced
-        values.update(status='fallback:contract:crosses_on_stop(synthetic)', fallback='true')
+        values.update(status='fallback:contract:crosses_on_stop(synthetic)', fallback='true',
+                      fallback_by='bench')
     arr.status = [DiagnosticStatus(name='planner', values=[
         KeyValue(key=k, value=v) for k, v in values.items()])]
     return arr

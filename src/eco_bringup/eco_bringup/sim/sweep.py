@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from eco_common.formatting import format_value
 from eco_control_pkg.envelope import COUNT_KEYS
-from eco_eval.metrics import CONDITION_STD_FACTOR, DIRECTION
+from eco_eval.metrics import CONDITION_STD_FACTOR, DIRECTION, joined_flags
 from eco_planner_pkg.status import CAUSE_DEADLINE, fallback_cause
 
 from eco_bringup.card import Card, select_planner
@@ -117,11 +117,10 @@ def run_job(job: SweepJob) -> tuple[int, dict]:
         row.update(kind=rep.kind, R=ind.get('R'), G=ind.get('G'), E=rep.executed.energy,
                    T_pass=rep.executed.t_pass, stops=rep.executed.stops,
                    RMSE_s=_finite(rep.tracking.rmse_s), RMSE_v=_finite(rep.tracking.rmse_v),
-                   ill_conditioned='; '.join(i.ill_conditioned for i in rep.indicators
-                                             if i.ill_conditioned),
+                   ill_conditioned=joined_flags(rep.indicators, 'ill_conditioned',
+                                                named=False),
                    # METHOD.md "Whose plans": the indicator is the fallback's as much
-                   fallback_plans='; '.join(i.fallback_plans for i in rep.indicators
-                                            if i.fallback_plans),
+                   fallback_plans=joined_flags(rep.indicators, 'fallback_plans', named=False),
                    plan_p95_5s_m=_finite(rep.consistency.p95_m) if rep.consistency else None)
         row['U(J)'] = rep.executed.utility
         row['U(J^B)'] = rep.benchmark.utility
