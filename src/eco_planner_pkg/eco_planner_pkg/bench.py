@@ -1,7 +1,7 @@
 """Planner replan-time benchmark (`eco-bench planner`, eco_bringup's front door).
 
     eco-bench planner [--seed-every 10] [--fuel-every 25] [--no-ipopt] [--paced-states 300]
-                      [--paced-period-ms 100]
+                      [--paced-period-ms 100] [--breakdown]
                       [--seed-path ../shared/anchors/seed_style_planner.py]
     python -m eco_planner_pkg.bench planner [the same options]
 
@@ -23,18 +23,23 @@ acceptance: p99 within 1.5x), the closest gap and the worst excess over the rule
 Paced: the reference states replayed into the default planner and today's at the node's
 pace (one call per replan period, sleeping between): on this host that alone makes a
 replan ~3x slower than back to back (cold caches), which is most of the node's figure.
+`--breakdown` times the default planner's replan part by part (BREAKDOWN_PARTS), back to
+back and at that pace, over the same states: where the paced call's extra time goes.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import importlib.util
+import inspect
 import math
 import os
 import pathlib
 import platform
 import sys
 import time
-from collections import Counter
+from collections import Counter, defaultdict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,8 +55,10 @@ from eco_common.lead import (
 from eco_common.trajectory import EgoState
 
 from eco_planner_pkg import arrival as arr
+from eco_planner_pkg import ocp
 from eco_planner_pkg.ocp import IpoptBackend
 from eco_planner_pkg.plugin_api import PlannerLimits, SignalView, takes_lead
+from eco_planner_pkg.plugins import optimization
 from eco_planner_pkg.plugins.optimization import targets_for
 from eco_planner_pkg.registry import load_planner
 from eco_planner_pkg.scenarios import reference_spat
@@ -313,6 +320,99 @@ def time_paced(label: str, params: dict, states, view, period_s: float, count: i
     return timing
 
 
+# The parts of an optimization replan `--breakdown` times: (owner, attribute, label). The
+# solver's own time is HPIPM's t_wall_solver (read where QpBackend packages its result).
+HPIPM_OWN = 'of which the solver itself (HPIPM t_wall_solver)'
+BREAKDOWN_PARTS = (
+    (arr, 'plan_arrival', 'arrival decision (arrival.plan_arrival)'),
+    (optimization, 'targets_for', 'targets (targets_for)'),
+    (optimization.OptimizationPlanner, '_warm_start', 'warm start, the shift (_warm_start)'),
+    (ocp.QpBackend, 'solve', 'QP call: inputs, solver, check, packaging (QpBackend.solve)'),
+    (ocp.ArrivalProblem, 'on_dt_grid', 'solution on the dt grid (on_dt_grid)'),
+    (ocp.ArrivalProblem, 'planned_fuel', 'planned fuel (planned_fuel)'),
+    (optimization, '_crossing', 'crossing time and speed (_crossing)'),
+    (optimization.Trajectory, 'from_arrays', 'the Trajectory (Trajectory.from_arrays)'),
+)
+
+
+def _timed(function, into: list):
+    @functools.wraps(function)
+    def timed(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            into.append((time.perf_counter() - t0) * 1e6)
+    return timed
+
+
+@contextlib.contextmanager
+def part_timers():
+    """While inside, each BREAKDOWN_PARTS call is timed: yields {label: [µs per call]}, with
+    HPIPM_OWN from the solver's statistics. The originals are back on exit."""
+    times: dict[str, list[float]] = defaultdict(list)
+    saved = []
+
+    def package(original):
+        @functools.wraps(original)
+        def packaged(self, res, stats, *args, **kwargs):
+            times[HPIPM_OWN].append(float(stats.get('t_wall_solver', math.nan)) * 1e6)
+            return original(self, res, stats, *args, **kwargs)
+        return packaged
+
+    wraps = [(owner, attr, lambda f, label=label: _timed(f, times[label]))
+             for owner, attr, label in BREAKDOWN_PARTS]
+    wraps.append((ocp.QpBackend, '_package', package))
+    try:
+        for owner, attr, wrap in wraps:
+            raw = inspect.getattr_static(owner, attr)
+            saved.append((owner, attr, raw))
+            kind = type(raw) if isinstance(raw, (classmethod, staticmethod)) else None
+            setattr(owner, attr, kind(wrap(raw.__func__)) if kind else wrap(raw))
+        yield times
+    finally:
+        for owner, attr, raw in reversed(saved):
+            setattr(owner, attr, raw)
+
+
+def breakdown(states, view, period_s: float, count: int
+              ) -> tuple[dict[str, list[float]], dict[str, list[float]]]:
+    """The default planner's parts (part_timers) over the first `count` reference states,
+    back to back and then paced at period_s, each into a fresh planner; the whole plan()
+    call is the row 'plan()'."""
+    out = []
+    for period in (0.0, period_s):
+        with part_timers() as times:
+            timing = time_paced('breakdown', {'qp_solver': 'hpipm'}, states, view, period,
+                                count)
+        times['plan()'] = [ms * 1e3 for ms in timing.ms]
+        out.append(times)
+    return out[0], out[1]
+
+
+def print_breakdown(hot: dict, cold: dict, period_ms: float) -> None:
+    labels = ['plan()', *(label for _o, _a, label in BREAKDOWN_PARTS)]
+    labels.insert(labels.index(BREAKDOWN_PARTS[3][2]) + 1, HPIPM_OWN)
+    print(f'\nThe default planner\'s replan by part, median µs per call (the parts wrapped by '
+          f'a timer; {len(hot.get("plan()", []))} states back to back, then one call every '
+          f'{period_ms:g} ms):\n')
+    print('| part | calls | back to back | paced | paced / back to back |')
+    print('|---|---|---|---|---|')
+    parts_hot = parts_cold = 0.0
+    for label in labels:
+        if not hot.get(label) or not cold.get(label):
+            continue
+        h, c = float(np.median(hot[label])), float(np.median(cold[label]))
+        if label not in ('plan()', HPIPM_OWN):
+            parts_hot += float(np.sum(hot[label])) / len(hot['plan()'])
+            parts_cold += float(np.sum(cold[label])) / len(cold['plan()'])
+        print(f'| {label} | {len(cold[label])} | {h:.0f} | {c:.0f} | {c / h:.1f}x |')
+    rest_hot = float(np.mean(hot['plan()'])) - parts_hot
+    rest_cold = float(np.mean(cold['plan()'])) - parts_cold
+    print(f'| the rest of plan() (mean per call) | {len(cold["plan()"])} | {rest_hot:.0f} | '
+          f'{rest_cold:.0f} | {rest_cold / rest_hot if rest_hot > 0 else math.nan:.1f}x |')
+
+
 def crossing_time_of(states, limits) -> float | None:
     """When a closed loop's vehicle crossed the stop line (eco_common.crossing, the one
     definition), None when it never does."""
@@ -399,6 +499,11 @@ def run_planner_bench(args) -> list[Headline]:
             paced.append(time_paced(label, params, opt_states, view,
                                     args.paced_period_ms * 1e-3, args.paced_states))
             print(f'  {label}, paced: {len(paced[-1].ms)} replans', file=sys.stderr)
+    parts = None
+    if args.breakdown:
+        parts = breakdown(opt_states, view, args.paced_period_ms * 1e-3,
+                          args.paced_states or 300)
+        print('  breakdown: back to back and paced', file=sys.stderr)
     lead_rows: list[tuple[BenchLead, Timing]] = []
     if not args.no_lead:
         for name, params, lead in LEAD_VARIANTS:
@@ -466,6 +571,8 @@ def run_planner_bench(args) -> list[Headline]:
             print(f'| {r.label} ({r.note}) | {len(r.ms)} | {r.median:.2f} | {r.p99:.2f} | '
                   f'{r.cpu_median:.2f} | {r.cpu_p99:.2f} | {r.fallbacks} | '
                   f'{r.p99 / hot.p99:.1f}x |')
+    if parts is not None:
+        print_breakdown(*parts, args.paced_period_ms)
     lead_opt = None
     if lead_rows:
         print('\nBehind a vehicle ahead, same experiment and process (API 3 plugins are told '
@@ -572,6 +679,9 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                         "today's; 0: none")
     p.add_argument('--paced-period-ms', type=_at_least(0.0, float), default=100.0,
                    help="the pace: one call every this many ms (the node's replan_period)")
+    p.add_argument('--breakdown', action='store_true',
+                   help="also time the default planner's replan part by part, back to back "
+                        'and at the pace, over --paced-states states (300 when 0)')
     return p
 
 
