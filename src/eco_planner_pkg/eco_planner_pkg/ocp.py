@@ -757,9 +757,11 @@ class QpBackend:
         # fast mode took 7 (queue) and 8 (cut-in) iterations in the median against the robust
         # mode's 9 and 9, with one stall retried in each (3 alternating pairs of runs: median
         # 0.86-1.10 / 0.90-1.32 ms against 1.22-1.38 / 1.17-1.29; p99 1.26-1.89 / 1.19-2.69
-        # against 1.73-2.39 / 1.52-1.99). Robust first had been chosen on a 30 / 5 grid before the
-        # constant jerk and the rows on every dt step, where the fast mode stalled in 9 of 631
-        # cut-in calls.
+        # against 1.73-2.39 / 1.52-1.99; a script around eco-bench planner's lead closed loops,
+        # bench.closed_loop, with the order set by hand in the tree for each: no switch keeps
+        # the other order, so no project command repeats it). Robust first had been chosen on a
+        # 30 / 5 grid before the constant jerk and the rows on every dt step, where the fast
+        # mode stalled in 9 of 631 cut-in calls.
         self.p = problem
         self.solver = _conic(problem, problem.A, 0, 'eco_arrival_qp')
         self.solver_lead = _conic(problem, problem.A_lead, NG, 'eco_arrival_qp_lead')
