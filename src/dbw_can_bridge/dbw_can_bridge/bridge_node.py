@@ -279,8 +279,12 @@ class _ExecutorAfterInit:
         self._executor = MultiThreadedExecutor(num_threads=2)
         self._executor.add_node(node)
 
-    def spin(self) -> None:
-        self._executor.spin()
+    @property
+    def context(self):
+        return self._executor.context
+
+    def spin_once(self, timeout_sec: float | None = None) -> None:
+        self._executor.spin_once(timeout_sec=timeout_sec)
 
 
 def _make_node():

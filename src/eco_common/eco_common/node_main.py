@@ -5,9 +5,26 @@ import sys
 from collections.abc import Callable
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
 from eco_common.params import ParameterError
+from eco_common.shutdown import uninterrupted
+
+# The longest one spin_once waits before the loop looks at the context again: a backstop
+# only, since rclpy's signal handler wakes the wait at once (measured: 0.7 ms).
+SPIN_WAKE_S = 0.5
+
+
+def spin(executor) -> None:
+    """executor.spin(), one spin_once at a time inside shutdown.uninterrupted(): the first
+    signal's KeyboardInterrupt is raised between two spin_once calls, never inside rclpy's
+    own bookkeeping. Raised inside rclpy's Future.__init__ it left a half-built Task whose
+    __del__ printed an AttributeError traceback into the node's log (test_launch's disk-full
+    run caught one, 2026-12-24). The loop ends when the context is shut down (rclpy's
+    handler does that on the signal) or with the deferred interrupt."""
+    while executor.context.ok():
+        with uninterrupted():
+            executor.spin_once(timeout_sec=SPIN_WAKE_S)
 
 
 def run_node(make_node: Callable[[], object], args=None, executor=None,
@@ -38,11 +55,9 @@ def run_node(make_node: Callable[[], object], args=None, executor=None,
     code = 0
     try:
         node = make_node()
-        if executor is None:
-            rclpy.spin(node)
-        else:
-            executor.add_node(node)
-            executor.spin()
+        executor = SingleThreadedExecutor() if executor is None else executor
+        executor.add_node(node)
+        spin(executor)
     except ParameterError as err:
         print(f'[fatal] {err}', file=sys.stderr)
         code = 2

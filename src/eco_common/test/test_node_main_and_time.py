@@ -57,3 +57,36 @@ def test_run_node_turns_a_bad_parameter_into_exit_code_2_with_the_reason():
                             text=True, timeout=60)
     assert result.returncode == 2
     assert 'rate_hz: 500.0 is above the maximum 200.0' in result.stderr
+
+
+# A Ctrl-C that lands inside a callback, as one can land inside rclpy's own bookkeeping
+# (in Future.__init__ it left a half-built Task whose __del__ printed a traceback at exit).
+SELF_INTERRUPTING_NODE = textwrap.dedent('''
+    import os, signal
+    from eco_common.node_main import run_node
+    from rclpy.node import Node
+
+    class SelfInterrupting(Node):
+        def __init__(self):
+            super().__init__('self_interrupting')
+            self.timer = self.create_timer(0.05, self.tick)
+
+        def tick(self):
+            self.timer.cancel()
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):   # the rest of the callback: many points to raise at
+                pass
+            print('callback finished', flush=True)
+
+    print('exit', run_node(SelfInterrupting), flush=True)
+''')
+
+
+def test_the_first_ctrl_c_ends_the_spin_between_two_callbacks_not_inside_one():
+    """run_node spins one spin_once at a time inside shutdown.uninterrupted(): the signal's
+    KeyboardInterrupt waits until the executor's step is over (with rclpy.spin it was raised
+    inside the callback, and 'callback finished' never came)."""
+    result = subprocess.run([sys.executable, '-c', SELF_INTERRUPTING_NODE],
+                            capture_output=True, text=True, timeout=60)
+    assert result.stdout.splitlines() == ['callback finished', 'exit 0'], result.stderr
+    assert 'Traceback' not in result.stderr
