@@ -83,6 +83,7 @@ class LaunchRun:
     crash: object = None
     stopping: bool = False
     finished: bool = False
+    interrupted: bool = False   # launch itself shut down (Ctrl-C) before the verdict
     t_start: float = field(default_factory=time.monotonic)
     _logs: dict = field(default_factory=dict)
     _events: object = None  # monitor.EventReader: the monitor's events and verdict
@@ -148,9 +149,15 @@ class LaunchRun:
     def on_start(self, name: str, pid: int) -> None:
         self.procs[name].pid = pid
 
-    def on_exit(self, name: str, returncode: int) -> list:
+    def on_exit(self, name: str, returncode: int, launch_shutting_down: bool = False) -> list:
+        """A process ended. `launch_shutting_down`: launch's own shutdown has begun (a
+        terminal Ctrl-C: launch signals every process itself), so an end before the verdict
+        is the interrupt's, not a crash."""
         proc = self.procs[name]
         proc.returncode = returncode
+        if launch_shutting_down and not self.stopping and not self.finished:
+            self.interrupted = self.stopping = True
+            self.say('eco_test: launch is shutting down (Ctrl-C): the processes stop')
         if name == MONITOR:
             self.say(f'eco_test: monitor ended ({returncode}); stopping in order')
             self.stopping = True
@@ -191,7 +198,8 @@ class LaunchRun:
         from eco_bringup.run_cli import RunResult, finish_run, outcome_from, verdict_text
         self.finished = True
         monitor = self._events.verdict or {}
-        outcome = outcome_from(monitor, self.crash, False, self.procs[MONITOR].returncode)
+        outcome = outcome_from(monitor, self.crash, self.interrupted,
+                               self.procs[MONITOR].returncode)
         result = RunResult(outcome, self.run_dir)
         result.apply_monitor(monitor)
         result.timings.update(monitor.get('timings_s') or {})
@@ -266,7 +274,8 @@ class LaunchRun:
                     on_start=lambda ev, _ctx, n=name: self.on_start(n, ev.pid))),
                 RegisterEventHandler(OnProcessExit(
                     target_action=proc.action,
-                    on_exit=lambda ev, _ctx, n=name: self.on_exit(n, ev.returncode))),
+                    on_exit=lambda ev, ctx, n=name: self.on_exit(n, ev.returncode,
+                                                                 ctx.is_shutdown))),
             ]
         actions += [p.action for p in self.procs.values() if p.spec.start_stage == 0]
         return actions

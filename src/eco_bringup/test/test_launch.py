@@ -128,7 +128,8 @@ def test_same_card_same_files_under_eco_run_and_launch(eco_run_pass, launch_pass
 @pytest.mark.timeout(200)
 def test_terminal_ctrl_c_under_launch_leaves_an_indexed_bag(net, tmp_path):
     """SIGINT to the whole process group 10 s in, as a terminal's Ctrl-C sends it: launch
-    forwards its own SIGINT too, so every node sees two."""
+    forwards its own SIGINT too, so every node sees two. The run is INTERRUPTED, as under
+    eco-run, with no node named a crash."""
     run_dir = tmp_path / 'ctrl-c'
     proc = net.popen(launch_argv(run_dir), env=ros2_env(), stdout=subprocess.PIPE,
                      stderr=subprocess.STDOUT, text=True)  # its own process group
@@ -145,6 +146,11 @@ def test_terminal_ctrl_c_under_launch_leaves_an_indexed_bag(net, tmp_path):
     assert 'Traceback' not in (run_dir / 'logs' / 'recorder.log').read_text() \
         if (run_dir / 'logs' / 'recorder.log').exists() else True
     assert json.loads((run_dir / 'monitor.json').read_text())['outcome'] == 'INTERRUPTED'
+    # every node ends at launch's own SIGINT before the verdict: the interrupt's ends, not a
+    # crash (on the tree before, the first node to end was named a node crash)
+    assert 'node crash' not in out, run_tail(run_dir, out)
+    summary = json.loads((run_dir / 'eco-run.json').read_text())
+    assert summary['outcome'] == 'INTERRUPTED', summary
 
 
 @pytest.mark.timeout(420)
