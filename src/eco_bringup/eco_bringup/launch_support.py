@@ -64,6 +64,12 @@ def split_overrides(text: str) -> list[str]:
     return [item for item in text.split() if item]
 
 
+# How long after a process ended on its own launch_support waits for launch's own shutdown
+# before it names the end a crash (LaunchRun.on_exit): launch handles a terminal's SIGINT in
+# its event loop, after the fastest child may already have ended.
+CRASH_CONFIRM_S = 1.0
+
+
 @dataclass
 class _Proc:
     spec: ProcessSpec
@@ -164,12 +170,21 @@ class LaunchRun:
             return self._stop_next()
         if self.stopping or proc.stopping:
             return self._stop_next()
-        if self.crash is None:  # ended on its own while the test runs: a crash
-            from eco_bringup.supervisor import Crash, tail
-            self.crash = Crash(name, returncode, tail(self.run_dir / 'logs' / f'{name}.log'))
-            self.say(f'eco_test: node crash: {self.crash.describe()}')
-            self._signal(self.procs[MONITOR], signal.SIGUSR1)
-        return []
+        # ended on its own while the test runs: a crash, unless launch's own shutdown comes
+        # within CRASH_CONFIRM_S (a terminal Ctrl-C reaches the process and launch at once,
+        # and its end can be seen before launch's shutdown has begun: the ECU sim, which
+        # ends within milliseconds, was named a crash in a full suite run)
+        return self.actions_confirm_crash(name, returncode)
+
+    def confirm_crash(self, name: str, returncode: int, launch_shutting_down: bool) -> None:
+        """CRASH_CONFIRM_S after a process ended on its own: a crash if launch is not
+        shutting down and no stop or verdict came meanwhile."""
+        if launch_shutting_down or self.stopping or self.finished or self.crash is not None:
+            return
+        from eco_bringup.supervisor import Crash, tail
+        self.crash = Crash(name, returncode, tail(self.run_dir / 'logs' / f'{name}.log'))
+        self.say(f'eco_test: node crash: {self.crash.describe()}')
+        self._signal(self.procs[MONITOR], signal.SIGUSR1)
 
     @staticmethod
     def _signal(proc: _Proc, sig: int) -> None:
@@ -230,6 +245,15 @@ class LaunchRun:
                     function=escalate(signal.SIGTERM))]),
                 TimerAction(period=stop_s + max(2.0, stop_s / 2), actions=[OpaqueFunction(
                     function=escalate(signal.SIGKILL))])]
+
+    def actions_confirm_crash(self, name: str, returncode: int) -> list:
+        from launch.actions import OpaqueFunction, TimerAction
+
+        def confirm(context):
+            self.confirm_crash(name, returncode, context.is_shutdown)
+            return []
+        # a TimerAction ends with launch's shutdown: then the end was the interrupt's
+        return [TimerAction(period=CRASH_CONFIRM_S, actions=[OpaqueFunction(function=confirm)])]
 
     def actions_finish(self) -> list:
         from launch.actions import EmitEvent, OpaqueFunction

@@ -153,9 +153,12 @@ def control_scheduling(card: Card, key: str) -> dict:
 # graph from its first message, and stops last.
 ROS_NODES = ((RECORDER, 'eval_recorder', 90), (BRIDGE, 'dbw_bridge', 30),
              (SPAT, 'spat_sim', 20), (PLANNER, 'eco_planner', 10), (TRACKER, 'eco_tracker', 0))
-# the V2X bridge, where the card sends SPaT through it: it stops after spat_sim (its only
-# sender) and before the planner, so /spat never goes silent while the planner runs
-V2X_NODE = (V2X, 'v2x_bridge', 15)
+# the V2X bridge, where the card sends SPaT through it: it stops after the planner, so /spat
+# never goes silent while the planner runs, and after spat_sim, its only sender, so no
+# datagram arrives while it stops (at 15, before spat_sim, one did: its /v2x/raw was in the
+# bag, the /spat it made was not, because rclpy's handler had shut the context down
+# between the two publishes; test_replan_v2x's bag check caught it, 2026-12-25)
+V2X_NODE = (V2X, 'v2x_bridge', 25)
 
 
 def ros_nodes(card: Card) -> tuple[tuple[str, str, int], ...]:

@@ -124,16 +124,43 @@ def test_same_card_same_files_under_eco_run_and_launch(eco_run_pass, launch_pass
     assert g[0]['outcome'] == g[1]['outcome'] == 'PASS'
 
 
+def _pid_of(executable: str, run_dir: Path) -> int | None:
+    """The pid of the run's process that runs `executable` (a basename among the first two
+    words of its command line: a console script runs as `python3 SCRIPT`) and names
+    run_dir."""
+    for entry in Path('/proc').iterdir():
+        try:
+            argv = (entry / 'cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if any(Path(a.decode(errors='replace')).name == executable for a in argv[:2]) \
+                and any(str(run_dir).encode() in a for a in argv):
+            return int(entry.name)
+    return None
+
+
 @needs_ros2_launch
 @pytest.mark.timeout(200)
-def test_terminal_ctrl_c_under_launch_leaves_an_indexed_bag(net, tmp_path):
+@pytest.mark.parametrize('first', ['together', 'ecu_sim_first'])
+def test_terminal_ctrl_c_under_launch_leaves_an_indexed_bag(net, tmp_path, first):
     """SIGINT to the whole process group 10 s in, as a terminal's Ctrl-C sends it: launch
     forwards its own SIGINT too, so every node sees two. The run is INTERRUPTED, as under
-    eco-run, with no node named a crash."""
+    eco-run, with no node named a crash. `ecu_sim_first`: the ECU sim (which ends within
+    milliseconds of its SIGINT) has ended before launch sees the Ctrl-C, the order a loaded
+    host gave in a full suite run, where the ECU sim was named a crash."""
     run_dir = tmp_path / 'ctrl-c'
     proc = net.popen(launch_argv(run_dir), env=ros2_env(), stdout=subprocess.PIPE,
                      stderr=subprocess.STDOUT, text=True)  # its own process group
     time.sleep(10.0)
+    if first == 'ecu_sim_first':
+        ecu = _pid_of('dbw_ecu_sim', run_dir)
+        assert ecu is not None, 'no ECU sim process found'
+        os.kill(ecu, signal.SIGINT)
+        deadline = time.monotonic() + 2.0
+        while Path(f'/proc/{ecu}').exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        # launch handles the end first (within CRASH_CONFIRM_S, the wait for a shutdown)
+        time.sleep(0.3)
     os.killpg(proc.pid, signal.SIGINT)
     try:
         out, _ = proc.communicate(timeout=120)

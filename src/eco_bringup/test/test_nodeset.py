@@ -42,6 +42,13 @@ def test_order_names_and_recorder_last(tmp_path):
             assert spec.argv[-2:] == ('-r', f'__node:={spec.ready_check.value[1:]}')
 
 
+def test_the_v2x_bridge_stops_after_its_sender_and_the_planner(tmp_path):
+    _, specs = _specs(tmp_path, ['scenario.v2x.transport=etsi_spatem'])
+    by_stop = [s.name for s in sorted(specs, key=lambda s: s.stop_order)]
+    assert by_stop.index('planner') < by_stop.index('spat') < by_stop.index('v2x') \
+        < by_stop.index('recorder'), by_stop
+
+
 def test_scenario_reaches_spat_sim_parameters(tmp_path):
     _, specs = _specs(tmp_path, ['scenario.red_extension.seconds=4',
                                  'scenario.v2x.loss=0.1', 'run.seed=9'])
