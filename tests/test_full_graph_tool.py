@@ -78,3 +78,20 @@ def test_a_run_that_hangs_is_stopped_like_ctrl_c_and_reported(tmp_path, monkeypa
     assert mark.read_text() == f'SIGTERM eco-run {card} --set x=1\n'
     out = capsys.readouterr().out.strip().splitlines()
     assert out[0].startswith('run 1: run timed out after 1 s | no bag (log: ')
+
+
+def test_a_run_that_ended_before_its_nodes_started_is_a_line(tmp_path, monkeypatch, capsys):
+    """A run whose bag exists but whose tracker and ECU sim never wrote a log (a node crashed
+    at start-up, 2026-12-25: the loop died on a FileNotFoundError traceback)."""
+    run_dir = tmp_path / 'early'
+    bag = BagWriter(run_dir, BagOptions())
+    bag.add_topic(TopicInfo('/control/status', 'diagnostic_msgs/msg/DiagnosticArray'))
+    bag.close()
+    next(run_dir.glob('*.mcap')).rename(run_dir / 'run.mcap')
+    (run_dir / 'logs').mkdir()
+    tree = _fake_tree(tmp_path, f'echo "run directory: {run_dir}"\n'
+                                'echo "eco-run: FAIL (NODE_CRASH): node crash: tracker"\n')
+    assert eco_full_graph.main(['control-gaps', '1', str(tree)]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out == ['run 1: FAIL | deadline misses 0 | max command gap ? ms | longest status '
+                   'publish ? ms | ECU timeouts ? | planner fallbacks 0']

@@ -121,6 +121,14 @@ def last_control_status(bag: Path) -> dict[str, str]:
     return {kv.key: kv.value for kv in decode(messages[-1]).status[0].values}
 
 
+def _log_text(path: Path) -> str:
+    """A node's log, or '' for a node the run never started (a run that ended early)."""
+    try:
+        return path.read_text(errors='replace')
+    except FileNotFoundError:
+        return ''
+
+
 def _verdict(outcome: str) -> str:
     return outcome.split(':')[1].strip().split()[0] if ':' in outcome else outcome
 
@@ -163,12 +171,15 @@ def control_gaps(n: int, tree: Path, eco_run_args: list[str], work: Path) -> int
         for run, bag in runs_with_bags(n, tree, eco_run_args, work):
             _, causes = planner_status(run.directory)
             logs = run.directory / 'logs'
-            misses = (logs / 'tracker.log').read_text(errors='replace').count(TRACKER_MISS)
-            timeouts = re.findall(r'timeouts=(\d+)', (logs / 'ecu.log').read_text(
-                errors='replace'))
-            gap = last_control_status(bag).get('max_command_gap_ms', '?')
+            misses = _log_text(logs / 'tracker.log').count(TRACKER_MISS)
+            timeouts = re.findall(r'timeouts=(\d+)', _log_text(logs / 'ecu.log'))
+            status = last_control_status(bag)
+            gap = status.get('max_command_gap_ms', '?')
+            # the longest wait the middleware made the tracker's status publisher thread
+            # take, while the commands went on (eco_common.detached_publisher)
+            held = status.get('status_publish_max_ms', '?')
             print(f'run {run.index}: {_verdict(run.outcome)} | deadline misses {misses} | '
-                  f'max command gap {gap} ms | ECU timeouts '
+                  f'max command gap {gap} ms | longest status publish {held} ms | ECU timeouts '
                   f'{timeouts[-1] if timeouts else "?"} | planner fallbacks '
                   f'{dict(causes) or 0}', flush=True)
     finally:

@@ -127,8 +127,7 @@ def _indicator_flags(report: dict, key: str) -> str:
     indicators = report.get('indicators')
     if not isinstance(indicators, dict):
         return ''
-    return joined_flags({k: v for k, v in indicators.items() if isinstance(v, dict)}, key,
-                        named=False)
+    return joined_flags(indicators, key, named=False)  # a non-mapping value gives no reason
 
 
 def _stat_row(row: dict) -> dict:

@@ -4,6 +4,10 @@ Threads: the rclpy executor runs the subscriptions and the control timer; a pyth
 Notifier thread decodes the ECU's reports (and, with state_source 'can', the vehicle
 state). Every control step runs under one lock, from whichever thread triggers it.
 
+/control/status goes out through eco_common.detached_publisher: rclpy's publish holds
+the GIL while the middleware makes it wait, and every thread here, the CAN commands
+included, would wait with it (a 184 ms publish stalled the commands for 187 ms).
+
 Command timing is eco_control_pkg.schedule.CommandSchedule (shared with the lockstep
 simulator): a step right after each fresh vehicle state, the timer filling gaps.
 """
@@ -18,6 +22,7 @@ import can
 from dbw_can_bridge.codec import AuthKeyError, CounterCheck, Decoded
 from dbw_can_bridge.transport import TransportError, open_bus, resolve_transport
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from eco_common.detached_publisher import DetachedPublisher
 from eco_common.lead import LeadError, msg_to_lead
 from eco_common.node_main import run_node
 from eco_common.params import ParameterError, declare_all
@@ -51,7 +56,8 @@ from eco_control_pkg.tracker import CanStateEstimate
 STATUS_KEYS = ('mode', 's_ref', 'v_ref', 'a_ref', 's', 'v', 'e_s', 'e_v', 'a_cmd',
                'throttle_pct', 'brake_decel', 'plan_age_ms', 'state_age_ms', 'odom_stamp',
                'error', 'ecu', 'trigger', 'send_errors', 'max_command_gap_ms', 'rejected_inputs',
-               'spat_trust', 'envelope', *COUNT_KEYS, 'lead', 'gap', 'lead_rejected')
+               'spat_trust', 'envelope', *COUNT_KEYS, 'lead', 'gap', 'lead_rejected',
+               'status_publish_max_ms', 'status_dropped')
 _LIVE_PARAMS = frozenset(s.name for s in SPECS if not s.read_only)
 
 
@@ -99,8 +105,8 @@ class EcoTrackerNode(Node):
         self.rejected_inputs = 0
         self._status_msg, self._kv = self._make_status_msg()
 
-        self.status_pub = self.create_publisher(
-            DiagnosticArray, topics.CONTROL_STATUS, topics.qos_for(topics.CONTROL_STATUS))
+        self.status_pub = DetachedPublisher(self.create_publisher(
+            DiagnosticArray, topics.CONTROL_STATUS, topics.qos_for(topics.CONTROL_STATUS)))
         self._raw_plan: bytes | None = None
         self._plan_ready = threading.Condition()
         self._plan_thread = threading.Thread(target=self._plan_worker, name='plan_conversion',
@@ -256,14 +262,12 @@ class EcoTrackerNode(Node):
             if self._closed:
                 return
             mono = time.monotonic()
+            late = 0.0
             if self._last_step_mono > 0:
                 gap = mono - self._last_step_mono
                 self.max_command_gap_s = max(self.max_command_gap_s, gap)
                 if gap > 4 * self.period:  # the ECU disengages after 100 ms without commands
-                    self.get_logger().warning(
-                        f'control step {gap * 1e3:.0f} ms after the previous one '
-                        f'(trigger {trigger}); the process was not scheduled',
-                        throttle_duration_sec=1.0)
+                    late = gap
             self._last_step_mono = mono
             self.schedule.stepped(mono)
             now = self._now()
@@ -281,6 +285,11 @@ class EcoTrackerNode(Node):
                 self._send(result.frames)
                 out = result.output
             self._publish_status(now, out, trigger)
+            if late:  # logged after the overdue command is out: a log line is a publish too
+                self.get_logger().warning(
+                    f'control step {late * 1e3:.0f} ms after the previous one '
+                    f'(trigger {trigger}); the process was not scheduled',
+                    throttle_duration_sec=1.0)
 
     def _send(self, frames):
         gap = self.profile.frame_separation_s  # pacmod3: 500 us between frames
@@ -333,6 +342,8 @@ class EcoTrackerNode(Node):
         kv['lead'].value = self.core.lead.status
         kv['gap'].value = f'{out.gap:.3f}'
         kv['lead_rejected'].value = str(self.lead_rejected)
+        kv['status_publish_max_ms'].value = f'{self.status_pub.longest_call_s * 1e3:.1f}'
+        kv['status_dropped'].value = str(self.status_pub.dropped)
         self.status_pub.publish(msg)
 
     # -- shutdown ------------------------------------------------------------------------
@@ -349,6 +360,9 @@ class EcoTrackerNode(Node):
         self.timer.cancel()
         self.notifier.stop()
         self.bus.shutdown()
+        if not self.status_pub.close():  # before destroy_node: the thread uses the publisher
+            self.get_logger().warning('/control/status still blocked in the middleware at '
+                                      'shutdown; its last samples may be lost')
 
 
 def main(args=None) -> int:

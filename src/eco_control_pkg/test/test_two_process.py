@@ -134,7 +134,9 @@ def test_the_node_refuses_a_bad_configuration_with_exit_code_2(isolated_net):
 
 REQUIRED_STATUS_KEYS = {'mode', 's_ref', 'v_ref', 'a_ref', 's', 'v', 'e_s', 'e_v', 'a_cmd',
                         'throttle_pct', 'brake_decel', 'plan_age_ms', 'state_age_ms',
-                        'odom_stamp', 'error'}
+                        'odom_stamp', 'error',
+                        # published off the command path (eco_common.detached_publisher)
+                        'status_publish_max_ms', 'status_dropped'}
 
 
 @pytest.mark.multiprocess

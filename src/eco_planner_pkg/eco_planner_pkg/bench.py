@@ -323,11 +323,12 @@ def time_paced(label: str, params: dict, states, view, period_s: float, count: i
 # The parts of an optimization replan `--breakdown` times: (owner, attribute, label). The
 # solver's own time is HPIPM's t_wall_solver (read where QpBackend packages its result).
 HPIPM_OWN = 'of which the solver itself (HPIPM t_wall_solver)'
+QP_CALL = 'QP call: inputs, solver, check, packaging (QpBackend.solve)'  # holds HPIPM_OWN
 BREAKDOWN_PARTS = (
     (arr, 'plan_arrival', 'arrival decision (arrival.plan_arrival)'),
     (optimization, 'targets_for', 'targets (targets_for)'),
     (optimization.OptimizationPlanner, '_warm_start', 'warm start, the shift (_warm_start)'),
-    (ocp.QpBackend, 'solve', 'QP call: inputs, solver, check, packaging (QpBackend.solve)'),
+    (ocp.QpBackend, 'solve', QP_CALL),
     (ocp.ArrivalProblem, 'on_dt_grid', 'solution on the dt grid (on_dt_grid)'),
     (ocp.ArrivalProblem, 'planned_fuel', 'planned fuel (planned_fuel)'),
     (optimization, '_crossing', 'crossing time and speed (_crossing)'),
@@ -392,7 +393,7 @@ def breakdown(states, view, period_s: float, count: int
 
 def print_breakdown(hot: dict, cold: dict, period_ms: float) -> None:
     labels = ['plan()', *(label for _o, _a, label in BREAKDOWN_PARTS)]
-    labels.insert(labels.index(BREAKDOWN_PARTS[3][2]) + 1, HPIPM_OWN)
+    labels.insert(labels.index(QP_CALL) + 1, HPIPM_OWN)
     print(f'\nThe default planner\'s replan by part, median µs per call (the parts wrapped by '
           f'a timer; {len(hot.get("plan()", []))} states back to back, then one call every '
           f'{period_ms:g} ms):\n')

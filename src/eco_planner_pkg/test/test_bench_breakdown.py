@@ -29,7 +29,7 @@ def test_every_part_of_a_replan_is_timed_and_the_originals_come_back():
         assert len(times[label]) >= len(states), label
         assert min(times[label]) > 0.0, label
     # HPIPM's own time is inside the QP call's
-    qp = bench.BREAKDOWN_PARTS[3][2]
+    qp = bench.QP_CALL
     assert all(0 < own <= whole for own, whole in zip(times[bench.HPIPM_OWN], times[qp], strict=True))
     after = _raw()
     assert all(a is b for a, b in zip(before, after, strict=True))
