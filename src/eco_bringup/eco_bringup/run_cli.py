@@ -240,7 +240,10 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt,
                 if interrupt.requested and told_at is None:
                     sup.signal(monitor, signal.SIGINT)
                     told_at = now
-                ended = sup.crashed()
+                # the monitor's own end is its verdict, read above: it is no crash even when
+                # it ends between that check and this one (a split run's lead named its
+                # TRACKER_EMERGENCY exit "node crash: monitor", 2026-12-25)
+                ended = sup.crashed(besides=MONITOR)
                 if ended is not None and crash is None:
                     crash = ended
                     next(c for c in sup.children if c.spec.name == ended.name).stopping = True
@@ -259,7 +262,7 @@ def supervise(card: Card, run_dir: Path, interrupt: Interrupt,
             verdict = events.verdict
             if lead is not None and crash is None:
                 lead.await_heartbeats(time.time())
-                crash = sup.crashed()
+                crash = sup.crashed(besides=MONITOR)
             outcome = outcome_from(verdict, crash, interrupt.requested, monitor.proc.poll())
             result.timings.update(verdict.get('timings_s') or {})
             ui.note(('[green]' if outcome.code == Exit.PASS else '[red]') + outcome.cause)

@@ -130,10 +130,12 @@ class Supervisor:
         self.children.append(child)
         return child
 
-    def crashed(self) -> Crash | None:
-        """The first child that ended on its own (any exit while the run is live is a crash)."""
+    def crashed(self, besides: str | None = None) -> Crash | None:
+        """The first child that ended on its own (any exit while the run is live is a crash),
+        other than the child named `besides`: one whose end is the run's own (eco-run's
+        monitor, whose exit is its verdict)."""
         for child in self.children:
-            if child.stopping:
+            if child.stopping or child.spec.name == besides:
                 continue
             code = child.proc.poll()
             if code is not None:

@@ -106,6 +106,27 @@ def test_crash_is_detected_and_named_with_its_log(tmp_path):
     assert sup.crashed() is None  # stopped children are not crashes
 
 
+def test_a_child_whose_end_is_the_runs_own_is_no_crash(tmp_path):
+    """eco-run's monitor ends with its verdict (9 = TRACKER_EMERGENCY after a planner loss):
+    read between eco-run's check of the monitor and its crash check, that end was named
+    "node crash: monitor" (test_parts, 2026-12-25). Named as `besides`, it is never a crash;
+    another child's end still is."""
+    sup = Supervisor(tmp_path / 'logs')
+    sup.start(_spec(tmp_path, 'steady', 0))
+    sup.start(_spec(tmp_path, 'monitor', 1, crash_after='0.3'))
+    deadline = time.monotonic() + 10
+    while sup.crashed() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert sup.crashed().name == 'monitor'      # what the race gave
+    assert sup.crashed(besides='monitor') is None
+    sup.start(_spec(tmp_path, 'planner', 2, crash_after='0.3'))
+    deadline = time.monotonic() + 10
+    while sup.crashed(besides='monitor') is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert sup.crashed(besides='monitor').name == 'planner'
+    sup.stop_all(2.0)
+
+
 def test_whole_process_group_is_stopped(tmp_path):
     # A child that starts a grandchild which ignores SIGINT: killpg reaches it too.
     script = tmp_path / 'parent.py'
