@@ -38,9 +38,11 @@ def test_samples_go_out_in_order_through_the_real_middleware(ros):
     while len(got) < 60 and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.05)
     assert got == [str(i) for i in range(60)]
+    # counted once the call has returned, which may be after the sample arrived: read the
+    # counts after close() has joined the thread (a fresh-clone suite read 59)
+    assert out.close()
     assert (out.published, out.failed, out.dropped) == (60, 0, 0)
     assert out.longest_call_s > 0.0
-    assert out.close()
     # the GIL is released for the call: ctypes does so for a CDLL, not for a PyDLL
     assert not isinstance(_rcl(), ctypes.PyDLL)
 
