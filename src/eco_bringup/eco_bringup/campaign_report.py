@@ -13,6 +13,7 @@ import json
 import math
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 from eco_common.formatting import format_value
@@ -46,13 +47,33 @@ def metrics(report: dict) -> dict[str, float | None]:
     return {col: _get(report, path) for col, path in COLUMNS.items()}
 
 
+def undefined_reasons(report: dict, ind_cols: list[str]) -> str:
+    """Why eco-eval left the run's indicator undefined ('' when the report does not say,
+    so the run did not complete): the indicators it wrote with no value and a reason."""
+    entries = report.get('indicators')
+    if not isinstance(entries, dict):
+        return ''
+    reasons = []
+    for col in ind_cols:
+        entry = entries.get(col)
+        if not isinstance(entry, dict):
+            return ''
+        if entry.get('value') is None:
+            if not entry.get('reason'):
+                return ''
+            reasons.append(f'{col} undefined: {entry["reason"]}')
+    return '; '.join(reasons)
+
+
 def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
-    """Write summary.md/.csv/.json and plots; return the runs that did not complete."""
+    """Write summary.md/.csv/.json and plots; return the runs that did not complete. A run
+    that completed with an undefined indicator is a result (the plans promised no gain):
+    it is named on stderr and in summary.json's `undefined`, not a failure."""
     indicator = {'resilience': 'G', 'robustness': 'R', 'both': 'both'}[defn.kind]
     ind_cols = ['R', 'G'] if indicator == 'both' else [indicator]
     cols = ['U(J)', 'U(J^B)', 'U(J*)', 'RMSE', *ind_cols]
     rows = []
-    failures = []
+    failures, undefined = [], []
     for run in runs:
         entry = state.data['runs'].get(run.id, {})
         run_dir = Path(entry.get('run_dir', camp_dir / 'runs' / run.id))
@@ -68,7 +89,11 @@ def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
                             + (f', exit {entry["exit_code"]}' if 'exit_code' in entry else '')
                             + ')')
         elif any(values[c] is None for c in ind_cols):
-            failures.append(f'{run.id} (report has no {"/".join(ind_cols)})')
+            why = undefined_reasons(report, ind_cols)
+            if why:  # a result, as eco-run and the lockstep sweep take it (METHOD.md)
+                undefined.append(f'{run.id} ({why})')
+            else:
+                failures.append(f'{run.id} (report has no {"/".join(ind_cols)})')
         rows.append({'run': run.id, 'test': run.test.label, 'planner': run.planner,
                      'seed': getattr(run, 'seed', defn.seed), 'status': status, **values,
                      'kind': report.get('kind'),
@@ -115,9 +140,11 @@ def write_campaign_report(defn, runs, state, camp_dir: Path) -> list[str]:
         writer.writeheader()
         writer.writerows(rows)
     (camp_dir / 'summary.json').write_text(json.dumps(
-        {'campaign': defn.name, 'kind': defn.kind, 'rows': rows, 'incomplete': failures},
-        indent=2))
+        {'campaign': defn.name, 'kind': defn.kind, 'rows': rows, 'incomplete': failures,
+         'undefined': undefined}, indent=2))
     print('\n'.join(lines[6:]))
+    for note in undefined:
+        print(f'eco-campaign: note: {note}', file=sys.stderr)
     return failures
 
 

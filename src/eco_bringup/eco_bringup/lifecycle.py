@@ -16,6 +16,12 @@ from eco_common.trajectory import OdomSample
 
 from eco_bringup.card import Card
 
+# How a lockstep run ended (LockstepResult.end_reason, the sweep's end_reason column); a
+# time limit before the exit point fails the run as eco-run's TIMEOUT does (outcome.py)
+END_EXIT = 'exit point reached'
+END_TIMEOUT = 'time limit expired before the exit point'
+END_TIME_LIMIT = 'time limit reached (end_on_exit false)'
+
 
 class SignalTruth:
     """The signal as it actually runs: spat_sim's own generator, fed the same odometry.

@@ -157,7 +157,7 @@ def test_interrupted_campaign_resumes_and_skips_completed_runs(tmp_path):
         CampaignState.open(camp / 'state.json', defn.name, 'other')
 
 
-def test_failed_runs_are_reported_and_retried(tmp_path):
+def test_failed_runs_are_reported_and_retried(tmp_path, capsys):
     defn = load_definition(find_definition('paper-robustness'))
     runs = plan_runs(defn)[:2]
     script = tmp_path / 'fake_run.py'
@@ -182,6 +182,16 @@ def test_failed_runs_are_reported_and_retried(tmp_path):
     execute(runs, camp, state, False, True, log=lambda m: None, runner=runner)
     assert write_campaign_report(defn, runs, state, camp) == ['t1-optimization (report has no R)',
                                                              't1-analytical (report has no R)']
+    # an indicator eco-eval left undefined, with its reason, is a result, as eco-run and the
+    # lockstep sweep take it: named, not a failure (a report without the indicator is one)
+    run_dir = Path(state.data['runs'][runs[0].id]['run_dir'])
+    (run_dir / 'report.json').write_text(json.dumps({'indicators': {'R': {
+        'value': None, 'reason': 'the plans promise no gain over the benchmark'}}}))
+    capsys.readouterr()
+    assert write_campaign_report(defn, runs, state, camp) == ['t1-analytical (report has no R)']
+    assert json.loads((camp / 'summary.json').read_text())['undefined'] == [
+        't1-optimization (R undefined: the plans promise no gain over the benchmark)']
+    assert 'eco-campaign: note: t1-optimization (R undefined: ' in capsys.readouterr().err
 
 
 def test_metrics_read_the_eval_report_layout():

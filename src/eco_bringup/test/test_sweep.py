@@ -11,9 +11,11 @@ import sys
 import threading
 
 import pytest
+from eco_bringup.lifecycle import END_TIME_LIMIT, END_TIMEOUT
 from eco_bringup.sim import runner, stats
 from eco_bringup.sim import sweep as S
 from eco_bringup.sim.sweep_cli import main as sweep_main
+from eco_eval.metrics import UNDEFINED_NO_PROMISE, UNDEFINED_SHORT
 
 
 def test_bootstrap_interval_is_repeatable_and_brackets_the_mean():
@@ -66,6 +68,49 @@ def test_a_run_that_crossed_on_red_is_invalid_in_every_table():
     table = S.cell_table(S.aggregate(rows, 'value'))
     assert '5/6 (1 invalid: crossed on red)' in table
     assert '2.00 (7)' in table
+
+
+def test_a_sweep_fails_on_what_fails_a_run_not_on_an_undefined_indicator(tmp_path, capsys):
+    """The lockstep judges a run as eco-run does: an error, a crossing on red and a
+    collision fail it; an undefined indicator (the plans promised no gain) is a result.
+    So does a time limit before the exit point (TIMEOUT), unless the card runs to its time
+    limit on purpose. Before 2026-12-25 the sweep failed on an undefined indicator and
+    passed a red run."""
+    no_gain, short = UNDEFINED_NO_PROMISE, UNDEFINED_SHORT
+    rows = [_row(1), _row(2, R=None, undefined_cause=no_gain),
+            _row(3, R=None, undefined_cause=no_gain), _row(4, state='red'),
+            _row(5, collisions=1), _row(6, R=None, error='RuntimeError: boom'),
+            _row(7, R=None, end_reason=END_TIMEOUT, undefined_cause=short),
+            _row(8, R=None, end_reason=END_TIME_LIMIT, undefined_cause=short)]
+    meta = {'parameter': '(none)', 'planners': ['a'], 'values': [None], 'seeds': [1],
+            'disturbance': None, 'overrides': None, 'backend': 'serial', 'workers': 1,
+            'skipped': 0, 'wall_time_s': 0.0}
+    assert S.finish(tmp_path, meta, rows, 'eco-sweep') == 4
+    err = capsys.readouterr().err.splitlines()
+    assert err == ['eco-sweep: a seed 4: crossed on red',
+                   'eco-sweep: a seed 5: 1 collision(s) with the vehicle ahead',
+                   'eco-sweep: a seed 6: RuntimeError: boom',
+                   'eco-sweep: a seed 7: time limit expired before the exit point',
+                   f'eco-sweep: note: a: indicator undefined in 2 of 8 runs (seeds 2, 3): '
+                   f'{no_gain}',
+                   f'eco-sweep: note: a: indicator undefined in 1 of 8 runs (seeds 8): {short}']
+    assert S.finish(tmp_path, meta, rows[:3], 'eco-sweep') == 0
+
+
+def test_a_run_out_of_time_before_the_exit_point_fails_the_sweep(tmp_path, capsys):
+    """Real lockstep runs cut at 15 s, short of the exit point: with end_on_exit (the
+    default) eco-run would end it TIMEOUT, and the sweep fails it on one line; a card that
+    runs to its time limit on purpose passes, its indicator undefined with the cause."""
+    short = ['--planners', 'analytical', '--seeds', '1', '--no-progress',
+             '--set', 'run.limits.time_s=15']
+    assert sweep_main([*short, '--out', str(tmp_path / 'a')]) == 1
+    err = capsys.readouterr().err
+    assert 'eco-sweep: analytical seed 1: time limit expired before the exit point' in err
+    assert 'Traceback' not in err
+    assert sweep_main([*short, '--set', 'run.limits.end_on_exit=false',
+                       '--out', str(tmp_path / 'b')]) == 0
+    err = capsys.readouterr().err
+    assert f'indicator undefined in 1 of 1 runs (seeds 1): {UNDEFINED_SHORT}' in err
 
 
 def _sweep(out, *extra):

@@ -2,10 +2,9 @@
 
 rclpy's Publisher.publish calls rcl_publish with the GIL held. When Fast DDS makes that
 call wait (its writer busy matching a reader, or answering one), every Python thread of
-the process waits with it: measured in the tracker beside a loaded host (2026-12-25), one
-publish of /control/status took 184 ms and the CAN command thread sent nothing for
-187 ms, past the ECU's 100 ms command timeout (CI's TRACKER_EMERGENCY of the same day was
-a 114 ms stall of the whole process mid-run).
+the process waits with it. On this host such waits reach ~330 ms (`tools/bench-control-gaps`
+prints each run's `status_publish_max_ms`), three times the ECU's 100 ms command timeout;
+docs/BENCHMARKS.md has the figures and docs/DECISIONS.md the stall CI failed on.
 
 Here publish() serializes the message in the caller (rclpy.serialization, tens of µs for
 a status) and queues the bytes; one thread hands them to rcl_publish_serialized_message
@@ -67,8 +66,8 @@ class DetachedPublisher:
                  send: Callable[[int, bytes], int] | None = None):
         self.publisher = publisher
         self._send = send or rcl_publish_serialized()
-        self._queue: collections.deque[bytes] = collections.deque()
-        self._depth = depth
+        # full: append drops the oldest sample, so the newest state always goes out
+        self._queue: collections.deque[bytes] = collections.deque(maxlen=depth)
         self._ready = threading.Condition()
         self._closed = False
         self.published = 0
@@ -84,8 +83,7 @@ class DetachedPublisher:
         with self._ready:
             if self._closed:
                 return
-            if len(self._queue) >= self._depth:
-                self._queue.popleft()
+            if len(self._queue) == self._queue.maxlen:
                 self.dropped += 1
             self._queue.append(data)
             self._ready.notify()

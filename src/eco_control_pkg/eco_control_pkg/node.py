@@ -6,7 +6,8 @@ state). Every control step runs under one lock, from whichever thread triggers i
 
 /control/status goes out through eco_common.detached_publisher: rclpy's publish holds
 the GIL while the middleware makes it wait, and every thread here, the CAN commands
-included, would wait with it (a 184 ms publish stalled the commands for 187 ms).
+included, would wait with it (such waits reach ~330 ms here: `tools/bench-control-gaps`
+prints each run's status_publish_max_ms).
 
 Command timing is eco_control_pkg.schedule.CommandSchedule (shared with the lockstep
 simulator): a step right after each fresh vehicle state, the timer filling gaps.

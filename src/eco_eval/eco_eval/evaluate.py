@@ -281,7 +281,7 @@ def evaluate_run(run: RunData, options: EvalOptions | None = None) -> RunReport:
         # METHOD.md compares trajectories over one distance window; a run that stopped short
         # would be compared over a shorter distance and give a meaningless ratio.
         why = f'{" and ".join(short)} does not reach the end point {cfg.s_end} m'
-        indicators = [M.Indicator(n, None, why) for n in names]
+        indicators = [M.Indicator(n, None, why, cause=M.UNDEFINED_SHORT) for n in names]
     else:
         indicators = [M.indicator(n, exec_metrics.utility, bench_metrics.utility,
                                   stitched.utility) for n in names]

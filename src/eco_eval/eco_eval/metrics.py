@@ -112,11 +112,18 @@ class Tracking:
     max_abs_e_s: float
 
 
+# Why an indicator is undefined (Indicator.cause)
+UNDEFINED_NO_PROMISE = 'the plans promise no gain over the benchmark'
+UNDEFINED_SHORT = 'a trajectory does not reach the end point'
+
+
 @dataclass(frozen=True)
 class Indicator:
     name: str                 # 'R' or 'G'
     value: float | None
-    reason: str = ''          # why the value is undefined
+    reason: str = ''          # why the value is undefined, with this run's figures
+    cause: str = ''           # the reason's fixed part, the same for every run it applies
+    #                           to (UNDEFINED_*): tables over many runs group by it
     ill_conditioned: str = ''  # why the value is not to be trusted (METHOD.md), else ''
     fallback_plans: str = ''   # why the value is not the planner's alone (METHOD.md), else ''
 
@@ -326,9 +333,9 @@ def indicator(name: str, u_executed: float, u_benchmark: float, u_stitched: floa
     negative, and a ratio above 1 would read a run worse than the benchmark as a success."""
     denominator = u_stitched - u_benchmark
     if not math.isfinite(denominator) or denominator < PROMISE_MIN:
-        return Indicator(name, None, 'the plans promise no gain over the benchmark '
-                                     f'(Σ U(J*) − U(J^B) = {denominator:.3g} ≤ 0), so a '
-                                     'share of it is not defined')
+        return Indicator(name, None, f'{UNDEFINED_NO_PROMISE} (Σ U(J*) − U(J^B) = '
+                                     f'{denominator:.3g} ≤ 0), so a share of it is not '
+                                     'defined', cause=UNDEFINED_NO_PROMISE)
     return Indicator(name, (u_executed - u_benchmark) / denominator,
                      ill_conditioned=conditioning(u_benchmark, u_stitched))
 

@@ -548,6 +548,10 @@ class Redecoding:
     # that status: these it got before the recorder's subscription matched (None: no status)
     not_in_bag: int | None = None
     bridge_rejected: dict[str, int] | None = None   # ... and what it had rejected by then
+    # the first re-decoded documents the bag's /spat lacks while all the others equal it in
+    # order: published before the recorder matched /spat, which is latched, so a late
+    # subscriber gets only the last of them (found 2026-12-25: 17 of 153 on a loaded host)
+    before_spat_recorded: int = 0
 
     @property
     def only_redecoded(self) -> int:
@@ -563,7 +567,8 @@ class Redecoding:
                 'only_redecoded': self.only_redecoded,
                 'only_recorded': self.only_recorded, 'rejected': dict(self.rejected),
                 'datagrams_not_in_bag': self.not_in_bag,
-                'bridge_rejected': self.bridge_rejected}
+                'bridge_rejected': self.bridge_rejected,
+                'before_spat_recorded': self.before_spat_recorded}
 
     def summary_lines(self) -> list[str]:
         def counts(by_reason: dict[str, int]) -> str:
@@ -574,6 +579,11 @@ class Redecoding:
                  f'{self.only_recorded} only recorded); rejected: {counts(self.rejected)}'
                  + ('' if self.bridge_rejected is None else
                     f' (the bridge by its last /v2x/status: {counts(self.bridge_rejected)})')]
+        if self.before_spat_recorded:
+            lines.append(f'the first {self.before_spat_recorded} re-decoded document(s) are '
+                         'not in the bag\'s /spat, every later one is: the bridge published '
+                         'them before the recorder had matched /spat (latched: it then got '
+                         'only the last of them)')
         if self.not_in_bag:
             lines.append(f'the bridge had {self.not_in_bag} datagram(s) the bag lacks (sent '
                          'on /v2x/raw before the recorder had matched it): decoded without '
@@ -613,13 +623,16 @@ def redecode(raw: list, recorded_spat: list[str], values: Mapping,
         got = receiver.on_datagram(datagram.data, datagram.sender, datagram.receive_t)
         if got.document is not None:
             documents.append((datagram.receive_ns, encode_spat(got.document)))
-    left = Counter(_canonical(t) for t in recorded_spat)
+    recorded = [_canonical(t) for t in recorded_spat]
+    redecoded = [_canonical(t) for _, t in documents]
+    left = Counter(recorded)
     equal = 0
-    for _, text in documents:
-        key = _canonical(text)
+    for key in redecoded:
         if left[key] > 0:
             left[key] -= 1
             equal += 1
+    early = len(redecoded) - len(recorded)
+    before_spat_recorded = early if early > 0 and redecoded[early:] == recorded else 0
     not_in_bag = bridge_rejected = None
     if status:
         at, last = status[-1]
@@ -629,4 +642,5 @@ def redecode(raw: list, recorded_spat: list[str], values: Mapping,
         if isinstance(last.get('rejected'), dict):
             bridge_rejected = dict(sorted(last['rejected'].items()))
     return Redecoding(documents, len(raw), dict(sorted(receiver.stats.rejected.items())),
-                      len(recorded_spat), equal, not_in_bag, bridge_rejected)
+                      len(recorded_spat), equal, not_in_bag, bridge_rejected,
+                      before_spat_recorded)

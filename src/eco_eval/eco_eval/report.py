@@ -31,7 +31,7 @@ def report_dict(r: RunReport) -> dict:
         'kind_reason': r.kind_reason,
         'convention': r.convention,
         'direction': DIRECTION,
-        'indicators': {i.name: {'value': _num(i.value), 'reason': i.reason,
+        'indicators': {i.name: {'value': _num(i.value), 'reason': i.reason, 'cause': i.cause,
                                 'ill_conditioned': i.ill_conditioned,
                                 'fallback_plans': i.fallback_plans}
                        for i in r.indicators},

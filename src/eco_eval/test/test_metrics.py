@@ -107,6 +107,9 @@ def test_window_cut_by_distance_and_stops():
 def test_indicator_undefined_without_planned_gain():
     r = M.indicator('G', -10.0, -20.0, -20.0)
     assert r.value is None and 'no gain' in r.reason
+    # the fixed part, without this run's figures, that tables over many runs group by
+    assert r.cause == M.UNDEFINED_NO_PROMISE and r.reason.startswith(r.cause)
+    assert M.indicator('G', -10.0, -20.0, -15.0).cause == ''
 
 
 def test_a_promise_worse_than_the_benchmark_is_no_indicator():

@@ -168,7 +168,9 @@ def test_an_eco_run_recording_lacks_the_first_datagrams(v2x_run):
     them, the receiver starts from another state, so the first documents may differ; the
     report says how many datagrams the bridge had that the bag lacks. Deterministic all
     the same: twice decoded, the same documents; and once the bag holds every datagram
-    the bridge counted, every document is the recorded one."""
+    the bridge counted, every recorded document is re-decoded, and those the bag lacks are
+    the first ones, published before the recorder matched /spat (a suite run on
+    2026-12-25 had 17 of 153 so: the test had required every one)."""
     raw, spat_messages, status, metadata = recorded(v2x_run)
     spat = texts(spat_messages)
     values = R.recorded_bridge_parameters(metadata)
@@ -177,7 +179,15 @@ def test_an_eco_run_recording_lacks_the_first_datagrams(v2x_run):
     assert [t for _, t in R.redecode(raw, spat, values, status).documents] == \
         [t for _, t in got.documents]
     if got.not_in_bag == 0:
-        assert got.equal == len(got.documents) == len(spat), got.summary()
+        # every recorded document is re-decoded; the bag may lack the first /spat when the
+        # recorder matched /spat after /v2x/raw (latched: it got only the last of them)
+        assert got.equal == got.recorded == len(spat), got.summary()
+        assert got.equal + got.before_spat_recorded == len(got.documents), got.summary()
+        if got.before_spat_recorded:
+            assert 'before the recorder had matched /spat' in got.summary_lines()[1]
+        # the same bag with its first five /spat more missing says five more
+        later = R.redecode(raw, spat[5:], values, status)
+        assert later.before_spat_recorded == got.before_spat_recorded + 5
     else:
         assert 'the bag lacks' in got.summary_lines()[1]
     print('\n' + '\n'.join(got.summary_lines()))

@@ -194,10 +194,6 @@ def allowed_crossing_speed(lead: ExpectedLead, limits: PlannerLimits, when: floa
     return max((s - limits.stop_line - FOLLOW_MIN_GAP_M) / FOLLOW_TIME_GAP_S, 0.0)
 
 
-def jerk_magnitude(limits: PlannerLimits) -> float:
-    return min(limits.j_max, -limits.j_min)
-
-
 def physical_start(v: float, a: float, limits: PlannerLimits) -> tuple[float, float]:
     """Speed and acceleration clamped to what the limits can continue from.
 
@@ -210,7 +206,7 @@ def physical_start(v: float, a: float, limits: PlannerLimits) -> tuple[float, fl
     v0 = min(max(v, 0.0), limits.v_max)
     a0 = min(max(a, limits.a_min), limits.a_max)
     if a0 < 0:
-        a0 = max(a0, -math.sqrt(2 * jerk_magnitude(limits) * v0))
+        a0 = max(a0, -math.sqrt(2 * limits.jerk * v0))
     return v0, a0
 
 
@@ -218,7 +214,7 @@ def earliest_profile(ego: EgoState, limits: PlannerLimits, now: float) -> Profil
     """Jerk-limited, time-optimal change to v_exp from the ego state, then cruise."""
     v0, a0 = physical_start(ego.v, ego.a, limits)
     segs = speed_change(v0, a0, limits.v_exp, limits.a_max, -limits.a_min,
-                        jerk_magnitude(limits))
+                        limits.jerk)
     return Profile(now, Kinematic(ego.s, v0, a0), segs)
 
 

@@ -197,7 +197,7 @@ def lead_situations(limits: PlannerLimits, count: int = LEAD_SITUATIONS,
     behind within its limits: a jerk-limited stop at |a_min| from the ego's state ends at
     least FOLLOW_MIN_GAP_M behind where the lead, braking as predicted, stops."""
     rng = np.random.default_rng(seed + 1)
-    jerk = min(limits.j_max, -limits.j_min)
+    jerk = limits.jerk
     out: list[tuple[Situation, LeadPrediction]] = []
     while len(out) < count:
         now = float(rng.uniform(0.0, 100.0))

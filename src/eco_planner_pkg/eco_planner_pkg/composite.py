@@ -43,7 +43,7 @@ class Wait:
 
 def cruise_from(t0: float, state: Kinematic, limits: PlannerLimits) -> Profile:
     """Jerk-limited change to v_exp from `state`, then cruise."""
-    jerk = min(limits.j_max, -limits.j_min)
+    jerk = limits.jerk
     v0, a0 = physical_start(state.v, state.a, limits)
     segs = speed_change(v0, a0, limits.v_exp, limits.a_max, -limits.a_min, jerk)
     return Profile(t0, Kinematic(state.s, v0, a0), segs)
@@ -62,7 +62,7 @@ class BoundedStop:
 def bounded_stop(ego: EgoState, now: float, limits: PlannerLimits,
                  t_depart: float | None = None) -> BoundedStop:
     """The gentlest jerk-limited stop at the line, |a_min| if even that is too late."""
-    jerk = min(limits.j_max, -limits.j_min)
+    jerk = limits.jerk
     v0, a0 = physical_start(ego.v, ego.a, limits)
     d = limits.stop_line - ego.s
     decel = decel_for_distance(v0, a0, d, MIN_DECEL, -limits.a_min, jerk) if d > 0 else None

@@ -75,6 +75,43 @@ class Cubic:
         return not self.violations(limits)
 
 
+def release_speed(cubic: Cubic, jerk: float) -> float:
+    """The highest speed after the cubic's end when its end acceleration is released at
+    `jerk` (magnitude): v(T) + a(T)² / (2 j) for a(T) > 0 (speed_change's peak), else v(T).
+    A jerk-limited continuation from the cubic's end cannot stay slower than this."""
+    T = cubic.T
+    v_end = cubic.v0 + 2 * cubic.c2 * T + 3 * cubic.c3 * T * T
+    return v_end + max(cubic.accel_at(T), 0.0) ** 2 / (2 * jerk)
+
+
+def line_cubic(t0: float, T: float, x0: float, v0: float, x1: float, v1: float,
+               limits: PlannerLimits) -> Cubic | None:
+    """A feasible cubic from (x0, v0) to x1 at t0 + T, arriving at v1 or slower, whose
+    jerk-limited continuation stays within v_max; None when there is none.
+
+    A cubic that arrives later than the earliest arrival dips and then ends accelerating:
+    from (v1, a(T) > 0) every jerk-limited profile first gains a(T)² / (2 j), so at v1 near
+    v_exp the plan beyond x1 would exceed v_max. The end acceleration is linear in the
+    arrival speed, a(T) = (4 v1 + 2 v0) / T - 6 (x1 - x0) / T², so the arrival speed is
+    lowered to the root of v + a(T)² / (2 j) = v_max where needed.
+    """
+    if T <= 0:
+        return None
+    jerk = limits.jerk
+    alpha = 4.0 / T
+    beta = 2.0 * v0 / T - 6.0 * (x1 - x0) / T ** 2
+    if alpha * v1 + beta > 0 and v1 + (alpha * v1 + beta) ** 2 / (2 * jerk) > limits.v_max:
+        # alpha²/(2j) v² + (1 + alpha beta / j) v + beta²/(2j) - v_max = 0, the larger root
+        qa = alpha * alpha / (2 * jerk)
+        qb = 1.0 + alpha * beta / jerk
+        qc = beta * beta / (2 * jerk) - limits.v_max
+        v1 = (-qb + ((qb * qb - 4 * qa * qc) ** 0.5)) / (2 * qa)
+    cubic = Cubic.between(t0, T, x0, v0, x1, v1)
+    if not cubic.feasible(limits) or release_speed(cubic, jerk) > limits.v_max + TOL:
+        return None
+    return cubic
+
+
 def stop_cubic(t0: float, x0: float, v0: float, x_stop: float,
                limits: PlannerLimits) -> Cubic | None:
     """A feasible cubic that stops at x_stop, or None.

@@ -96,6 +96,12 @@ class PlannerLimits:
         if problems:
             raise ValueError('invalid planner limits: ' + '; '.join(problems))
 
+    @property
+    def jerk(self) -> float:
+        """The one jerk bound of the jerk-limited profiles, rising and falling alike:
+        min(j_max, −j_min), so a profile built with it is inside both limits."""
+        return min(self.j_max, -self.j_min)
+
     @classmethod
     def from_params(cls, params: dict[str, Any]) -> PlannerLimits:
         """Pick the limit fields out of a flat parameter dict; v_max <= 0 means v_exp + 1."""

@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
 from eco_common.trajectory import EgoState
-from eco_planner_pkg.cubic import Cubic
+from eco_planner_pkg.cubic import Cubic, line_cubic, release_speed
 from eco_planner_pkg.plugin_api import PlannerLimits, SignalView
+from eco_planner_pkg.plugins.analytical import analytical_plan
 from eco_planner_pkg.profiles import (
     Kinematic,
     Profile,
@@ -100,3 +101,46 @@ def test_physical_start_never_needs_a_negative_speed(v, a, vt):
     prof = Profile(0.0, Kinematic(0.0, v0, a0), speed_change(v0, a0, vt, 2.0, 2.0, 0.5))
     _, speeds, _ = prof.evaluate(np.linspace(0.0, prof.end_time + 1.0, 400))
     assert speeds.min() >= -1e-9
+
+
+@settings(max_examples=300, deadline=None, derandomize=True, database=None)
+@given(now=st.floats(0.0, 40.0), s=st.floats(0.0, 159.0), v=st.floats(0.0, 11.0),
+       a=st.floats(-1.5, 1.5), red_extension=st.sampled_from([0.0, 2.0, 4.0, 6.0]))
+def test_the_analytical_plan_stays_in_bounds_beyond_the_line(now, s, v, a, red_extension):
+    """A cubic arriving after the earliest arrival ends accelerating; the change to v_exp
+    beyond the line then first gains a(T)² / 2j. Before line_cubic, 14 % of these states
+    (567 of 4,000 drawn so) gave a 'cubic' plan up to 12.7 m/s, flagged out of bounds."""
+    ego = EgoState(s, v, a)
+    plan = analytical_plan(ego, SignalView(reference_spat(red_extension=red_extension)), now,
+                           LIM)
+    v0, a0 = arr.physical_start(v, a, LIM)
+    if v0 + max(a0, 0.0) ** 2 / (2 * LIM.jerk) > LIM.v_max:
+        return  # the start itself overshoots whatever the plan does (flag_if_out_of_bounds)
+    assert 'bounds_unreachable' not in plan.meta['status'], plan.meta['status']
+    assert plan.v.max() <= LIM.v_max + 1e-6
+
+
+def test_line_cubic_lowers_the_arrival_speed_just_enough():
+    # (s, v, a) at t = 11.08 s of the reference SPaT: the cubic to the green at 10 m/s
+    # ends at +1.03 m/s², whose release beyond the line reaches 11.06 m/s > v_max
+    now, x0, v0 = 11.08, 25.5, 10.7
+    plan = arr.plan_arrival(EgoState(x0, v0, 0.0), SignalView(reference_spat()), LIM, now)
+    assert plan.case == arr.CUBIC and plan.v_p == pytest.approx(10.0)
+    T = plan.t_p - now
+    direct = Cubic.between(now, T, x0, v0, 160.0, plan.v_p)
+    jerk = LIM.jerk
+    assert direct.feasible(LIM) and release_speed(direct, jerk) > LIM.v_max
+    capped = line_cubic(now, T, x0, v0, 160.0, plan.v_p, LIM)
+    _, v_end, a_end = capped.evaluate([plan.t_p])
+    assert v_end[0] < plan.v_p and a_end[0] > 0
+    # the highest such speed: its release is exactly v_max, and the release it predicts is
+    # the peak of the real continuation (speed_change from the cubic's end)
+    assert release_speed(capped, jerk) == pytest.approx(LIM.v_max, abs=1e-9)
+    after = Profile(plan.t_p, Kinematic(160.0, float(v_end[0]), float(a_end[0])),
+                    speed_change(float(v_end[0]), float(a_end[0]), LIM.v_exp, LIM.a_max,
+                                 -LIM.a_min, jerk))
+    peak = after.evaluate(np.linspace(plan.t_p, after.end_time, 2001))[1].max()
+    assert peak == pytest.approx(LIM.v_max, abs=1e-6)
+    # a cubic that needs no cap is returned as asked
+    assert line_cubic(0.0, 34.8, 0.0, 5.0, 160.0, 10.0, LIM) == Cubic.between(
+        0.0, 34.8, 0.0, 5.0, 160.0, 10.0)

@@ -95,7 +95,7 @@ def test_the_driver_never_plans_through_a_red_it_can_stop_for(red_left):
     now = 1000.0
     view = SignalView(_red_for(now, red_left), None)
     planner = load_planner('stop_and_go', {})
-    jerk = min(LIM.j_max, -LIM.j_min)
+    jerk = LIM.jerk
     checked = 0
     for d in np.concatenate([np.linspace(0.005, 2.0, 40), np.linspace(2.0, 60.0, 59)]):
         for v0 in (0.0, 0.1, 0.3, 1.0, 2.0):

@@ -56,7 +56,7 @@ from v2x_bridge.receiver import V2xReceiver, receiver_config
 from v2x_bridge.rsu import RsuConfig
 
 from eco_bringup.card import EXTERNAL_PLANNER, Card, apply_overrides, parse_card
-from eco_bringup.lifecycle import Lifecycle, RecordedTruth
+from eco_bringup.lifecycle import END_EXIT, END_TIME_LIMIT, END_TIMEOUT, Lifecycle, RecordedTruth
 from eco_bringup.node_params import (
     BRIDGE,
     ECU,
@@ -333,7 +333,9 @@ def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
     next_publish = t_start
     next_replan = t_start
     next_timer = t_start
-    end_reason = 'time limit'
+    # named as eco-run's outcome names the same end (outcome.py): a time limit before the
+    # exit point fails the run (TIMEOUT) unless the card runs to the time limit on purpose
+    end_reason = END_TIMEOUT if card.run.limits.end_on_exit else END_TIME_LIMIT
     n_ticks = int(math.ceil(card.run.limits.time_s / PHYSICS_DT_S))
 
     def step_tracker(now: float) -> None:
@@ -427,7 +429,7 @@ def _run(config, evaluate, wall_start, t_start, ecu, bridge, tv, tracker, cycle,
             next_timer = round(next_timer + schedule.config.period_s, 9)
 
         if lifecycle.ended:
-            end_reason = 'exit point reached'
+            end_reason = END_EXIT
             break
 
     exec_series = _series(executed)

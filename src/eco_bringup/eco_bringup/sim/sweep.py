@@ -27,11 +27,12 @@ from eco_eval.metrics import CONDITION_STD_FACTOR, DIRECTION, joined_flags
 from eco_planner_pkg.status import CAUSE_DEADLINE, fallback_cause
 
 from eco_bringup.card import Card, select_planner
+from eco_bringup.lifecycle import END_TIMEOUT
 from eco_bringup.schema import set_path
 from eco_bringup.sim import stats
 
 ROW_COLUMNS = ('job', 'test', 'planner', 'parameter', 'value', 'seed', 'kind', 'R', 'G',
-               'ill_conditioned', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'RMSE_v', 'E',
+               'undefined_cause', 'ill_conditioned', 'U(J)', 'U(J^B)', 'U(J*)', 'RMSE_s', 'RMSE_v', 'E',
                'T_pass', 'stops', 'plan_p95_5s_m', 'crossing_state', 'crossing_margin_s',
                'end_reason', 'fallbacks', 'deadline_fallbacks', 'fallback_plans',
                'latency_model', 'v_peak',
@@ -115,6 +116,8 @@ def run_job(job: SweepJob) -> tuple[int, dict]:
     if rep is not None:
         ind = {i.name: i.value for i in rep.indicators}
         row.update(kind=rep.kind, R=ind.get('R'), G=ind.get('G'), E=rep.executed.energy,
+                   undefined_cause='; '.join(dict.fromkeys(
+                       i.cause for i in rep.indicators if i.value is None and i.cause)),
                    T_pass=rep.executed.t_pass, stops=rep.executed.stops,
                    RMSE_s=_finite(rep.tracking.rmse_s), RMSE_v=_finite(rep.tracking.rmse_v),
                    ill_conditioned=joined_flags(rep.indicators, 'ill_conditioned',
@@ -152,6 +155,24 @@ def invalid_reason(row: dict) -> str:
     """Why a run's figures do not count ('' when they do): a run that crossed the stop
     line on red did not do what the indicators compare, whatever its utility says."""
     return 'crossed on red' if row.get('crossing_state') == 'red' else ''
+
+
+def run_failure(row: dict) -> str:
+    """Why a run fails the sweep ('' when it does not), as eco-run fails the same run in
+    the full graph (eco_bringup.outcome): it did not finish or could not be judged (the
+    row's error), it crossed on red (RED_LIGHT), it reached the vehicle ahead (COLLISION)
+    or its time limit expired before the exit point (TIMEOUT). An undefined indicator
+    is a result, not a failure: the plans promised no gain over the benchmark (METHOD.md),
+    and eco-run passes that run too."""
+    if row['error']:
+        return row['error']
+    if invalid_reason(row):
+        return invalid_reason(row)
+    if row.get('collisions'):
+        return f"{row['collisions']} collision(s) with the vehicle ahead"
+    if row.get('end_reason') == END_TIMEOUT:
+        return END_TIMEOUT
+    return ''
 
 
 def _mean(xs: list) -> float | None:
@@ -557,8 +578,9 @@ def write_outputs(out_dir: Path, meta: dict, rows: list[dict], cells: list[dict]
 
 def finish(out_dir: Path, meta: dict, rows: list[dict], prog: str,
            title: str = '# eco-sweep') -> int:
-    """Cells, differences and every file; the tables and the files on stdout, each run
-    without its indicator on stderr. Returns how many runs have no indicator."""
+    """Cells, differences and every file; the tables and the files on stdout; on stderr
+    each failed run (`run_failure`) and, per cell, the runs without an indicator. Returns
+    how many runs failed."""
     import sys
     cells = aggregate(rows, meta['parameter'])
     diffs = differences(rows)
@@ -567,10 +589,25 @@ def finish(out_dir: Path, meta: dict, rows: list[dict], prog: str,
     print(resolution_text(cells, diffs, meta['parameter']), end='')
     for path in paths:
         print(f'wrote {path}')
-    failed = [r for r in rows if r['error'] or r['R'] is None and r['G'] is None]
-    for r in failed:
-        where = ' '.join(str(x) for x in (r['test'], r['planner'], r['value']) if x not in
-                         ('', None))
-        print(f"{prog}: {where} seed {r['seed']}: {r['error'] or 'indicator undefined'}",
+    undefined: dict[tuple, list[dict]] = {}
+    failed = 0
+    for r in rows:
+        why = run_failure(r)
+        if why:
+            failed += 1
+            print(f"{prog}: {_where(r)} seed {r['seed']}: {why}", file=sys.stderr)
+        elif r['R'] is None and r['G'] is None:
+            undefined.setdefault((*_cell_key(r), r.get('undefined_cause') or ''),
+                                 []).append(r)
+    for (*cell, reason), group in undefined.items():
+        every = sum(1 for r in rows if _cell_key(r) == tuple(cell))
+        seeds = ', '.join(str(r['seed']) for r in group)
+        print(f'{prog}: note: {_where(group[0])}: indicator undefined in {len(group)} of '
+              f'{every} runs (seeds {seeds}): {reason or "no reason recorded"}',
               file=sys.stderr)
-    return len(failed)
+    return failed
+
+
+def _where(row: dict) -> str:
+    return ' '.join(str(x) for x in (row['test'], row['planner'], row['value'])
+                    if x not in ('', None))

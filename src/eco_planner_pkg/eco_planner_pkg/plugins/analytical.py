@@ -5,8 +5,10 @@
 - stop (t_p > t_c): a cubic to a stop at the line, wait until t_p, a cubic restart.
 
 Beyond the stop line the plan returns to v_exp with a jerk-limited speed change. Every
-cubic is checked against the v, a and j bounds; an infeasible case falls back to the
-bounded stop profile (jerk-limited stop at the line) and is flagged.
+cubic is checked against the v, a and j bounds, and the cubic to the line also against
+its continuation (it arrives slower where the change to v_exp would pass v_max:
+cubic.line_cubic); an infeasible case falls back to the bounded stop profile
+(jerk-limited stop at the line) and is flagged.
 
 With a vehicle ahead (API 3) the arrival is no earlier than the shared earliest arrival
 behind it (arrival.earliest_behind_lead). A plan that would still come closer than the
@@ -30,7 +32,7 @@ from eco_planner_pkg.composite import (
     cruise_from,
     flag_if_out_of_bounds,
 )
-from eco_planner_pkg.cubic import Cubic, restart_cubic, stop_cubic
+from eco_planner_pkg.cubic import line_cubic, restart_cubic, stop_cubic
 from eco_planner_pkg.plugin_api import (
     META_CASE,
     META_FALLBACK,
@@ -144,7 +146,12 @@ def _analytical_plan(ego: EgoState, now: float, limits: PlannerLimits,
                                      v_after))
         return compose(now, pieces, limits, horizon, planner, **meta)
     if plan.case == arr.CUBIC:
-        return _cubic_plan(ego, now, limits, horizon, planner, plan, plan.t_p, plan.v_p)
+        cubic = _cubic_plan(ego, now, limits, horizon, planner, plan, plan.t_p, plan.v_p)
+        if cubic is not None:
+            return cubic
+        # the cubic arrives in bounds but no continuation from it stays within v_max, even
+        # at a lower arrival speed: stop at the line and leave at t_p, as a late window does
+        return _stop_and_restart(ego, now, limits, horizon, planner, plan, arr.STOP, plan.t_p)
     if plan.case == arr.HOLD:
         return _stop_and_restart(ego, now, limits, horizon, planner, plan, arr.HOLD, None)
     return _stop_and_restart(ego, now, limits, horizon, planner, plan, plan.case,
@@ -153,12 +160,18 @@ def _analytical_plan(ego: EgoState, now: float, limits: PlannerLimits,
 
 def _cubic_plan(ego: EgoState, now: float, limits: PlannerLimits, horizon: float,
                 planner: str, plan: arr.ArrivalPlan, t_p: float, v_p: float,
-                **extra) -> Trajectory:
-    cubic = Cubic.between(now, t_p - now, ego.s, ego.v, limits.stop_line, v_p)
-    after = _cruise_to(t_p, Kinematic(limits.stop_line, v_p, cubic.accel_at(cubic.T)), limits,
-                       _speed_after(plan, limits, t_p))
-    meta = _meta(arr.CUBIC, t_p, v_p, False, 'ok', plan, a_jump=cubic.accel_at(0.0) - ego.a,
-                 **extra)
+                **extra) -> Trajectory | None:
+    """The cubic to the line at t_p (at v_p, or slower where the continuation beyond the
+    line would exceed v_max: cubic.line_cubic), then the change to the speed after the
+    line; None when no such cubic is within the bounds."""
+    cubic = line_cubic(now, t_p - now, ego.s, ego.v, limits.stop_line, v_p, limits)
+    if cubic is None:
+        return None
+    v_arrival = float(cubic.evaluate([t_p])[1][0])
+    after = _cruise_to(t_p, Kinematic(limits.stop_line, v_arrival, cubic.accel_at(cubic.T)),
+                       limits, _speed_after(plan, limits, t_p))
+    meta = _meta(arr.CUBIC, t_p, v_arrival, False, 'ok', plan,
+                 a_jump=cubic.accel_at(0.0) - ego.a, **extra)
     return compose(now, [cubic, after], limits, horizon, planner, **meta)
 
 
@@ -177,7 +190,7 @@ def _cruise_to(t0: float, state: Kinematic, limits: PlannerLimits, v_target: flo
     v0, a0 = arr.physical_start(state.v, state.a, limits)
     return Profile(t0, Kinematic(state.s, v0, a0),
                    speed_change(v0, a0, max(v_target, 0.0), limits.a_max, -limits.a_min,
-                                arr.jerk_magnitude(limits)))
+                                limits.jerk))
 
 
 def _clear_after_line(traj: Trajectory, plan: arr.ArrivalPlan, ego: EgoState, now: float,
@@ -212,7 +225,7 @@ def _rule_bound(ego: EgoState, now: float, limits: PlannerLimits, ahead: arr.Exp
     relaxed where even full braking from the start cannot keep it (as ocp.lead_bounds)."""
     v0, a0 = arr.physical_start(ego.v, ego.a, limits)
     full = Profile(now, Kinematic(ego.s, v0, a0),
-                   stop_segments(v0, a0, -limits.a_min, arr.jerk_magnitude(limits)))
+                   stop_segments(v0, a0, -limits.a_min, limits.jerk))
 
     def bound(times):
         s_b, v_b, _ = full.evaluate(times)
@@ -237,7 +250,7 @@ def _stop_at(ego: EgoState, now: float, limits: PlannerLimits, x: float) -> list
     """The gentlest jerk-limited stop at x (short of it when even MIN_DECEL stops short),
     full braking when x cannot be reached at rest; then standing."""
     v0, a0 = arr.physical_start(ego.v, ego.a, limits)
-    jerk = arr.jerk_magnitude(limits)
+    jerk = limits.jerk
     d = x - ego.s
     decel = decel_for_distance(v0, a0, d, MIN_DECEL, -limits.a_min, jerk) if d > 0 else None
     stop = Profile(now, Kinematic(ego.s, v0, a0),
@@ -271,12 +284,9 @@ def _keep_behind(traj: Trajectory, plan: arr.ArrivalPlan, ego: EgoState, now: fl
                 break
             v_p = min(plan.v_e, max(arr.allowed_crossing_speed(ahead, limits, t_p),
                                     arr.CROSS_SPEED_MIN))
-            if not Cubic.between(now, t_p - now, ego.s, ego.v, limits.stop_line,
-                                 v_p).feasible(limits):
-                continue
             candidate = _cubic_plan(ego, now, limits, horizon, planner, plan, t_p, v_p,
                                     lead_cap='later_arrival')
-            if _excess(candidate, bound, limits)[1] is None:
+            if candidate is not None and _excess(candidate, bound, limits)[1] is None:
                 return candidate
     x = min(limits.stop_line, float(ahead.positions([first])[0]) - FOLLOW_MIN_GAP_M)
     for _ in range(STOP_BEHIND_TRIES):

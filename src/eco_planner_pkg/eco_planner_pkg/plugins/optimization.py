@@ -146,7 +146,7 @@ def _moving_margin(lead: arr.ExpectedLead, when: float, limits) -> float:
     if v < arr.QUEUE_STANDING_SPEED:
         return 0.0
     stop = Profile(0.0, Kinematic(0.0, v, 0.0),
-                   stop_segments(v, 0.0, -limits.a_min / 2, arr.jerk_magnitude(limits)))
+                   stop_segments(v, 0.0, -limits.a_min / 2, limits.jerk))
     return max(v * (stop.end_time + FOLLOW_TIME_GAP_S) - stop.end_state.s, 0.0)
 
 

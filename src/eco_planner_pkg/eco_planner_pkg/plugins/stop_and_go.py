@@ -114,7 +114,7 @@ def drive(start: EgoState, t0: float, phase_at: Callable[[float], str], limits: 
     [a_min, a_max], and the driver then cruises on from where it got to.
     """
     dt = limits.dt
-    jerk = min(limits.j_max, -limits.j_min)
+    jerk = limits.jerk
     b_max = -limits.a_min
     v0, a0 = physical_start(start.v, start.a, limits)
     state = Kinematic(start.s, v0, a0)
